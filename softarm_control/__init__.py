@@ -1,0 +1,1 @@
+"""softarm_control: visuo-motor control of pneumatic muscle arms (algorithms and nodes)."""

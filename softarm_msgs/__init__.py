@@ -1,0 +1,9 @@
+"""The topic contract of softarm_control: names, QoS, and message <-> numpy conversions.
+
+The wire uses standard ROS 2 message types only (see DESIGN.md); this package owns their
+layouts, units and validation. Nobody builds these messages by hand elsewhere.
+"""
+
+from softarm_msgs.errors import MessageError
+
+__all__ = ['MessageError']

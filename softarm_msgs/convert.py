@@ -1,0 +1,318 @@
+"""Conversions between numpy arrays and the standard messages of the contract.
+
+Every `*_from_msg` validates what it reads and raises `MessageError` naming the field that
+is wrong (layout, length, NaN/inf, unknown joint names, encoding). Every `*_to_msg` validates
+what it is given in the same way, so a bad array never goes on the wire.
+
+Times are integer nanoseconds internally (`stamp_ns`), never floats, so stamps survive a
+round trip exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, PointStamped, Pose, PoseStamped, Quaternion
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
+
+from softarm_msgs.errors import MessageError
+
+#: dimension labels of the pressure layout (paper: an agonist/antagonist pair per joint).
+PRESSURE_DIMS = ('joint', 'chamber')
+CHAMBERS = ('agonist', 'antagonist')
+MOTOR_DIM = 'motor'
+
+
+# --- time ------------------------------------------------------------------------------------
+
+def stamp_to_ns(stamp: Time) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(stamp_ns: int) -> Time:
+    if stamp_ns < 0:
+        raise MessageError(f'stamp: negative time {stamp_ns} ns')
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def header(stamp_ns: int, frame_id: str) -> Header:
+    return Header(stamp=ns_to_stamp(stamp_ns), frame_id=frame_id)
+
+
+def clock_msg(stamp_ns: int) -> Clock:
+    return Clock(clock=ns_to_stamp(stamp_ns))
+
+
+# --- validation helpers ----------------------------------------------------------------------
+
+def finite_array(field: str, values, shape: tuple[int | None, ...]) -> np.ndarray:
+    """`values` as a float64 array of `shape` (None = any length), finite, else MessageError."""
+    try:
+        arr = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise MessageError(f'{field}: not numeric ({exc})') from None
+    if arr.ndim != len(shape) or any(n is not None and n != s for n, s in zip(shape, arr.shape)):
+        want = 'x'.join('N' if n is None else str(n) for n in shape)
+        got = 'x'.join(str(s) for s in arr.shape) or 'scalar'
+        raise MessageError(f'{field}: expected shape {want}, got {got}')
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        raise MessageError(f'{field}: {int(bad.sum())} value(s) are NaN or inf '
+                           f'(first at index {tuple(int(i) for i in np.argwhere(bad)[0])})')
+    return arr
+
+
+# --- joint states ----------------------------------------------------------------------------
+
+def joint_state_to_msg(names: Sequence[str], position: np.ndarray, velocity: np.ndarray,
+                       stamp_ns: int, effort: np.ndarray | None = None) -> JointState:
+    """position, velocity, effort: shape (J,), rad, rad/s, N m."""
+    n = len(names)
+    msg = JointState(header=header(stamp_ns, ''), name=list(names))
+    msg.position = finite_array('joint_states.position', position, (n,)).tolist()
+    msg.velocity = finite_array('joint_states.velocity', velocity, (n,)).tolist()
+    if effort is not None:
+        msg.effort = finite_array('joint_states.effort', effort, (n,)).tolist()
+    return msg
+
+
+def joint_state_from_msg(msg: JointState, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """(position, velocity), each shape (J,) in the order of `names`.
+
+    Accepts the joints in any order; unknown or missing names raise. A message without
+    velocities gives zeros for them (encoders that report angles only).
+    """
+    got = list(msg.name)
+    unknown = sorted(set(got) - set(names))
+    if unknown:
+        raise MessageError(f'joint_states.name: unknown joint(s) {unknown}; expected {list(names)}')
+    missing = [n for n in names if n not in got]
+    if missing:
+        raise MessageError(f'joint_states.name: missing joint(s) {missing}')
+    if len(set(got)) != len(got):
+        raise MessageError(f'joint_states.name: duplicate joint names in {got}')
+    position = finite_array('joint_states.position', msg.position, (len(got),))
+    if len(msg.velocity) == 0:
+        velocity = np.zeros(len(got))
+    else:
+        velocity = finite_array('joint_states.velocity', msg.velocity, (len(got),))
+    order = [got.index(n) for n in names]
+    return position[order], velocity[order]
+
+
+# --- pressure, motor and joint commands -------------------------------------------------------
+
+def pressures_to_msg(pressures_kpa: np.ndarray) -> Float64MultiArray:
+    """pressures_kpa: shape (J, 2), gauge kPa, columns (agonist, antagonist)."""
+    arr = finite_array('pressure_command.data', pressures_kpa, (None, 2))
+    msg = Float64MultiArray()
+    msg.layout.dim = [
+        MultiArrayDimension(label=PRESSURE_DIMS[0], size=arr.shape[0], stride=arr.size),
+        MultiArrayDimension(label=PRESSURE_DIMS[1], size=2, stride=2),
+    ]
+    msg.data = arr.ravel().tolist()
+    return msg
+
+
+def pressures_from_msg(msg: Float64MultiArray, n_joints: int) -> np.ndarray:
+    """Shape (n_joints, 2) kPa; the layout must be `joint` x `chamber` with matching sizes."""
+    dims = msg.layout.dim
+    labels = tuple(d.label for d in dims)
+    if labels != PRESSURE_DIMS:
+        raise MessageError(f'pressure_command.layout.dim: labels {labels}, expected {PRESSURE_DIMS}')
+    if dims[0].size != n_joints or dims[1].size != 2:
+        raise MessageError(f'pressure_command.layout.dim: sizes {dims[0].size}x{dims[1].size}, '
+                           f'expected {n_joints}x2')
+    if msg.layout.data_offset != 0:
+        raise MessageError('pressure_command.layout.data_offset: must be 0')
+    data = finite_array('pressure_command.data', msg.data, (n_joints * 2,))
+    return data.reshape(n_joints, 2)
+
+
+def motor_to_msg(motor: np.ndarray) -> Float64MultiArray:
+    """motor: shape (m,), normalized to [0, 1] (paper eq. 3); out of range raises."""
+    arr = finite_array('motor_command.data', motor, (None,))
+    check_unit_interval('motor_command.data', arr)
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=MOTOR_DIM, size=arr.size, stride=arr.size)]
+    msg.data = arr.tolist()
+    return msg
+
+
+def motor_from_msg(msg: Float64MultiArray, n_motors: int, field: str = 'motor_command') -> np.ndarray:
+    """Shape (n_motors,) in [0, 1]; used for both motor_command and joint_command."""
+    dims = msg.layout.dim
+    if len(dims) != 1 or dims[0].label != MOTOR_DIM or dims[0].size != n_motors:
+        got = [(d.label, d.size) for d in dims]
+        raise MessageError(f'{field}.layout.dim: {got}, expected [({MOTOR_DIM!r}, {n_motors})]')
+    arr = finite_array(f'{field}.data', msg.data, (n_motors,))
+    check_unit_interval(f'{field}.data', arr)
+    return arr
+
+
+def check_unit_interval(field: str, arr: np.ndarray) -> None:
+    out = (arr < 0.0) | (arr > 1.0)
+    if out.any():
+        i = int(np.flatnonzero(out)[0])
+        raise MessageError(f'{field}[{i}] = {arr[i]:.6g} is outside the normalized range [0, 1]')
+
+
+def motor_to_pressures(motor: np.ndarray, stiffness_kpa: float | np.ndarray,
+                       max_kpa: float) -> np.ndarray:
+    """Co-contraction mapping of a normalized motor vector to muscle pressures.
+
+    motor: shape (J,) in [0, 1]; stiffness_kpa: the total pressure per joint (scalar or (J,)),
+    which sets the joint's stiffness. Agonist gets stiffness * v, antagonist stiffness * (1-v).
+    Returns shape (J, 2) kPa, (agonist, antagonist).
+    """
+    v = finite_array('motor', motor, (None,))
+    check_unit_interval('motor', v)
+    total = np.broadcast_to(np.asarray(stiffness_kpa, dtype=np.float64), v.shape)
+    if (total <= 0).any() or (total > 2 * max_kpa).any():
+        raise MessageError(f'stiffness_kpa: {total.tolist()} must be in (0, 2 * max_kpa = {2 * max_kpa}]')
+    pressures = np.stack([total * v, total * (1.0 - v)], axis=1)
+    return np.minimum(pressures, max_kpa)
+
+
+def pressures_to_motor(pressures_kpa: np.ndarray) -> np.ndarray:
+    """Inverse of `motor_to_pressures` below saturation: v = p_ago / (p_ago + p_ant)."""
+    p = finite_array('pressures', pressures_kpa, (None, 2))
+    total = p.sum(axis=1)
+    return np.where(total > 0, p[:, 0] / np.where(total > 0, total, 1.0), 0.5)
+
+
+# --- points and poses ------------------------------------------------------------------------
+
+def point_to_msg(xyz: np.ndarray, stamp_ns: int, frame_id: str) -> PointStamped:
+    """xyz: shape (3,) (world, m) or (2,) (pixel u, v; z is set to 0)."""
+    arr = np.asarray(xyz, dtype=np.float64)
+    if arr.shape == (2,):
+        arr = np.append(arr, 0.0)
+    arr = finite_array(f'point[{frame_id}]', arr, (3,))
+    return PointStamped(header=header(stamp_ns, frame_id),
+                        point=Point(x=float(arr[0]), y=float(arr[1]), z=float(arr[2])))
+
+
+def point_from_msg(msg: PointStamped) -> tuple[np.ndarray, int]:
+    """(xyz shape (3,), stamp_ns)."""
+    p = msg.point
+    return (finite_array(f'point[{msg.header.frame_id}]', [p.x, p.y, p.z], (3,)),
+            stamp_to_ns(msg.header.stamp))
+
+
+def pixel_from_msg(msg: PointStamped) -> tuple[np.ndarray, int]:
+    """(uv shape (2,), stamp_ns) from a `camera/<cam>/<object>_px` message."""
+    xyz, stamp = point_from_msg(msg)
+    return xyz[:2], stamp
+
+
+def rotation_to_quaternion(rot: np.ndarray) -> np.ndarray:
+    """rot: shape (3, 3) rotation matrix -> (4,) quaternion (x, y, z, w), w >= 0."""
+    r = finite_array('rotation', rot, (3, 3))
+    if not np.allclose(r @ r.T, np.eye(3), atol=1e-6) or np.linalg.det(r) < 0:
+        raise MessageError('rotation: not a proper rotation matrix')
+    w = np.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2
+    x = np.sqrt(max(0.0, 1.0 + r[0, 0] - r[1, 1] - r[2, 2])) / 2
+    y = np.sqrt(max(0.0, 1.0 - r[0, 0] + r[1, 1] - r[2, 2])) / 2
+    z = np.sqrt(max(0.0, 1.0 - r[0, 0] - r[1, 1] + r[2, 2])) / 2
+    x = np.copysign(x, r[2, 1] - r[1, 2])
+    y = np.copysign(y, r[0, 2] - r[2, 0])
+    z = np.copysign(z, r[1, 0] - r[0, 1])
+    q = np.array([x, y, z, w])
+    return q / np.linalg.norm(q)
+
+
+def quaternion_to_rotation(q: np.ndarray) -> np.ndarray:
+    """q: shape (4,) (x, y, z, w), any norm > 0 -> (3, 3)."""
+    x, y, z, w = finite_array('orientation', q, (4,))
+    n = x * x + y * y + z * z + w * w
+    if n < 1e-12:
+        raise MessageError('orientation: zero quaternion')
+    s = 2.0 / n
+    return np.array([
+        [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
+        [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
+        [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
+    ])
+
+
+def pose_to_msg(position: np.ndarray, rotation: np.ndarray, stamp_ns: int,
+                frame_id: str = 'world') -> PoseStamped:
+    """A frame's pose in `frame_id`: position (3,) m, rotation (3, 3) (columns = its axes)."""
+    p = finite_array('pose.position', position, (3,))
+    q = rotation_to_quaternion(rotation)
+    return PoseStamped(header=header(stamp_ns, frame_id), pose=Pose(
+        position=Point(x=float(p[0]), y=float(p[1]), z=float(p[2])),
+        orientation=Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))))
+
+
+def pose_from_msg(msg: PoseStamped) -> tuple[np.ndarray, np.ndarray]:
+    """(position (3,), rotation (3, 3))."""
+    p, o = msg.pose.position, msg.pose.orientation
+    return (finite_array('pose.position', [p.x, p.y, p.z], (3,)),
+            quaternion_to_rotation(np.array([o.x, o.y, o.z, o.w])))
+
+
+# --- images and calibration ------------------------------------------------------------------
+
+def image_to_msg(rgb: np.ndarray, stamp_ns: int, frame_id: str) -> Image:
+    """rgb: shape (H, W, 3) uint8 -> sensor_msgs/Image rgb8."""
+    arr = np.asarray(rgb)
+    if arr.dtype != np.uint8 or arr.ndim != 3 or arr.shape[2] != 3:
+        raise MessageError(f'image: expected HxWx3 uint8, got {arr.shape} {arr.dtype}')
+    h, w, _ = arr.shape
+    msg = Image(header=header(stamp_ns, frame_id), height=h, width=w, encoding='rgb8',
+                is_bigendian=0, step=3 * w)
+    msg.data = np.ascontiguousarray(arr).tobytes()
+    return msg
+
+
+def image_from_msg(msg: Image) -> np.ndarray:
+    """sensor_msgs/Image (rgb8 or bgr8) -> (H, W, 3) uint8 RGB, validated."""
+    if msg.encoding not in ('rgb8', 'bgr8'):
+        raise MessageError(f'image.encoding: {msg.encoding!r} is not supported (rgb8, bgr8)')
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    if h <= 0 or w <= 0:
+        raise MessageError(f'image: empty ({w}x{h})')
+    if step < 3 * w:
+        raise MessageError(f'image.step: {step} < 3 * width ({3 * w})')
+    data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+    if data.size != step * h:
+        raise MessageError(f'image.data: {data.size} bytes, expected step*height = {step * h}')
+    arr = data.reshape(h, step)[:, :3 * w].reshape(h, w, 3)
+    return arr[:, :, ::-1].copy() if msg.encoding == 'bgr8' else arr.copy()
+
+
+def camera_info_to_msg(k: np.ndarray, width: int, height: int, stamp_ns: int, frame_id: str,
+                       distortion: np.ndarray | None = None) -> CameraInfo:
+    """k: shape (3, 3) intrinsics; distortion: plumb_bob (5,) or None (zeros)."""
+    kk = finite_array('camera_info.k', k, (3, 3))
+    d = np.zeros(5) if distortion is None else finite_array('camera_info.d', distortion, (None,))
+    if width <= 0 or height <= 0:
+        raise MessageError(f'camera_info: size {width}x{height} must be positive')
+    p = np.zeros((3, 4))
+    p[:, :3] = kk
+    msg = CameraInfo(header=header(stamp_ns, frame_id), width=int(width), height=int(height),
+                     distortion_model='plumb_bob')
+    msg.d = d.tolist()
+    msg.k = kk.ravel()
+    msg.r = np.eye(3).ravel()
+    msg.p = p.ravel()
+    return msg
+
+
+def camera_info_from_msg(msg: CameraInfo) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """(k (3, 3), distortion (N,), width, height), validated."""
+    k = finite_array('camera_info.k', np.asarray(msg.k), (9,)).reshape(3, 3)
+    if k[0, 0] <= 0 or k[1, 1] <= 0:
+        raise MessageError(f'camera_info.k: focal lengths {k[0, 0]}, {k[1, 1]} must be positive '
+                           '(an uncalibrated camera has k all zero)')
+    if msg.width <= 0 or msg.height <= 0:
+        raise MessageError(f'camera_info: size {msg.width}x{msg.height} must be positive')
+    d = finite_array('camera_info.d', np.asarray(msg.d, dtype=np.float64), (None,))
+    return k, d, int(msg.width), int(msg.height)

@@ -1,0 +1,63 @@
+"""Topic and service names of the graph (relative, so a namespace can hold several arms)."""
+
+OBJECTS: tuple[str, ...] = ('target', 'hand', 'wrist')
+WORLD_FRAME = 'world'
+
+JOINT_STATES = 'joint_states'
+PRESSURE_COMMAND = 'pressure_command'
+MOTOR_COMMAND = 'motor_command'
+JOINT_COMMAND = 'joint_command'
+CLOCK = 'clock'
+DIAGNOSTICS = 'diagnostics'
+SIM_SET_TARGET = 'sim/set_target'
+
+# Services (std_srvs). Each node owns the ones under its name.
+SIM_RESET = 'sim/reset'                                # Trigger: reset the arm (and target)
+SIM_RANDOM_TARGET = 'sim/random_target'                # Trigger: target to a random reachable point
+SOFM_SET_BABBLE = 'sofm_controller/set_babble'         # SetBool: true = babble, false = reach
+SOFM_SAVE = 'sofm_controller/save'                     # Trigger: save the map to its `map_file`
+SOFM_LOAD = 'sofm_controller/load'                     # Trigger: load the map from its `map_file`
+CEREBELLAR_ENABLE = 'cerebellar_corrector/enable'      # SetBool: cerebellar stage on / off
+
+
+def _check_name(kind: str, value: str, allowed: tuple[str, ...] | None = None) -> str:
+    if not value or not value.replace('_', '').isalnum():
+        raise ValueError(f'{kind} name {value!r} must be a non-empty identifier')
+    if allowed is not None and value not in allowed:
+        raise ValueError(f'{kind} {value!r} is not one of {allowed}')
+    return value
+
+
+def image_raw(cam: str) -> str:
+    return f'camera/{_check_name("camera", cam)}/image_raw'
+
+
+def camera_info(cam: str) -> str:
+    return f'camera/{_check_name("camera", cam)}/camera_info'
+
+
+def camera_pose(cam: str) -> str:
+    return f'camera/{_check_name("camera", cam)}/pose'
+
+
+def annotated_image(cam: str) -> str:
+    return f'camera/{_check_name("camera", cam)}/annotated'
+
+
+def pixel_point(cam: str, obj: str) -> str:
+    """Pixel centroid of `obj` in camera `cam` (PointStamped, x=u, y=v)."""
+    return f'camera/{_check_name("camera", cam)}/{_check_name("object", obj, OBJECTS)}_px'
+
+
+def visual_point(obj: str) -> str:
+    """World position of `obj` triangulated from calibrated cameras."""
+    return f'visual/{_check_name("object", obj, OBJECTS)}'
+
+
+def sim_point(obj: str) -> str:
+    """Simulator ground truth of `obj` in `world`: for scoring only."""
+    return f'sim/{_check_name("object", obj, OBJECTS)}'
+
+
+def optical_frame(cam: str) -> str:
+    return f'{_check_name("camera", cam)}_optical'

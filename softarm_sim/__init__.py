@@ -1,0 +1,1 @@
+"""softarm_sim: MuJoCo models of the paper's arms, muscles, cameras, drive emulator, sim node."""

@@ -1,0 +1,25 @@
+"""Shared fixtures: `ros_graph` starts real processes in an isolated ROS domain."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+os.environ.setdefault('MUJOCO_GL', 'egl')
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+from ros_graph import RosGraph  # noqa: E402
+
+
+@pytest.fixture
+def ros_graph(tmp_path: Path):
+    """A RosGraph for one test; every process it started is stopped at teardown."""
+    graph = RosGraph(tmp_path / 'logs')
+    try:
+        yield graph
+    finally:
+        graph.close()

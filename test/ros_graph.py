@@ -1,0 +1,107 @@
+"""Real processes over real DDS, for integration tests.
+
+`RosGraph` starts executables (node console scripts, `softarm ...`) as separate processes in
+their own process groups, all in one isolated ROS_DOMAIN_ID, with a `GraphProbe` joined to
+the same domain for the test to watch and poke the graph. `close()` (called by the fixture
+whatever the test did) stops every process it started: SIGINT, then SIGKILL after a grace
+period, and reports the log of any that had to be killed.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+from softarm_control.graph_probe_node import GraphProbe, GraphTimeout
+
+# Domains 1..100; start from the pid so that two suites on one machine rarely collide.
+_DOMAINS = itertools.count(os.getpid() % 50)
+
+
+def next_domain_id() -> int:
+    return 1 + next(_DOMAINS) % 100
+
+
+class RosGraph:
+    """Processes of one test, in one ROS domain."""
+
+    def __init__(self, log_dir: Path, domain_id: int | None = None) -> None:
+        self.domain_id = next_domain_id() if domain_id is None else domain_id
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = {**os.environ, 'ROS_DOMAIN_ID': str(self.domain_id),
+                    'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+                    'MUJOCO_GL': os.environ.get('MUJOCO_GL', 'egl'),
+                    'PYTHONUNBUFFERED': '1'}
+        self.procs: dict[str, subprocess.Popen] = {}
+        self._probe: GraphProbe | None = None
+
+    @property
+    def probe(self) -> GraphProbe:
+        if self._probe is None:
+            self._probe = GraphProbe(self.domain_id)
+        return self._probe
+
+    def start(self, *cmd: str, name: str | None = None,
+              env: dict[str, str] | None = None) -> subprocess.Popen:
+        """Start `cmd` (its own process group), stdout+stderr to `<log_dir>/<name>.log`."""
+        name = name or Path(cmd[0]).name
+        if name in self.procs:
+            raise ValueError(f'a process named {name!r} is already running')
+        log = open(self.log_dir / f'{name}.log', 'wb')  # noqa: SIM115 - closed by the child
+        proc = subprocess.Popen(list(cmd), stdout=log, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, env={**self.env, **(env or {})},
+                                start_new_session=True)
+        log.close()
+        self.procs[name] = proc
+        return proc
+
+    def log(self, name: str) -> str:
+        path = self.log_dir / f'{name}.log'
+        return path.read_text(errors='replace') if path.exists() else ''
+
+    def logs(self) -> str:
+        return '\n'.join(f'--- {n} ---\n{self.log(n)[-3000:]}' for n in self.procs)
+
+    def wait_for_topics(self, topics, timeout: float = 30.0) -> None:
+        """Like GraphProbe.wait_for_topics, but fails early (with logs) if a process died."""
+        deadline = time.monotonic() + timeout
+        while True:
+            self.assert_alive()
+            try:
+                self.probe.wait_for_topics(topics, timeout=min(1.0, max(0.0, deadline - time.monotonic())))
+                return
+            except GraphTimeout as exc:
+                if time.monotonic() > deadline:
+                    raise GraphTimeout(f'{exc}\n{self.logs()}') from None
+
+    def assert_alive(self) -> None:
+        dead = {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
+        if dead:
+            raise AssertionError(f'process(es) exited early: {dead}\n{self.logs()}')
+
+    def stop(self, name: str, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
+        """Send `sig` to the process group of `name`, wait; SIGKILL after `timeout`."""
+        proc = self.procs.pop(name)
+        if proc.poll() is None:
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                pass
+            try:
+                proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout=5)
+        return proc.returncode
+
+    def close(self) -> None:
+        for name in list(self.procs):
+            self.stop(name)
+        if self._probe is not None:
+            self._probe.close()
+            self._probe = None

@@ -1,0 +1,232 @@
+"""Round trips and validation of the contract's conversions, and their CDR wire form."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.typesys import Stores, get_typestore
+
+from softarm_msgs import convert as cv
+from softarm_msgs import names
+from softarm_msgs.errors import MessageError
+
+NAMES = ('shoulder', 'elbow', 'wrist')
+TYPESTORE = get_typestore(Stores.ROS2_KILTED)
+finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
+
+
+def cdr_roundtrip(msg, type_name):
+    """rclpy's CDR bytes decode with rosbags, and rosbags' bytes decode with rclpy to `msg`.
+
+    Fast-CDR may end a sample with up to 7 bytes of final alignment padding (not always
+    zero; eProsima/Fast-CDR#299) that rosbags' strict size check refuses, so the rclpy bytes
+    are read with that padding cut, and nothing else.
+    """
+    raw = bytes(serialize_message(msg))
+    for cut in range(8):
+        try:
+            decoded = TYPESTORE.deserialize_cdr(raw[:len(raw) - cut], type_name)
+            break
+        except Exception:  # noqa: BLE001 - SerdeError for a wrong size; try less padding
+            continue
+    else:
+        raise AssertionError(f'rosbags cannot decode rclpy CDR of {type_name}')
+    ours = bytes(TYPESTORE.serialize_cdr(decoded, type_name))
+    assert deserialize_message(ours, type(msg)) == msg
+    return decoded
+
+
+# --- joint states -------------------------------------------------------------------------
+
+@given(arrays(np.float64, 3, elements=finite), arrays(np.float64, 3, elements=finite),
+       st.integers(0, 2**40))
+def test_joint_state_round_trip(pos, vel, stamp):
+    msg = cv.joint_state_to_msg(NAMES, pos, vel, stamp)
+    p, v = cv.joint_state_from_msg(msg, NAMES)
+    np.testing.assert_array_equal(p, pos)
+    np.testing.assert_array_equal(v, vel)
+    assert cv.stamp_to_ns(msg.header.stamp) == stamp
+
+
+def test_joint_state_reorders_by_name_and_cdr():
+    msg = cv.joint_state_to_msg(('wrist', 'shoulder', 'elbow'), [3.0, 1.0, 2.0], [0, 0, 0], 5)
+    p, _ = cv.joint_state_from_msg(msg, NAMES)
+    np.testing.assert_array_equal(p, [1.0, 2.0, 3.0])
+    decoded = cdr_roundtrip(msg, 'sensor_msgs/msg/JointState')
+    assert list(decoded.name) == ['wrist', 'shoulder', 'elbow']
+    np.testing.assert_array_equal(decoded.position, [3.0, 1.0, 2.0])
+
+
+@pytest.mark.parametrize('mutate, field', [
+    (lambda m: m.name.__setitem__(0, 'knee'), 'unknown joint'),
+    (lambda m: setattr(m, 'name', ['shoulder', 'elbow']), 'missing joint'),
+    (lambda m: setattr(m, 'position', [0.0, float('nan'), 0.0]), 'position'),
+    (lambda m: setattr(m, 'velocity', [0.0, 0.0]), 'velocity'),
+])
+def test_joint_state_errors_name_the_field(mutate, field):
+    msg = cv.joint_state_to_msg(NAMES, [0, 0, 0], [0, 0, 0], 0)
+    mutate(msg)
+    with pytest.raises(MessageError, match=field):
+        cv.joint_state_from_msg(msg, NAMES)
+
+
+def test_joint_state_without_velocity_is_zero_velocity():
+    msg = cv.joint_state_to_msg(NAMES, [1, 2, 3], [0, 0, 0], 0)
+    msg.velocity = []
+    _, v = cv.joint_state_from_msg(msg, NAMES)
+    np.testing.assert_array_equal(v, 0)
+
+
+# --- pressures and motor vectors --------------------------------------------------------------
+
+@given(arrays(np.float64, (5, 2), elements=st.floats(0, 600)))
+def test_pressure_round_trip(p):
+    msg = cv.pressures_to_msg(p)
+    assert [d.label for d in msg.layout.dim] == ['joint', 'chamber']
+    np.testing.assert_array_equal(cv.pressures_from_msg(msg, 5), p)
+
+
+def test_pressure_cdr_keeps_layout():
+    msg = cv.pressures_to_msg(np.arange(10.0).reshape(5, 2))
+    decoded = cdr_roundtrip(msg, 'std_msgs/msg/Float64MultiArray')
+    assert [(d.label, d.size, d.stride) for d in decoded.layout.dim] == [('joint', 5, 10), ('chamber', 2, 2)]
+    back = deserialize_message(serialize_message(msg), type(msg))
+    np.testing.assert_array_equal(cv.pressures_from_msg(back, 5), np.arange(10.0).reshape(5, 2))
+
+
+def test_pressure_errors():
+    msg = cv.pressures_to_msg(np.zeros((5, 2)))
+    with pytest.raises(MessageError, match='sizes 5x2, expected 4x2'):
+        cv.pressures_from_msg(msg, 4)
+    msg.layout.dim[0].label = 'dof'
+    with pytest.raises(MessageError, match='labels'):
+        cv.pressures_from_msg(msg, 5)
+    msg = cv.pressures_to_msg(np.zeros((5, 2)))
+    msg.data = msg.data[:-1]
+    with pytest.raises(MessageError, match='pressure_command.data: expected shape 10'):
+        cv.pressures_from_msg(msg, 5)
+    with pytest.raises(MessageError, match='NaN'):
+        cv.pressures_to_msg(np.array([[np.nan, 0.0]]))
+    with pytest.raises(MessageError, match='expected shape Nx2'):
+        cv.pressures_to_msg(np.zeros((5, 3)))
+
+
+@given(arrays(np.float64, st.integers(1, 8), elements=st.floats(0, 1)))
+def test_motor_round_trip(v):
+    msg = cv.motor_to_msg(v)
+    np.testing.assert_array_equal(cv.motor_from_msg(msg, v.size), v)
+
+
+def test_motor_errors():
+    with pytest.raises(MessageError, match=r'motor_command.data\[1\] = 1.5 is outside'):
+        cv.motor_to_msg([0.5, 1.5])
+    msg = cv.motor_to_msg([0.5, 0.5, 0.5])
+    with pytest.raises(MessageError, match=r"expected \[\('motor', 4\)\]"):
+        cv.motor_from_msg(msg, 4)
+    with pytest.raises(MessageError, match='joint_command'):
+        cv.motor_from_msg(msg, 2, field='joint_command')
+    msg.data = [0.5, float('inf'), 0.5]
+    with pytest.raises(MessageError, match='inf'):
+        cv.motor_from_msg(msg, 3)
+
+
+@given(arrays(np.float64, 5, elements=st.floats(0, 1)), st.floats(10, 600))
+def test_motor_pressure_mapping_inverts_below_saturation(v, stiffness):
+    p = cv.motor_to_pressures(v, stiffness, max_kpa=600)
+    np.testing.assert_allclose(p.sum(axis=1), stiffness)
+    np.testing.assert_allclose(cv.pressures_to_motor(p), v, atol=1e-12)
+
+
+def test_motor_to_pressures_rejects_bad_stiffness():
+    with pytest.raises(MessageError, match='stiffness_kpa'):
+        cv.motor_to_pressures([0.5], -1.0, max_kpa=600)
+
+
+# --- points, poses, clock -----------------------------------------------------------------
+
+def test_points():
+    msg = cv.point_to_msg([12.25, 7.5], 42, 'cam0_optical')
+    assert msg.point.z == 0.0
+    uv, stamp = cv.pixel_from_msg(msg)
+    np.testing.assert_array_equal(uv, [12.25, 7.5])
+    assert stamp == 42
+    xyz, _ = cv.point_from_msg(cv.point_to_msg([1, 2, 3], 0, names.WORLD_FRAME))
+    np.testing.assert_array_equal(xyz, [1, 2, 3])
+    cdr_roundtrip(msg, 'geometry_msgs/msg/PointStamped')
+    with pytest.raises(MessageError, match='point'):
+        cv.point_to_msg([1, 2, 3, 4], 0, 'world')
+
+
+@settings(max_examples=50)
+@given(arrays(np.float64, 3, elements=st.floats(-np.pi, np.pi)))
+def test_pose_round_trip(angles):
+    a, b, c = angles
+    rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    ry = np.array([[np.cos(b), 0, np.sin(b)], [0, 1, 0], [-np.sin(b), 0, np.cos(b)]])
+    rz = np.array([[np.cos(c), -np.sin(c), 0], [np.sin(c), np.cos(c), 0], [0, 0, 1]])
+    rot = rz @ ry @ rx
+    pos, back = cv.pose_from_msg(cv.pose_to_msg([0.1, -0.2, 1.5], rot, 0))
+    np.testing.assert_allclose(back, rot, atol=1e-9)
+    np.testing.assert_allclose(pos, [0.1, -0.2, 1.5])
+
+
+def test_pose_rejects_non_rotation():
+    with pytest.raises(MessageError, match='rotation'):
+        cv.pose_to_msg([0, 0, 0], np.diag([1.0, 1.0, -1.0]), 0)
+
+
+def test_clock_and_stamps():
+    msg = cv.clock_msg(3_000_000_123)
+    assert (msg.clock.sec, msg.clock.nanosec) == (3, 123)
+    decoded = cdr_roundtrip(msg, 'rosgraph_msgs/msg/Clock')
+    assert decoded.clock.nanosec == 123
+    with pytest.raises(MessageError, match='negative'):
+        cv.ns_to_stamp(-1)
+
+
+# --- images and calibration -----------------------------------------------------------------
+
+def test_image_round_trip_and_bgr():
+    rgb = np.random.default_rng(0).integers(0, 255, (4, 6, 3), dtype=np.uint8)
+    msg = cv.image_to_msg(rgb, 7, 'cam0_optical')
+    np.testing.assert_array_equal(cv.image_from_msg(msg), rgb)
+    msg.encoding = 'bgr8'
+    np.testing.assert_array_equal(cv.image_from_msg(msg), rgb[:, :, ::-1])
+    decoded = cdr_roundtrip(msg, 'sensor_msgs/msg/Image')
+    assert decoded.width == 6 and decoded.step == 18
+
+
+@pytest.mark.parametrize('mutate, field', [
+    (lambda m: setattr(m, 'encoding', 'mono16'), 'encoding'),
+    (lambda m: setattr(m, 'height', 0), 'empty'),
+    (lambda m: setattr(m, 'step', 5), 'step'),
+    (lambda m: setattr(m, 'data', bytes(10)), 'image.data'),
+])
+def test_bad_images(mutate, field):
+    msg = cv.image_to_msg(np.zeros((4, 6, 3), np.uint8), 0, 'c')
+    mutate(msg)
+    with pytest.raises(MessageError, match=field):
+        cv.image_from_msg(msg)
+
+
+def test_camera_info():
+    k = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    msg = cv.camera_info_to_msg(k, 640, 480, 0, 'cam0_optical')
+    kk, d, w, h = cv.camera_info_from_msg(msg)
+    np.testing.assert_array_equal(kk, k)
+    assert (w, h, d.size) == (640, 480, 5)
+    cdr_roundtrip(msg, 'sensor_msgs/msg/CameraInfo')
+    msg.k = np.zeros(9)
+    with pytest.raises(MessageError, match='uncalibrated'):
+        cv.camera_info_from_msg(msg)
+
+
+def test_topic_names():
+    assert names.pixel_point('left', 'hand') == 'camera/left/hand_px'
+    assert names.visual_point('target') == 'visual/target'
+    with pytest.raises(ValueError, match='object'):
+        names.pixel_point('left', 'elbow')
+    with pytest.raises(ValueError, match='camera'):
+        names.image_raw('a/b')

@@ -7,12 +7,18 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 os.environ.setdefault('MUJOCO_GL', 'egl')
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 from ros_graph import RosGraph  # noqa: E402
+
+# Two noisy cores: per-example deadlines would make property tests flaky, not stricter.
+settings.register_profile('softarm', deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile('softarm')
 
 
 @pytest.fixture

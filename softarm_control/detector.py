@@ -1,0 +1,327 @@
+"""Colored (or ArUco) markers in an rgb8 frame -> sub-pixel image points (pure OpenCV).
+
+Pixel coordinates follow the contract (`softarm_sim.cameras`): (u, v) = (column, row) with
+(0, 0) the centre of the top-left pixel.
+
+Color markers, per object, in two passes so that a 640x480 frame costs a few ms:
+1. Candidates: HSV threshold of a frame subsampled by `downscale` (nearest pixel, so the
+   colors stay pure), connected components, coarse area limits.
+2. Refinement on the full-resolution region of each candidate: HSV threshold, the outer
+   contour filled (a ring target or a specular hole becomes a solid silhouette), then
+   area, roundness and image-border checks. The centroid is the first moment of a soft
+   silhouette: weight 1 inside the eroded silhouette, and on the one-pixel band around its
+   edge the pixel's coverage estimated from its chroma (max - min channel), which is linear
+   in the covered fraction when the marker is blended with a grey background (antialiasing).
+   That makes the centroid sub-pixel; the binary silhouette alone would be quantized.
+
+Which blob is the object when several pass (the rule): the one with the largest
+area x roundness. Markers are the largest round blobs of their color by design; smaller or
+less round look-alikes lose. The confidence (0, 1] is roundness x the winner's share of the
+accepted area, so an ambiguous scene reports a low confidence instead of a guess that
+looks certain. A blob that touches the image border is cut off (its centroid would be
+biased): not visible. Nothing is remembered between frames, so nothing can be stale.
+
+ArUco markers (real rigs): an object given a marker id is found with `cv2.aruco.ArucoDetector`
+instead of by color; its point is the intersection of the marker's diagonals (the projective
+image of the marker's centre).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from softarm_control.config import ConfigError
+from softarm_msgs.names import OBJECTS
+
+HUE_MAX = 180  # OpenCV 8-bit hue is 0..179
+
+
+@dataclass
+class ColorRange:
+    """An HSV box in OpenCV units (h 0..179, s and v 0..255). h_min > h_max wraps through 0."""
+
+    h_min: int = 0
+    h_max: int = 10
+    s_min: int = 100
+    s_max: int = 255
+    v_min: int = 60
+    v_max: int = 255
+
+    def validate(self) -> None:
+        for name in ('h_min', 'h_max'):
+            if not 0 <= getattr(self, name) < HUE_MAX:
+                raise ConfigError(f'{name}: {getattr(self, name)} must be in 0..{HUE_MAX - 1}')
+        for lo, hi in (('s_min', 's_max'), ('v_min', 'v_max')):
+            a, b = getattr(self, lo), getattr(self, hi)
+            if not 0 <= a <= b <= 255:
+                raise ConfigError(f'{lo}, {hi}: {a}, {b} must satisfy 0 <= {lo} <= {hi} <= 255')
+
+    def boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """One or two (lower, upper) uint8 HSV bounds for cv2.inRange."""
+        ranges = [(self.h_min, self.h_max)] if self.h_min <= self.h_max \
+            else [(self.h_min, HUE_MAX - 1), (0, self.h_max)]
+        return [(np.array([h0, self.s_min, self.v_min], np.uint8),
+                 np.array([h1, self.s_max, self.v_max], np.uint8)) for h0, h1 in ranges]
+
+
+def _red() -> ColorRange:
+    return ColorRange(h_min=170, h_max=10)
+
+
+def _green() -> ColorRange:
+    return ColorRange(h_min=45, h_max=75)
+
+
+def _blue() -> ColorRange:
+    return ColorRange(h_min=105, h_max=135)
+
+
+@dataclass
+class ArucoConfig:
+    """ArUco markers instead of colors, per object (id -1 = find that object by color)."""
+
+    dictionary: str = 'DICT_4X4_50'
+    target_id: int = -1
+    hand_id: int = -1
+    wrist_id: int = -1
+
+    def ids(self) -> dict[str, int]:
+        return {obj: getattr(self, f'{obj}_id') for obj in OBJECTS if getattr(self, f'{obj}_id') >= 0}
+
+    def validate(self) -> None:
+        if self.ids() and not hasattr(cv2.aruco, self.dictionary):
+            raise ConfigError(f'aruco.dictionary: {self.dictionary!r} is not a cv2.aruco '
+                              'predefined dictionary (e.g. DICT_4X4_50)')
+        ids = list(self.ids().values())
+        if len(set(ids)) != len(ids):
+            raise ConfigError(f'aruco: marker ids {self.ids()} must be distinct')
+
+
+@dataclass
+class DetectorConfig:
+    """Defaults match the simulator's markers: target red, hand green, wrist blue."""
+
+    target: ColorRange = field(default_factory=_red)
+    hand: ColorRange = field(default_factory=_green)
+    wrist: ColorRange = field(default_factory=_blue)
+    min_area_px: float = 12.0       # silhouette area limits at full resolution
+    max_area_px: float = 40000.0
+    min_roundness: float = 0.55     # area / area of the minimum enclosing circle (disc = 1)
+    downscale: int = 2              # candidate search on every n-th pixel
+    max_candidates: int = 6         # per object, largest first
+    aruco: ArucoConfig = field(default_factory=ArucoConfig)
+
+    def validate(self) -> None:
+        if not 0 < self.min_area_px < self.max_area_px:
+            raise ConfigError(f'min_area_px, max_area_px: {self.min_area_px}, {self.max_area_px} '
+                              'must satisfy 0 < min < max')
+        if not 0.0 <= self.min_roundness <= 1.0:
+            raise ConfigError(f'min_roundness: {self.min_roundness} must be in [0, 1]')
+        if not 1 <= self.downscale <= 8:
+            raise ConfigError(f'downscale: {self.downscale} must be in 1..8')
+        if self.max_candidates < 1:
+            raise ConfigError(f'max_candidates: {self.max_candidates} must be >= 1')
+        for obj in OBJECTS:
+            getattr(self, obj).validate()
+        self.aruco.validate()
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One object found in one frame."""
+
+    uv: np.ndarray      # (2,) sub-pixel (u, v)
+    area: float         # px^2 (soft silhouette)
+    radius: float       # px, of the minimum enclosing circle
+    confidence: float   # (0, 1]
+    roundness: float    # area / enclosing-circle area
+
+
+class FrameError(ValueError):
+    """The frame is not an (H, W, 3) uint8 image."""
+
+
+def check_frame(rgb: np.ndarray) -> np.ndarray:
+    """rgb as a contiguous (H, W, 3) uint8 array, or FrameError saying what is wrong."""
+    arr = np.asarray(rgb)
+    if arr.dtype != np.uint8 or arr.ndim != 3 or arr.shape[2] != 3:
+        raise FrameError(f'frame: expected HxWx3 uint8, got shape {arr.shape} {arr.dtype}')
+    if arr.shape[0] < 8 or arr.shape[1] < 8:
+        raise FrameError(f'frame: {arr.shape[1]}x{arr.shape[0]} is too small (>= 8x8)')
+    return np.ascontiguousarray(arr)
+
+
+def _in_range(hsv: np.ndarray, color: ColorRange) -> np.ndarray:
+    boxes = color.boxes()
+    mask = cv2.inRange(hsv, *boxes[0])
+    for lo, hi in boxes[1:]:
+        mask |= cv2.inRange(hsv, lo, hi)
+    return mask
+
+
+_KERNEL = np.ones((3, 3), np.uint8)
+
+
+class MarkerDetector:
+    """Finds the configured objects in rgb8 frames; stateless between frames."""
+
+    def __init__(self, config: DetectorConfig | None = None) -> None:
+        self.config = config or DetectorConfig()
+        self.config.validate()
+        self._aruco_ids = self.config.aruco.ids()
+        self._aruco = None
+        if self._aruco_ids:
+            dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.config.aruco.dictionary))
+            self._aruco = cv2.aruco.ArucoDetector(dictionary, cv2.aruco.DetectorParameters())
+
+    def detect(self, rgb: np.ndarray, objects: tuple[str, ...] = OBJECTS) -> dict[str, Detection | None]:
+        """rgb (H, W, 3) uint8 -> {object: Detection or None (not visible)}."""
+        frame = check_frame(rgb)
+        out: dict[str, Detection | None] = {}
+        color_objects = [o for o in objects if o not in self._aruco_ids]
+        if color_objects:
+            s = self.config.downscale
+            small = frame if s == 1 else np.ascontiguousarray(frame[::s, ::s])
+            hsv_small = cv2.cvtColor(small, cv2.COLOR_RGB2HSV)
+            for obj in color_objects:
+                out[obj] = self._detect_color(frame, hsv_small, getattr(self.config, obj))
+        if len(color_objects) < len(objects):
+            out.update(self._detect_aruco(frame, [o for o in objects if o in self._aruco_ids]))
+        return {o: out[o] for o in objects}
+
+    # --- color markers -----------------------------------------------------------------------
+
+    def _detect_color(self, frame: np.ndarray, hsv_small: np.ndarray,
+                      color: ColorRange) -> Detection | None:
+        cfg = self.config
+        s = cfg.downscale
+        n, _labels, stats, _ = cv2.connectedComponentsWithStats(_in_range(hsv_small, color), connectivity=8)
+        if n <= 1:
+            return None
+        stats = stats[1:]
+        area_full = stats[:, cv2.CC_STAT_AREA] * (s * s)
+        # Coarse limits only: subsampling can halve or double a small blob's area.
+        keep = (area_full >= 0.25 * cfg.min_area_px) & (area_full <= 4.0 * cfg.max_area_px)
+        stats = stats[keep]
+        if len(stats) == 0:
+            return None
+        stats = stats[np.argsort(-stats[:, cv2.CC_STAT_AREA])][:cfg.max_candidates]
+        h, w = frame.shape[:2]
+        found = [d for d in (self._refine(frame, color, st, s, w, h) for st in stats) if d is not None]
+        if not found:
+            return None
+        scores = np.array([d.area * d.roundness for d in found])
+        best = found[int(np.argmax(scores))]
+        share = best.area / sum(d.area for d in found)
+        return Detection(best.uv, best.area, best.radius, best.roundness * share, best.roundness)
+
+    def _refine(self, frame: np.ndarray, color: ColorRange, st: np.ndarray, s: int,
+                w: int, h: int) -> Detection | None:
+        cfg = self.config
+        margin = s + 2  # the subsampled box can miss up to s-1 pixels, plus the soft band
+        x0 = max(0, int(st[cv2.CC_STAT_LEFT]) * s - margin)
+        y0 = max(0, int(st[cv2.CC_STAT_TOP]) * s - margin)
+        x1 = min(w, (int(st[cv2.CC_STAT_LEFT]) + int(st[cv2.CC_STAT_WIDTH])) * s + margin)
+        y1 = min(h, (int(st[cv2.CC_STAT_TOP]) + int(st[cv2.CC_STAT_HEIGHT])) * s + margin)
+        roi = frame[y0:y1, x0:x1]
+        mask = _in_range(cv2.cvtColor(roi, cv2.COLOR_RGB2HSV), color)
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not contours:
+            return None
+        contour = max(contours, key=cv2.contourArea)
+        pts = contour.reshape(-1, 2)
+        # Cut off by the image border (or by the ROI edge, i.e. larger than we looked at).
+        if (pts[:, 0].min() + x0 <= 0 or pts[:, 1].min() + y0 <= 0
+                or pts[:, 0].max() + x0 >= w - 1 or pts[:, 1].max() + y0 >= h - 1
+                or pts[:, 0].min() == 0 and x0 > 0 or pts[:, 1].min() == 0 and y0 > 0
+                or pts[:, 0].max() == x1 - x0 - 1 and x1 < w or pts[:, 1].max() == y1 - y0 - 1 and y1 < h):
+            return None
+        filled = np.zeros_like(mask)
+        cv2.drawContours(filled, [contour], -1, 255, thickness=cv2.FILLED)
+        binary_area = float(cv2.countNonZero(filled))
+        if not cfg.min_area_px <= binary_area <= cfg.max_area_px:
+            return None
+        _, r = cv2.minEnclosingCircle(contour)
+        # The contour runs through boundary pixel centres: the silhouette reaches 0.5 px further.
+        roundness = min(1.0, binary_area / (np.pi * (r + 0.5) ** 2))
+        if roundness < cfg.min_roundness:
+            return None
+        weights = self._soft_weights(roi, filled, mask)
+        total = float(weights.sum())
+        if total <= 0:
+            return None
+        ys, xs = np.indices(weights.shape, dtype=np.float64)
+        u = float((weights * xs).sum() / total) + x0
+        v = float((weights * ys).sum() / total) + y0
+        return Detection(np.array([u, v]), total, float(r + 0.5), roundness, roundness)
+
+    @staticmethod
+    def _soft_weights(roi: np.ndarray, filled: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        """(h, w) float weights: 1 inside, chroma-estimated coverage on the edge band."""
+        inner = cv2.erode(filled, _KERNEL)
+        band = cv2.dilate(filled, _KERNEL) > inner
+        rgb = roi.astype(np.int16)
+        chroma = (rgb.max(axis=2) - rgb.min(axis=2)).astype(np.float64)
+        ref_pixels = chroma[(inner > 0) & (mask > 0)]
+        if ref_pixels.size == 0:
+            ref_pixels = chroma[mask > 0]
+        ref = float(np.median(ref_pixels)) if ref_pixels.size else 0.0
+        weights = (inner > 0).astype(np.float64)
+        if ref > 0:
+            # Band pixels count by coverage; only those whose hue could be a blend of the
+            # marker (inside the color's mask, or below its saturation threshold) -- a
+            # neighbour of another color must not pull the centroid.
+            hue_ok = _hue_matches(roi, mask)
+            cover = np.clip(chroma / ref, 0.0, 1.0)
+            weights[band] = np.where(hue_ok[band], cover[band], 0.0)
+        return weights
+
+    # --- ArUco markers -----------------------------------------------------------------------
+
+    def _detect_aruco(self, frame: np.ndarray, objects: list[str]) -> dict[str, Detection | None]:
+        gray = cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY)
+        corners, ids, _ = self._aruco.detectMarkers(gray)
+        by_id: dict[int, list[np.ndarray]] = {}
+        for c, i in zip(corners, [] if ids is None else ids.ravel()):
+            by_id.setdefault(int(i), []).append(c.reshape(4, 2).astype(np.float64))
+        out: dict[str, Detection | None] = {}
+        for obj in objects:
+            quads = by_id.get(self._aruco_ids[obj], [])
+            if not quads:
+                out[obj] = None
+                continue
+            areas = [abs(cv2.contourArea(q.astype(np.float32))) for q in quads]
+            best = int(np.argmax(areas))
+            q = quads[best]
+            uv = _diagonal_intersection(q)
+            r = float(np.max(np.linalg.norm(q - uv, axis=1)))
+            out[obj] = Detection(uv, areas[best], r, areas[best] / sum(areas), 1.0)
+        return out
+
+
+def _hue_matches(roi: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(h, w) bool: the pixel is in the color's mask, or its dominant channel is the marker's.
+
+    A marker blended with grey keeps its dominant channel (the hue moves little) while its
+    saturation drops below the mask's threshold; such pixels are edge coverage.
+    """
+    dominant = roi.argmax(axis=2)
+    sel = mask > 0
+    if not sel.any():
+        return sel
+    marker_channel = np.bincount(dominant[sel], minlength=3).argmax()
+    return sel | (dominant == marker_channel)
+
+
+def _diagonal_intersection(q: np.ndarray) -> np.ndarray:
+    """q: (4, 2) corners in order -> (2,) intersection of the diagonals 0-2 and 1-3."""
+    d1, d2 = q[2] - q[0], q[3] - q[1]
+    a = np.array([d1, -d2]).T
+    try:
+        t = np.linalg.solve(a, q[1] - q[0])[0]
+    except np.linalg.LinAlgError:
+        return q.mean(axis=0)
+    return q[0] + t * d1

@@ -1,0 +1,313 @@
+# Process supervision shared by the launch scripts (sourced, not run).
+#
+# A script calls, in order:
+#   sa_setup                      set-up (idempotent) and the environment (scripts/env.sh)
+#   sa_parse_common ARGS...       --network, --run-dir DIR, --params FILE, --timeout S, --grace S
+#   sa_begin NAME                 run dir, ROS domain, traps; NAME prefixes the messages
+#   sa_start NAME CMD...          one process in its own session, log in $SA_RUN_DIR/NAME.log
+#   sa_wait_topics NAME TOPIC...  until NAME's topics have publishers (fails if NAME dies)
+#   sa_supervise [MAIN]           until Ctrl-C, a process dying, or MAIN finishing
+# and every process started is stopped on exit whatever happened: SIGINT to its process group
+# (by pid), SIGKILL for those still alive after the grace period.
+#
+# Why each process gets `setsid env --default-signal=INT`: a non-interactive bash starts
+# background jobs with SIGINT ignored, so a node would never see our SIGINT; and its own
+# session keeps a terminal's Ctrl-C from reaching the nodes behind our back, so the script
+# alone decides the order of shutdown.
+
+SA_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+SA_NAME="${SA_NAME:-launch}"
+SA_NAMES=()
+SA_PIDS=()
+SA_RC=()            # exit code per process, once known ('' while running)
+SA_INTERRUPTED=''
+SA_STOPPED=0
+SA_DOMAIN_LOCK=''
+SA_NETWORK=0
+SA_RUN_DIR=''
+SA_EXTRA_PARAMS=()
+SA_TIMEOUT="${SA_TIMEOUT:-60}"
+SA_GRACE="${SA_GRACE:-10}"
+SA_NAP_PID=''
+SA_REST=()          # arguments sa_parse_common did not consume
+
+sa_say() { printf '[%s] %s\n' "$SA_NAME" "$*" >&2; }
+sa_die() { sa_say "error: $*"; exit 2; }
+
+sa_setup() {
+  "$SA_ROOT/scripts/setup.sh" >&2
+  # shellcheck disable=SC1091
+  source "$SA_ROOT/scripts/env.sh"
+}
+
+# Options every launch script takes; the rest is left in SA_REST.
+sa_parse_common() {
+  SA_REST=()
+  while [ $# -gt 0 ]; do
+    case "$1" in
+      --network) SA_NETWORK=1 ;;
+      --run-dir) [ $# -ge 2 ] || sa_die "--run-dir needs a directory"; SA_RUN_DIR="$2"; shift ;;
+      --params) [ $# -ge 2 ] || sa_die "--params needs a parameter file"
+                [ -f "$2" ] || sa_die "--params: no such file: $2"
+                SA_EXTRA_PARAMS+=(--params-file "$(cd "$(dirname "$2")" && pwd)/$(basename "$2")"); shift ;;
+      --timeout) [ $# -ge 2 ] || sa_die "--timeout needs seconds"; SA_TIMEOUT="$2"; shift ;;
+      --grace) [ $# -ge 2 ] || sa_die "--grace needs seconds"; SA_GRACE="$2"; shift ;;
+      *) SA_REST+=("$1") ;;
+    esac
+    shift
+  done
+}
+
+# A ROS domain nobody else on this host uses: claimed with a lock directory (atomic mkdir)
+# that names our pid, so a lock left by a killed script is taken over.
+sa_pick_domain() {
+  if [ -n "${ROS_DOMAIN_ID:-}" ]; then
+    sa_say "ROS_DOMAIN_ID=$ROS_DOMAIN_ID (from the environment)"
+    return
+  fi
+  local base="${TMPDIR:-/tmp}/softarm-ros-domain" id try owner
+  for try in $(seq 1 200); do
+    id=$(( RANDOM % 100 + 1 ))
+    if mkdir "$base-$id" 2>/dev/null; then
+      echo $$ > "$base-$id/pid"
+      SA_DOMAIN_LOCK="$base-$id"
+      export ROS_DOMAIN_ID=$id
+      sa_say "ROS_DOMAIN_ID=$id (fresh)"
+      return
+    fi
+    owner="$(cat "$base-$id/pid" 2>/dev/null || true)"
+    if [ -n "$owner" ] && ! kill -0 "$owner" 2>/dev/null; then
+      rm -rf "$base-$id"   # stale: its script is gone; retry this id on a later draw
+    fi
+  done
+  sa_die "no free ROS domain id in 1..100 (locks under $base-*)"
+}
+
+sa_begin() {
+  SA_NAME="$1"
+  if [ -z "$SA_RUN_DIR" ]; then
+    SA_RUN_DIR="$SA_ROOT/runs/$(date -u +%Y%m%dT%H%M%SZ)"
+    [ -e "$SA_RUN_DIR" ] && SA_RUN_DIR="$SA_RUN_DIR-$$"
+  fi
+  mkdir -p "$SA_RUN_DIR"
+  SA_RUN_DIR="$(cd "$SA_RUN_DIR" && pwd)"
+  if [ "$SA_NETWORK" = 1 ]; then
+    export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET
+    sa_say "WARNING: --network: DDS discovery on the subnet; anyone on it can command the arm"
+  else
+    export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+  fi
+  trap 'SA_INTERRUPTED=INT' INT
+  trap 'SA_INTERRUPTED=TERM' TERM
+  trap 'sa_exit_cleanup' EXIT
+  sa_pick_domain
+  sa_say "logs in $SA_RUN_DIR"
+}
+
+sa_index() {  # index of process NAME in SA_NAMES, or nothing
+  local i
+  for i in "${!SA_NAMES[@]}"; do
+    [ "${SA_NAMES[$i]}" = "$1" ] && { echo "$i"; return 0; }
+  done
+  return 1
+}
+
+sa_start() {
+  local name="$1"; shift
+  sa_index "$name" >/dev/null && sa_die "process $name started twice"
+  local log="$SA_RUN_DIR/$name.log"
+  printf '+ %s\n' "$*" > "$log"
+  setsid env --default-signal=INT "$@" >>"$log" 2>&1 </dev/null &
+  SA_NAMES+=("$name")
+  SA_PIDS+=("$!")
+  SA_RC+=('')
+  sa_say "started $name (pid $!)"
+}
+
+sa_log_tail() {  # last lines of NAME's log, indented
+  local log="$SA_RUN_DIR/$1.log"
+  [ -f "$log" ] && tail -n "${2:-15}" "$log" | sed 's/^/    | /' >&2
+  return 0
+}
+
+sa_report_failure() {  # NAME WHAT
+  sa_say "FAILED: $1 $2; its log: $SA_RUN_DIR/$1.log"
+  sa_log_tail "$1"
+}
+
+# Reap process i if it has exited; prints nothing, sets SA_RC[i]. Returns 0 if it has.
+sa_reap() {
+  local i="$1" pid="${SA_PIDS[$1]}" state rc
+  [ -n "${SA_RC[$i]}" ] && return 0
+  state="$(awk '{print $3}' "/proc/$pid/stat" 2>/dev/null || echo gone)"
+  # Field 3 is the state after "(comm)"; comm has no spaces for our executables.
+  if [ "$state" = Z ] || [ "$state" = gone ]; then
+    rc=0; wait "$pid" 2>/dev/null || rc=$?
+    SA_RC[$i]="$rc"
+    return 0
+  fi
+  return 1
+}
+
+sa_wait_topics() {  # NAME TOPIC...
+  local name="$1"; shift
+  local i; i="$(sa_index "$name")" || sa_die "unknown process $name"
+  local rc=0
+  softarm wait-topics "$@" --timeout "$SA_TIMEOUT" --pid "${SA_PIDS[$i]}" --quiet \
+    2>>"$SA_RUN_DIR/wait-topics.log" || rc=$?
+  [ -n "$SA_INTERRUPTED" ] && return 130
+  case "$rc" in
+    0) sa_say "$name is up ($*)"; return 0 ;;
+    3) sa_reap "$i" || true
+       sa_report_failure "$name" "exited (code ${SA_RC[$i]:-?}) before its topics came up" ;;
+    *) sa_report_failure "$name" "did not publish $(tail -n 1 "$SA_RUN_DIR/wait-topics.log" \
+         | sed 's/.*for: //') within $SA_TIMEOUT s" ;;
+  esac
+  return 1
+}
+
+# Until a signal, a process dying, or MAIN (a process name) exiting. Returns the exit code
+# the script should end with: 0 if MAIN succeeded, MAIN's code if it failed, 1 if another
+# process died, 130/143 on SIGINT/SIGTERM.
+sa_supervise() {
+  local main="${1:-}" i rc
+  while :; do
+    if [ -n "$SA_INTERRUPTED" ]; then
+      sa_say "got SIG$SA_INTERRUPTED: stopping"
+      [ "$SA_INTERRUPTED" = INT ] && return 130
+      return 143
+    fi
+    for i in "${!SA_PIDS[@]}"; do
+      if sa_reap "$i"; then
+        rc="${SA_RC[$i]}"
+        if [ "${SA_NAMES[$i]}" = "$main" ]; then
+          [ "$rc" = 0 ] && return 0
+          sa_report_failure "$main" "exited with code $rc"
+          return "$rc"
+        fi
+        sa_report_failure "${SA_NAMES[$i]}" "exited with code $rc (pid ${SA_PIDS[$i]})"
+        return 1
+      fi
+    done
+    sa_nap
+  done
+}
+
+# Sleep up to 0.5 s, waking at once when a child exits or a trapped signal arrives (`wait -n`
+# on a background sleep); the status of a node reaped here is kept for sa_reap.
+sa_nap() {
+  local waited='' rc=0
+  sleep 0.5 &
+  SA_NAP_PID=$!
+  wait -n -p waited 2>/dev/null || rc=$?
+  [ -n "${waited:-}" ] && [ "$waited" != "$SA_NAP_PID" ] && sa_record_rc "$waited" "$rc"
+  return 0
+}
+
+sa_record_rc() {  # PID RC
+  local i
+  for i in "${!SA_PIDS[@]}"; do
+    [ "${SA_PIDS[$i]}" = "$1" ] && [ -z "${SA_RC[$i]}" ] && SA_RC[$i]="$2"
+  done
+  return 0
+}
+
+sa_stop_all() {
+  [ "$SA_STOPPED" = 1 ] && return 0
+  SA_STOPPED=1
+  local i pid deadline alive
+  # Stop in reverse order of start: controllers before the arm they command.
+  for (( i=${#SA_PIDS[@]}-1; i>=0; i-- )); do
+    sa_reap "$i" && continue
+    kill -INT -- "-${SA_PIDS[$i]}" 2>/dev/null || true
+  done
+  deadline=$(( SECONDS + SA_GRACE ))
+  while :; do
+    alive=()
+    for i in "${!SA_PIDS[@]}"; do
+      sa_reap "$i" || alive+=("$i")
+    done
+    [ ${#alive[@]} -eq 0 ] && break
+    if [ $SECONDS -ge $deadline ]; then
+      for i in "${alive[@]}"; do
+        sa_say "${SA_NAMES[$i]} (pid ${SA_PIDS[$i]}) ignored SIGINT for $SA_GRACE s: SIGKILL"
+        kill -KILL -- "-${SA_PIDS[$i]}" 2>/dev/null || true
+      done
+      for i in "${alive[@]}"; do
+        wait "${SA_PIDS[$i]}" 2>/dev/null || true
+        SA_RC[$i]=137
+      done
+      break
+    fi
+    sleep 0.1
+  done
+  [ ${#SA_PIDS[@]} -gt 0 ] && sa_say "stopped ${#SA_PIDS[@]} process(es); logs in $SA_RUN_DIR"
+  return 0
+}
+
+sa_exit_cleanup() {
+  local rc=$?
+  trap - INT TERM
+  [ -n "$SA_NAP_PID" ] && { kill "$SA_NAP_PID" 2>/dev/null || true; }
+  sa_stop_all
+  [ -n "$SA_DOMAIN_LOCK" ] && rm -rf "$SA_DOMAIN_LOCK"
+  exit "$rc"
+}
+
+# --- the graph -----------------------------------------------------------------------------
+
+# Topics a node must publish before it counts as up (patterns allowed, see wait-topics).
+sa_node_topics() {  # NODE ARM
+  case "$1" in
+    softarm_sim) echo "joint_states clock sim/hand sim/target" ;;
+    servo_bridge) echo "joint_states diagnostics" ;;
+    camera) echo "camera/*/image_raw" ;;
+    target_detector) echo "camera/*/hand_px camera/*/target_px" ;;
+    sofm_controller) echo "motor_command" ;;
+    cerebellar_corrector)
+      case "$2" in softarm|hardware) echo "pressure_command" ;; *) echo "joint_command" ;; esac ;;
+    *) echo "" ;;
+  esac
+}
+
+# Is the executable of NODE installed? (Pieces of the graph land one by one.)
+sa_have_node() {
+  local mod
+  command -v "$1" >/dev/null 2>&1 || return 1
+  mod="$(python - "$1" <<'EOF'
+import sys
+from importlib.metadata import entry_points
+for ep in entry_points(group='console_scripts'):
+    if ep.name == sys.argv[1]:
+        print(ep.value.split(':')[0])
+EOF
+)"
+  [ -n "$mod" ] && python -c "import importlib.util, sys; sys.exit(importlib.util.find_spec('$mod') is None)" 2>/dev/null
+}
+
+# Start NODE of ARM with the arm's parameter file; the simulator keeps wall time (it is the
+# clock), every other node follows sim time unless SA_SIM_TIME=0 (real hardware).
+sa_start_node() {  # NODE ARM [EXTRA ROS ARGS...]
+  local node="$1" arm="$2"; shift 2
+  local sim_time=true
+  [ "$node" = softarm_sim ] && sim_time=false
+  [ "${SA_SIM_TIME:-1}" = 0 ] && sim_time=false
+  sa_start "$node" "$node" --ros-args --params-file "$SA_ROOT/config/$arm.yaml" \
+    "${SA_EXTRA_PARAMS[@]}" -p "use_sim_time:=$sim_time" "$@"
+}
+
+# Start NODES of ARM one by one, each waited for before the next (later nodes subscribe to
+# earlier ones). Returns 1 (after reporting) if one fails to come up.
+sa_start_graph() {  # ARM NODE...
+  local arm="$1"; shift
+  local node topics
+  for node in "$@"; do
+    sa_start_node "$node" "$arm"
+  done
+  for node in "$@"; do
+    topics="$(sa_node_topics "$node" "$arm")"
+    [ -z "$topics" ] && continue
+    # shellcheck disable=SC2086
+    sa_wait_topics "$node" $topics || return 1
+  done
+}

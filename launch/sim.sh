@@ -1,0 +1,55 @@
+#!/usr/bin/env bash
+# The node graph on a simulated arm, each node its own process over real DDS.
+#
+#   launch/sim.sh [planar|limb3d|softarm] [--only NODE...] [--network] [--run-dir DIR]
+#                 [--params FILE] [--timeout S] [--grace S]
+#
+# Starts softarm_sim, target_detector, sofm_controller and cerebellar_corrector with
+# config/<arm>.yaml (the others with use_sim_time), logs under runs/<timestamp>/, a fresh
+# ROS_DOMAIN_ID unless one is set, DDS discovery on this host unless --network. Waits until
+# each node's topics are up, then runs until Ctrl-C or until a node dies; either way it stops
+# every process it started and says which one failed and where its log is.
+#   --only NODE...  start a subset (for a graph spread over several hosts)
+#   --params FILE   an extra parameter file applied after the arm's (e.g. smaller sizes)
+#   --timeout S     how long a node may take to bring its topics up (default 60)
+#   --grace S       SIGINT-to-SIGKILL grace period when stopping (default 10)
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
+
+GRAPH=(softarm_sim target_detector sofm_controller cerebellar_corrector)
+
+usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d; s/^# \{0,1\}//' >&2; exit 2; }
+
+sa_parse_common "$@"
+arm=planar
+only=()
+set -- ${SA_REST[@]+"${SA_REST[@]}"}
+while [ $# -gt 0 ]; do
+  case "$1" in
+    -h|--help) usage ;;
+    --only) shift
+            while [ $# -gt 0 ] && [ "${1#--}" = "$1" ]; do only+=("$1"); shift; done
+            [ ${#only[@]} -gt 0 ] || sa_die "--only needs at least one of: ${GRAPH[*]}"
+            continue ;;
+    planar|limb3d|softarm) arm="$1" ;;
+    *) sa_die "unknown argument '$1' (arms: planar limb3d softarm; see --help)" ;;
+  esac
+  shift
+done
+nodes=("${GRAPH[@]}")
+if [ ${#only[@]} -gt 0 ]; then
+  for n in "${only[@]}"; do
+    case " ${GRAPH[*]} " in *" $n "*) ;; *) sa_die "--only: unknown node '$n' (nodes: ${GRAPH[*]})" ;; esac
+  done
+  nodes=("${only[@]}")
+fi
+
+sa_setup
+sa_begin sim.sh
+for n in "${nodes[@]}"; do
+  sa_have_node "$n" || sa_die "node $n is not installed yet (its module is missing); use --only to start the others"
+done
+sa_say "arm $arm: ${nodes[*]}"
+sa_start_graph "$arm" "${nodes[@]}" || exit 1
+sa_say "graph up; Ctrl-C to stop"
+sa_supervise

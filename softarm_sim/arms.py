@@ -39,10 +39,11 @@ import numpy as np
 
 from softarm_control.config import from_params, load_node_params
 from softarm_control.paths import arm_config, models_dir
-from softarm_msgs.convert import check_unit_interval, finite_array
+from softarm_msgs.convert import CHAMBERS, check_unit_interval, finite_array, motor_to_pressures
 from softarm_msgs.errors import MessageError
 from softarm_sim.arm_api import Arm, CameraModel
 from softarm_sim.cameras import SceneRenderer, camera_model, camera_names
+from softarm_sim.muscle import MusclePairs, PairGeometry, PneumaticsConfig
 
 ARMS: tuple[str, ...] = ('planar', 'limb3d', 'softarm')
 MARKER_GEOMS = {'hand': 'hand_marker', 'wrist': 'wrist_marker'}
@@ -62,6 +63,7 @@ class ArmConfig:
     settle_timeout_s: float = 3.0      # simulated s
     encoder_noise_rad: float = -1.0    # std of encoder noise; < 0: the arm's default
     encoder_resolution_rad: float = -1.0  # quantization step; 0 = none; < 0: the arm's default
+    pneumatics: PneumaticsConfig = field(default_factory=PneumaticsConfig)  # softarm only
 
     def validate(self) -> None:
         from softarm_control.config import ConfigError
@@ -254,9 +256,85 @@ class ServoArm(MujocoArm):
         mujoco.mj_step(self.model, self.data, nstep=n)
 
 
+class SoftArm(MujocoArm):
+    """The pneumatic SoftArm: each DOF driven by a McKibben pair (`softarm_sim.muscle`).
+
+    Commands are chamber pressures (J, 2) kPa; `apply_motor` maps a motor vector through
+    the co-contraction `stiffness_kpa`. Every physics step the muscle torques are computed
+    from the current pressures and angles and applied through the MJCF motor actuators.
+    """
+
+    default_encoder_noise_rad = 0.001           # optical encoder jitter, rad (std)
+    default_encoder_resolution_rad = 2 * np.pi / 4096   # 12-bit encoder
+
+    def __init__(self, name: str, config: ArmConfig | None = None) -> None:
+        self._muscles: MusclePairs | None = None
+        super().__init__(name, config)
+
+    @property
+    def pneumatics(self) -> PneumaticsConfig:
+        return self.config.pneumatics
+
+    @property
+    def pressures_kpa(self) -> np.ndarray:
+        """(J, 2) current chamber pressures, kPa (agonist, antagonist)."""
+        return self._muscles_or_build().pressure_kpa.copy()
+
+    @property
+    def command_kpa(self) -> np.ndarray:
+        return self._muscles_or_build().command_kpa.copy()
+
+    def muscle_pairs(self) -> MusclePairs:
+        return self._muscles_or_build()
+
+    def apply_pressures(self, pressures_kpa: np.ndarray) -> None:
+        """(J, 2) kPa; wrong shape, NaN/inf or outside [0, max_kpa] raise MessageError."""
+        p = finite_array('pressures_kpa', pressures_kpa, (self.n_motors, 2))
+        bad = (p < 0.0) | (p > self.pneumatics.max_kpa)
+        if bad.any():
+            j, c = (int(i) for i in np.argwhere(bad)[0])
+            raise MessageError(f'pressures_kpa[{j}, {c}] = {p[j, c]:.6g} kPa is outside '
+                               f'[0, max_kpa = {self.pneumatics.max_kpa:g}] '
+                               f'({self.joint_names[j]}, {CHAMBERS[c]})')
+        self._muscles_or_build().command(p)
+
+    def motor_pressures(self, motor: np.ndarray) -> np.ndarray:
+        """(J, 2) kPa the motor vector (J,) maps to at the configured co-contraction."""
+        return motor_to_pressures(motor, self.pneumatics.stiffness_kpa, self.pneumatics.max_kpa)
+
+    def _actuate(self, motor: np.ndarray) -> None:
+        self.apply_pressures(self.motor_pressures(motor))
+
+    def _muscles_or_build(self) -> MusclePairs:
+        if self._muscles is None:
+            m = self.model
+            geometry = PairGeometry(*(np.array(m.numeric(key).data, dtype=np.float64) for key in (
+                'muscle_radius', 'muscle_length', 'pulley_radius', 'pre_contraction',
+                'centre_angle')))
+            self._muscles = MusclePairs(geometry, self.pneumatics)
+        return self._muscles
+
+    def _reset_actuation(self) -> None:
+        muscles = self._muscles_or_build()
+        muscles.reset(self.motor_pressures(np.full(self.n_motors, 0.5)),
+                      self.data.qpos[self._qadr])
+        self.data.ctrl[:] = 0.0
+
+    def _actuation_settled(self) -> bool:
+        return self._muscles_or_build().pressures_settled()
+
+    def _advance(self, n: int) -> None:
+        m, d, muscles = self.model, self.data, self._muscles_or_build()
+        dt = m.opt.timestep
+        qadr = self._qadr
+        for _ in range(n):
+            d.ctrl[:] = muscles.torque(d.qpos[qadr], dt)
+            mujoco.mj_step(m, d)
+
+
 def make_arm(name: str, config: ArmConfig | None = None) -> Arm:
     """Build the simulated arm `name` ('planar', 'limb3d', 'softarm')."""
-    builders = {'planar': ServoArm}
+    builders = {'planar': ServoArm, 'limb3d': ServoArm, 'softarm': SoftArm}
     if name not in builders:
         raise ValueError(f'unknown arm {name!r}; known: {sorted(builders)}')
     return builders[name](name, config)

@@ -54,6 +54,28 @@ def test_subpixel_centroids_of_antialiased_discs():
     assert np.median(errors) < 0.05
 
 
+def test_ellipse_fit_ignores_an_occluding_link_moments_do_not():
+    rng = np.random.default_rng(5)
+    errors = {'ellipse': [], 'moments': []}
+    for _ in range(20):
+        img = blank()
+        centre = rng.uniform(100, 380, 2)
+        disc(img, centre, 10.0, COLORS['wrist'])
+        # A grey link, 5 px wide, crossing the marker off its centre (as links do in 3-D).
+        angle = rng.uniform(0, np.pi)
+        offset = rng.uniform(9.0, 11.0)
+        n = np.array([np.cos(angle), np.sin(angle)])
+        p = centre + offset * n
+        t = np.array([-n[1], n[0]]) * 40
+        cv2.line(img, tuple(int(v) for v in p - t), tuple(int(v) for v in p + t), (200, 200, 200), 5,
+                 cv2.LINE_AA)
+        for method in errors:
+            d = MarkerDetector(DetectorConfig(centroid=method)).detect(img)['wrist']
+            errors[method].append(np.inf if d is None else np.linalg.norm(d.uv - centre))
+    assert np.median(errors['ellipse']) < 0.3, errors['ellipse']
+    assert np.median(errors['moments']) > 1.0, errors['moments']
+
+
 def test_nothing_there_is_not_visible():
     found = MarkerDetector().detect(blank())
     assert found == {'target': None, 'hand': None, 'wrist': None}

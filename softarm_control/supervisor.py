@@ -1,0 +1,357 @@
+"""The experiment over the graph, without ROS: phases, settling, scoring, results files.
+
+`experiment_node` drives the other nodes through their services and topics and feeds what it
+observes here; everything that decides or computes lives in this module so that it is
+tested without processes:
+
+- `ExperimentConfig`: the `experiment` node's parameters (typed, validated).
+- `PhaseClock`: the phase state machine (start -> untrained -> babble -> basic -> practice
+  -> done, `untrained` optional), with wall and simulated time spent in each phase.
+- `SettleDetector`: "the arm has settled" from joint_states in *message* time (sim time when
+  the simulator runs), never from wall-clock sleeps, so a simulator running faster than real
+  time is followed, not assumed.
+- `WorkspaceTracker`: hand positions seen while babbling -> the workspace extent
+  (DESIGN.md: largest side of their bounding box, ground truth).
+- `TargetResult`, `ExperimentResults`: per-target errors (% of extent) for the untrained map,
+  the basic map and the cerebellar stage, practice iterations, and the summary table; written
+  as `results.json` and `results.md` (temp file + rename: no half-written results).
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+import math
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from softarm_control.config import ConfigError
+from softarm_control.evaluation import ErrorSummary, workspace_extent
+
+RESULTS_JSON = 'results.json'
+RESULTS_MD = 'results.md'
+ARMS = ('planar', 'limb3d', 'softarm')
+
+
+@dataclass
+class ExperimentConfig:
+    """Parameters of the `experiment` node (section `experiment:` of config/<arm>.yaml)."""
+
+    arm: str = 'planar'
+    steps: int = 3000                 # babbling steps (motor commands of the map in babble mode)
+    targets: int = 20                 # test targets, reached basic and then with practice
+    seed: int = 1                     # seeds the test targets (stream 'targets')
+    run_dir: str = ''                 # where results, plots (and the map) are written
+    map_file: str = ''                # the map file sofm_controller saves to (for the plot)
+    score_untrained: bool = True      # reach the targets once before babbling (baseline)
+    practice: bool = True             # run the cerebellar stage after the basic reaches
+    settle_velocity: float = 0.02     # rad/s: settled when every joint is slower ...
+    settle_hold_s: float = 0.2        # ... for this long, in message (sim) time
+    reach_timeout_s: float = 10.0     # sim s a basic reach may take before it is scored anyway
+    practice_timeout_s: float = 120.0  # sim s of practice per target before giving up
+    target_tolerance_m: float = 1e-3  # sim/target must be this close to where we placed it
+    service_timeout_s: float = 60.0   # wall s to wait for a service or the graph to come up
+    stall_timeout_s: float = 60.0     # wall s without progress (no message) before failing
+
+    def validate(self) -> None:
+        if self.arm not in ARMS:
+            raise ConfigError(f'arm: {self.arm!r} is not one of {list(ARMS)}')
+        if self.steps < 1:
+            raise ConfigError(f'steps: {self.steps} must be >= 1')
+        if self.targets < 1:
+            raise ConfigError(f'targets: {self.targets} must be >= 1')
+        if not self.run_dir:
+            raise ConfigError('run_dir: required (the directory results are written to)')
+        for key in ('settle_velocity', 'settle_hold_s', 'reach_timeout_s', 'practice_timeout_s',
+                    'target_tolerance_m', 'service_timeout_s', 'stall_timeout_s'):
+            if not getattr(self, key) > 0:
+                raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
+
+
+# --- phases ----------------------------------------------------------------------------------
+
+class Phase(str, enum.Enum):
+    START = 'start'
+    UNTRAINED = 'untrained'   # reach with the map as initialized (baseline)
+    BABBLE = 'babble'         # the map learns from random movements
+    BASIC = 'basic'           # reach with the trained map, cerebellar stage off
+    PRACTICE = 'practice'     # reach with the cerebellar stage, practicing to delta-hat
+    DONE = 'done'
+
+
+_ORDER = list(Phase)
+_OPTIONAL = {Phase.UNTRAINED, Phase.PRACTICE}
+
+
+class PhaseError(RuntimeError):
+    """A phase was entered out of order."""
+
+
+class PhaseClock:
+    """Forward-only phase sequence; records wall and sim seconds spent in each phase."""
+
+    def __init__(self, wall_s: float, sim_ns: int) -> None:
+        self.phase = Phase.START
+        self._since = (wall_s, sim_ns)
+        self.wall_s: dict[str, float] = {}
+        self.sim_s: dict[str, float] = {}
+
+    def enter(self, phase: Phase, wall_s: float, sim_ns: int) -> None:
+        here, there = _ORDER.index(self.phase), _ORDER.index(phase)
+        skipped = _ORDER[here + 1:there]
+        if there <= here or any(p not in _OPTIONAL for p in skipped):
+            raise PhaseError(f'cannot go from phase {self.phase.value!r} to {phase.value!r}')
+        if self.phase is not Phase.START:
+            self.wall_s[self.phase.value] = wall_s - self._since[0]
+            self.sim_s[self.phase.value] = (sim_ns - self._since[1]) / 1e9
+        self.phase = phase
+        self._since = (wall_s, sim_ns)
+
+
+# --- settling --------------------------------------------------------------------------------
+
+class SettleDetector:
+    """Settled once every |joint velocity| < `velocity` for `hold_ns` of message time.
+
+    Only samples stamped after `arm(since_ns)` count, so a stale "settled" from before a new
+    command cannot end a movement that has not started.
+    """
+
+    def __init__(self, velocity: float, hold_ns: int) -> None:
+        if not velocity > 0 or hold_ns < 0:
+            raise ValueError(f'velocity {velocity} must be > 0 and hold_ns {hold_ns} >= 0')
+        self.velocity = float(velocity)
+        self.hold_ns = int(hold_ns)
+        self._since_ns = 0
+        self._still_from: int | None = None
+
+    def arm(self, since_ns: int) -> None:
+        self._since_ns = int(since_ns)
+        self._still_from = None
+
+    def update(self, stamp_ns: int, velocities: np.ndarray) -> bool:
+        """velocities (m,) rad/s at `stamp_ns`; True when settled."""
+        if stamp_ns < self._since_ns:
+            return False
+        if np.max(np.abs(velocities), initial=0.0) >= self.velocity:
+            self._still_from = None
+            return False
+        if self._still_from is None:
+            self._still_from = int(stamp_ns)
+        return stamp_ns - self._still_from >= self.hold_ns
+
+
+# --- workspace -------------------------------------------------------------------------------
+
+class WorkspaceTracker:
+    """Ground-truth hand positions seen while babbling."""
+
+    def __init__(self) -> None:
+        self._points: list[np.ndarray] = []
+
+    def add(self, hand_xyz: np.ndarray) -> None:
+        p = np.asarray(hand_xyz, dtype=np.float64).reshape(3)
+        if np.isfinite(p).all():
+            self._points.append(p)
+
+    def __len__(self) -> int:
+        return len(self._points)
+
+    @property
+    def points(self) -> np.ndarray:
+        """(n, 3) world, m."""
+        return np.array(self._points).reshape(-1, 3)
+
+    @property
+    def extent_m(self) -> float:
+        """Largest side of the bounding box (ValueError before the hand has moved)."""
+        return workspace_extent(self.points)
+
+
+# --- results ---------------------------------------------------------------------------------
+
+STAGES = ('untrained', 'basic', 'cerebellar')
+
+
+@dataclass
+class TargetResult:
+    """One test target. Distances hand-target are kept in m (ground truth) and turned into
+    % of the workspace extent at the end, since the extent is only known after babbling (and
+    the untrained baseline is reached before). None: that stage did not run or timed out."""
+
+    index: int
+    target: list[float]                                 # (3,) world, m
+    untrained_m: float | None = None
+    basic_m: float | None = None
+    cerebellar_m: float | None = None
+    practice_iterations: int | None = None
+    practice_success: bool | None = None               # as the corrector reported it
+    # practice learning curve: (iteration, distance m) at the end of each iteration
+    curve_m: list[tuple[int, float]] = field(default_factory=list)
+
+    def error_pct(self, stage: str, extent_m: float) -> float | None:
+        d = getattr(self, f'{stage}_m')
+        return None if d is None else 100.0 * d / extent_m
+
+
+def _summary(values: list[float | None]) -> dict[str, float | int]:
+    arr = np.array([np.nan if v is None else v for v in values], dtype=np.float64)
+    return ErrorSummary.of(arr).as_dict()
+
+
+def _finite_or_none(x: float | None) -> float | None:
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+@dataclass
+class ExperimentResults:
+    """Everything `results.json` holds; `summary()` is the table."""
+
+    arm: str
+    steps: int
+    seed: int
+    mode: str                              # 'graph' (nodes over DDS) or 'in-process'
+    workspace_extent_m: float
+    targets: list[TargetResult]
+    phase_wall_s: dict[str, float] = field(default_factory=dict)
+    phase_sim_s: dict[str, float] = field(default_factory=dict)
+    babble_steps_seen: int = 0
+    notes: list[str] = field(default_factory=list)
+
+    def errors_pct(self, stage: str) -> list[float | None]:
+        """Per target, the error of `stage` ('untrained', 'basic', 'cerebellar') in %."""
+        return [t.error_pct(stage, self.workspace_extent_m) for t in self.targets]
+
+    def curve_pct(self, target: TargetResult) -> list[tuple[int, float]]:
+        return [(i, 100.0 * d / self.workspace_extent_m) for i, d in target.curve_m]
+
+    def summary(self) -> dict[str, Any]:
+        out: dict[str, Any] = {'arm': self.arm, 'mode': self.mode, 'steps': self.steps,
+                               'targets': len(self.targets),
+                               'workspace_extent_m': self.workspace_extent_m}
+        for stage in STAGES:
+            vals = self.errors_pct(stage)
+            if any(v is not None for v in vals):
+                out[stage] = _summary(vals)
+        iters = [t.practice_iterations for t in self.targets if t.practice_iterations is not None]
+        if iters:
+            ok = [t.practice_success for t in self.targets if t.practice_success is not None]
+            out['practice'] = {
+                'median_iterations': float(np.median(iters)),
+                'p90_iterations': float(np.percentile(iters, 90)),
+                'success_rate': float(np.mean(ok)) if ok else None,
+            }
+        out['wall_s'] = float(sum(self.phase_wall_s.values()))
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {'summary': self.summary(), 'arm': self.arm, 'steps': self.steps,
+                'seed': self.seed, 'mode': self.mode,
+                'workspace_extent_m': self.workspace_extent_m,
+                'babble_steps_seen': self.babble_steps_seen,
+                'phase_wall_s': self.phase_wall_s, 'phase_sim_s': self.phase_sim_s,
+                'notes': self.notes,
+                'targets': [{**asdict(t), **{f'{stage}_error_pct': t.error_pct(
+                    stage, self.workspace_extent_m) for stage in STAGES}}
+                    for t in self.targets]}
+
+    # --- tables ----------------------------------------------------------------------------
+
+    def table_rows(self) -> list[list[str]]:
+        """Header + one row per target + the mean, as strings."""
+        def pct(v: float | None) -> str:
+            return '-' if v is None else f'{v:.2f}'
+        head = ['target', 'untrained %', 'basic %', 'cerebellar %', 'iterations', 'reached']
+        rows = [head]
+        extent = self.workspace_extent_m
+        for t in self.targets:
+            reached = '-' if t.practice_success is None else ('yes' if t.practice_success else 'no')
+            rows.append([str(t.index), *(pct(t.error_pct(st, extent)) for st in STAGES),
+                         '-' if t.practice_iterations is None else str(t.practice_iterations),
+                         reached])
+        s = self.summary()
+        practice = s.get('practice', {})
+        rate = practice.get('success_rate')
+        rows.append(['mean',
+                     *(pct(_finite_or_none(s[k]['mean_error_pct'])) if k in s else '-'
+                       for k in STAGES),
+                     f"median {practice['median_iterations']:.0f}" if practice else '-',
+                     '-' if rate is None else f'{100 * rate:.0f}%'])
+        return rows
+
+    def markdown(self) -> str:
+        rows = self.table_rows()
+        lines = [f'# Reach error, {self.arm} ({self.mode}), {self.steps} babbling steps, '
+                 f'seed {self.seed}', '',
+                 f'Error in % of the workspace extent ({self.workspace_extent_m:.3f} m, '
+                 'largest side of the box of hand positions reached while babbling; '
+                 'simulator ground truth).', '',
+                 '| ' + ' | '.join(rows[0]) + ' |',
+                 '|' + '---|' * len(rows[0])]
+        lines += ['| ' + ' | '.join(r) + ' |' for r in rows[1:]]
+        s = self.summary()
+        lines.append('')
+        for stage in STAGES:
+            if stage in s:
+                e = s[stage]
+                lines.append(f'- {stage}: mean {e["mean_error_pct"]:.2f}%, median '
+                             f'{e["median_error_pct"]:.2f}%, p95 {e["p95_error_pct"]:.2f}% '
+                             f'({e["scored_targets"]} targets scored)')
+        if 'practice' in s:
+            p = s['practice']
+            rate = '-' if p['success_rate'] is None else f"{100 * p['success_rate']:.0f}%"
+            lines.append(f"- practice: median {p['median_iterations']:.0f} iterations, p90 "
+                         f"{p['p90_iterations']:.0f}, reached delta-hat: {rate}")
+        if self.phase_wall_s:
+            lines.append('- wall time per phase: ' + ', '.join(
+                f'{k} {v:.0f} s' for k, v in self.phase_wall_s.items()))
+        lines += [f'- note: {n}' for n in self.notes]
+        return '\n'.join(lines) + '\n'
+
+    def text_table(self) -> str:
+        rows = self.table_rows()
+        widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+        fmt = '  '.join(f'{{:>{w}}}' for w in widths)
+        out = [fmt.format(*rows[0]), '  '.join('-' * w for w in widths)]
+        out += [fmt.format(*r) for r in rows[1:-1]]
+        out += ['  '.join('-' * w for w in widths), fmt.format(*rows[-1])]
+        return '\n'.join(out)
+
+    def write(self, run_dir: str | Path) -> dict[str, Path]:
+        """results.json and results.md in `run_dir`, each written to a temp file and renamed."""
+        run_dir = Path(run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        out = {'json': run_dir / RESULTS_JSON, 'markdown': run_dir / RESULTS_MD}
+        write_atomic(out['json'], json.dumps(self.to_dict(), indent=2, default=_jsonable) + '\n')
+        write_atomic(out['markdown'], self.markdown())
+        return out
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f'not JSON serializable: {type(obj).__name__}')
+
+
+def write_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.tmp', dir=path.parent)
+    try:
+        with os.fdopen(fd, 'w') as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def distance_m(hand_xyz: np.ndarray, target_xyz: np.ndarray) -> float:
+    """Ground-truth distance hand-target, m."""
+    return float(np.linalg.norm(np.asarray(hand_xyz, dtype=np.float64)
+                                - np.asarray(target_xyz, dtype=np.float64)))

@@ -1,0 +1,35 @@
+"""The experiment's PNG plots: lattice geometry and that each plot writes a real PNG."""
+
+import numpy as np
+
+from softarm_control.plots import lattice_lines, plot_errors, plot_lattice, plot_learning_curve
+from softarm_control.supervisor import ExperimentResults, TargetResult
+
+PNG = b'\x89PNG\r\n\x1a\n'
+
+
+def test_lattice_lines_join_neighbours_along_each_axis():
+    shape = (3, 4)
+    pts = np.stack(np.meshgrid(np.arange(3), np.arange(4), indexing='ij'), -1).reshape(-1, 2)
+    lines = lattice_lines(pts.astype(float), shape)
+    assert len(lines) == 4 + 3                     # 4 lines of 3 along axis 0, 3 of 4 along 1
+    for line in lines:                             # consecutive points are lattice neighbours
+        steps = np.abs(np.diff(line, axis=0)).sum(axis=1)
+        assert np.all(steps == 1)
+
+
+def test_plots_write_png(tmp_path):
+    rng = np.random.default_rng(0)
+    path = plot_lattice(tmp_path / 'lattice.png', rng.uniform(0, 320, (20, 2)), (4, 5),
+                        rng.uniform(0, 320, (50, 2)), rng.uniform(0, 320, (5, 2)), (320, 240))
+    assert path.read_bytes()[:8] == PNG
+    targets = [TargetResult(i, [0.0, 0.0, 0.0], untrained_m=0.3, basic_m=0.03 + 0.01 * i,
+                            cerebellar_m=0.003, practice_iterations=3,
+                            curve_m=[(1, 0.02), (2, 0.01), (3, 0.003)]) for i in range(4)]
+    res = ExperimentResults('planar', 100, 1, 'graph', 1.0, targets)
+    assert plot_errors(tmp_path / 'errors.png', res).read_bytes()[:8] == PNG
+    assert plot_learning_curve(tmp_path / 'curve.png', res).read_bytes()[:8] == PNG
+    for t in targets:
+        t.curve_m = []
+    assert plot_learning_curve(tmp_path / 'none.png', res) is None
+    assert not list(tmp_path.glob('.*'))

@@ -24,6 +24,13 @@ class CalibratedCamera:
     rotation: np.ndarray   # (3, 3) columns = optical x, y, z axes in world
     distortion: np.ndarray | None = None  # plumb_bob (k1, k2, p1, p2[, k3...]) or None
 
+    @staticmethod
+    def of(camera) -> CalibratedCamera:
+        """From a `softarm_sim.arm_api.CameraModel` (anything with k, position, rotation)."""
+        return CalibratedCamera(np.asarray(camera.k, dtype=np.float64),
+                                np.asarray(camera.position, dtype=np.float64),
+                                np.asarray(camera.rotation, dtype=np.float64))
+
     def normalized(self, uv: np.ndarray) -> np.ndarray:
         """uv (2,) pixel -> (2,) undistorted normalized image coordinates (x/z, y/z)."""
         pt = np.asarray(uv, dtype=np.float64).reshape(1, 1, 2)

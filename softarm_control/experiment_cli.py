@@ -30,7 +30,7 @@ from softarm_control.evaluation import (ReachScores, make_test_targets, score_re
                                         seed_streams, workspace_extent)
 from softarm_control.observation import VISION_MODES, Observer, make_observer, visual_dims
 from softarm_control.reaching import reach_with_map
-from softarm_control.sofm import MapDims, SensoryMotorMap
+from softarm_control.sofm import MapDims, MapFileError, SensoryMotorMap
 from softarm_control.sofm_controller_config import SofmControllerConfig, load_controller_config
 from softarm_sim.arm_api import Arm
 
@@ -145,7 +145,10 @@ def make_context(args: argparse.Namespace) -> Context:
     cfg = _overridden_config(args)
     rngs = seed_streams(args.seed)
     noise_seed = int(rngs['pixel_noise'].integers(2**63))
-    observer = make_observer(args.vision, pixel_noise_px=args.pixel_noise, seed=noise_seed)
+    try:
+        observer = make_observer(args.vision, pixel_noise_px=args.pixel_noise, seed=noise_seed)
+    except ValueError as exc:
+        raise ConfigError(f'--vision {args.vision}: {exc}') from None
     cfg = dataclasses.replace(cfg, map=dataclasses.replace(
         cfg.map, seed=int(rngs['map_init'].integers(2**31))))
     return Context(arm=make_arm(args.arm), scratch_arm=make_arm(args.arm), observer=observer,
@@ -174,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
         ctx = make_context(args)
         start = time.monotonic()
         result = STAGES[args.stage](args, ctx)
-    except (ConfigError, ValueError, FileNotFoundError) as exc:
+    except (ConfigError, MapFileError, FileNotFoundError) as exc:
         print(f'softarm experiment: error: {exc}', file=sys.stderr)
         return 2
     result = {'arm': args.arm, 'stage': args.stage, 'map': args.map,

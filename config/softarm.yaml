@@ -1,3 +1,27 @@
 /**:
   ros__parameters:
     arm: softarm
+softarm_sim:
+  ros__parameters:
+    speed_factor: 1.0          # simulated / wall time; 0 = as fast as possible
+    joint_state_rate_hz: 250.0 # per simulated second (joint_states, sim/*, clock)
+    camera_rate_hz: 10.0       # frames per simulated second, every camera
+    publish_cameras: true
+    target_seed: 1             # stream of sim/random_target
+    model:                     # softarm_sim.arms.ArmConfig
+      seed: 0
+      camera_width: 640
+      camera_height: 480
+      settle_velocity: 0.02    # rad/s
+      settle_hold_s: 0.1
+      settle_timeout_s: 3.0
+      # the SoftArm's drive (softarm_sim.muscle.PneumaticsConfig): kPa gauge, s, 1/rad
+      pneumatics:
+        max_kpa: 500.0
+        stiffness_kpa: 400.0
+        time_constant_s: 0.06
+        max_rate_kpa_s: 3000.0
+        braid_friction: 0.25
+        dahl_sigma: 60.0
+      encoder_noise_rad: 0.001
+      encoder_resolution_rad: 0.0015339807878856412   # 12-bit encoder, 2 pi / 4096

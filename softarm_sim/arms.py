@@ -197,6 +197,10 @@ class MujocoArm:
     def joint_velocities(self) -> np.ndarray:
         return self.data.qvel[self._dadr].copy()
 
+    def joint_efforts(self) -> np.ndarray:
+        """(m,) N m the actuators apply (servo torque, or the muscle pair's torque)."""
+        return self.data.actuator_force.copy()
+
     def marker_positions(self) -> dict[str, np.ndarray]:
         out = {k: self.data.geom_xpos[g].copy() for k, g in self._marker_geoms.items()}
         out['target'] = self.data.mocap_pos[self._target_mocap].copy()

@@ -4,6 +4,7 @@
   over the hand positions seen while babbling and the test targets.
 - `plot_errors`: reach error per target, untrained / basic / cerebellar side by side.
 - `plot_learning_curve`: error against practice iteration, per target and the median.
+- `write_plots`: all of them for one experiment.
 Every file is written to a temp name and renamed, so a crash leaves no half-written PNG.
 """
 
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import matplotlib
@@ -21,6 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from softarm_control.supervisor import STAGES, ExperimentResults  # noqa: E402
+from softarm_sim.arm_api import CameraModel  # noqa: E402
 
 _COLORS = {'untrained': '#bbbbbb', 'basic': '#1f77b4', 'cerebellar': '#d62728'}
 
@@ -136,3 +138,44 @@ def plot_learning_curve(path: Path, results: ExperimentResults) -> Path | None:
     ax.set_title(f'{results.arm}: cerebellar practice')
     ax.legend(fontsize=8)
     return _save(fig, path)
+
+
+def write_plots(results: ExperimentResults, run_dir: Path, cameras: dict[str, CameraModel], *,
+                map_file: str | Path | None = None, map_cameras: Sequence[str] | None = None,
+                babble_hand_px: dict[str, np.ndarray] | None = None,
+                warn: Callable[[str], None] = print) -> list[Path]:
+    """The experiment's PNGs in `run_dir`: lattice.png (if the map file exists),
+    errors.png, learning_curve.png (if practice ran). cameras: the models of the cameras
+    the map sees, in any order; map_cameras: their order in the map's r (default: sorted)."""
+    run_dir = Path(run_dir)
+    out = [plot_errors(run_dir / 'errors.png', results)]
+    curve = plot_learning_curve(run_dir / 'learning_curve.png', results)
+    if curve is None:
+        warn('no learning curve: the cerebellar stage did not run')
+    else:
+        out.append(curve)
+    if map_file is None or not Path(map_file).is_file():
+        warn(f'no lattice plot: no map file {map_file}')
+        return out
+    from softarm_control.sofm import MapFileError, SensoryMotorMap
+    try:
+        smap = SensoryMotorMap.load(map_file)
+    except MapFileError as exc:
+        warn(f'no lattice plot: {exc}')
+        return out
+    order = list(map_cameras) if map_cameras else sorted(cameras)
+    cam = next((c for c in order if c in cameras), None)
+    if cam is None or 2 * len(order) != smap.dims.n_visual:
+        warn(f'no lattice plot: the map sees {smap.dims.n_visual // 2} camera(s), '
+             f'cameras known here: {order}')
+        return out
+    k = order.index(cam)
+    model = cameras[cam]
+    size = np.array([model.width, model.height], dtype=np.float64)
+    neurons_px = smap.weights[:, 2 * k:2 * k + 2] * size
+    targets_px, _ = model.project(np.array([t.target for t in results.targets]))
+    hands = (babble_hand_px or {}).get(cam)
+    out.append(plot_lattice(run_dir / 'lattice.png', neurons_px, smap.shape, hands, targets_px,
+                            (model.width, model.height),
+                            f'{results.arm}: {smap.n_neurons}-neuron map, camera {cam}'))
+    return out

@@ -15,6 +15,8 @@ tested without processes:
 - `TargetResult`, `ExperimentResults`: per-target errors (% of extent) for the untrained map,
   the basic map and the cerebellar stage, practice iterations, and the summary table; written
   as `results.json` and `results.md` (temp file + rename: no half-written results).
+- `run_experiment`: the phases in order over a `GraphPort` (the blocking calls the node
+  implements with services and topics).
 """
 
 from __future__ import annotations
@@ -25,8 +27,9 @@ import math
 import os
 import tempfile
 from dataclasses import asdict, dataclass, field
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -355,3 +358,100 @@ def distance_m(hand_xyz: np.ndarray, target_xyz: np.ndarray) -> float:
     """Ground-truth distance hand-target, m."""
     return float(np.linalg.norm(np.asarray(hand_xyz, dtype=np.float64)
                                 - np.asarray(target_xyz, dtype=np.float64)))
+
+
+# --- the procedure ---------------------------------------------------------------------------
+
+@dataclass
+class ReachOutcome:
+    """Ground truth after a movement: hand and target (3,) world m, and whether the arm
+    settled (False: scored at the timeout)."""
+
+    hand: np.ndarray
+    target: np.ndarray
+    settled: bool = True
+
+
+@dataclass
+class PracticeReport:
+    """The cerebellar stage on one target, as the corrector reported it, plus ground truth."""
+
+    hand: np.ndarray
+    target: np.ndarray
+    iterations: int
+    success: bool
+    curve_m: list[tuple[int, float]] = field(default_factory=list)  # ground truth per iteration
+
+
+class GraphPort(Protocol):
+    """What the procedure needs from the graph (blocking calls). `experiment_node` implements
+    it over services and topics; tests implement it in-process."""
+
+    def sim_time_ns(self) -> int: ...
+
+    def set_babble(self, on: bool) -> None: ...
+
+    def set_cerebellar(self, on: bool) -> None: ...
+
+    def babble(self, steps: int, workspace: WorkspaceTracker) -> int:
+        """Let the map babble `steps` movements, feeding ground-truth hands reached into
+        `workspace`; returns the number of babbling commands seen."""
+
+    def save_map(self) -> str: ...
+
+    def reach(self, target: np.ndarray) -> ReachOutcome: ...
+
+    def practice(self, target: np.ndarray) -> PracticeReport: ...
+
+
+def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
+                   wall_clock: Callable[[], float], say: Callable[[str], None]) -> ExperimentResults:
+    """Untrained baseline (optional), babbling, basic reaches, cerebellar practice (optional),
+    in that order, over `port`. targets (n, 3) world, m. Returns the scored results."""
+    clock = PhaseClock(wall_clock(), port.sim_time_ns())
+    records = [TargetResult(i, [float(x) for x in t]) for i, t in enumerate(targets)]
+    notes: list[str] = []
+
+    def enter(phase: Phase) -> None:
+        clock.enter(phase, wall_clock(), port.sim_time_ns())
+        say(f'phase {phase.value}')
+
+    def reach_all(stage: str) -> None:
+        for rec, target in zip(records, targets):
+            out = port.reach(target)
+            setattr(rec, f'{stage}_m', distance_m(out.hand, out.target))
+            if not out.settled:
+                notes.append(f'{stage} reach of target {rec.index} scored before the arm '
+                             f'settled ({cfg.reach_timeout_s:g} s sim timeout)')
+            say(f'{stage} target {rec.index + 1}/{len(records)}: '
+                f'{1000 * getattr(rec, f"{stage}_m"):.1f} mm')
+
+    port.set_cerebellar(False)
+    port.set_babble(False)
+    if cfg.score_untrained:
+        enter(Phase.UNTRAINED)
+        reach_all('untrained')
+    enter(Phase.BABBLE)
+    workspace = WorkspaceTracker()
+    port.set_babble(True)
+    seen = port.babble(cfg.steps, workspace)
+    port.set_babble(False)
+    say(f'babbling done: {seen} steps; ' + port.save_map())
+    enter(Phase.BASIC)
+    reach_all('basic')
+    if cfg.practice:
+        enter(Phase.PRACTICE)
+        port.set_cerebellar(True)
+        for rec, target in zip(records, targets):
+            rep = port.practice(target)
+            rec.cerebellar_m = distance_m(rep.hand, rep.target)
+            rec.practice_iterations = rep.iterations
+            rec.practice_success = rep.success
+            rec.curve_m = list(rep.curve_m)
+            say(f'practice target {rec.index + 1}/{len(records)}: {rep.iterations} iterations, '
+                f'{"reached" if rep.success else "not reached"}, {1000 * rec.cerebellar_m:.1f} mm')
+        port.set_cerebellar(False)
+    enter(Phase.DONE)
+    return ExperimentResults(cfg.arm, cfg.steps, cfg.seed, 'graph', workspace.extent_m, records,
+                             phase_wall_s=clock.wall_s, phase_sim_s=clock.sim_s,
+                             babble_steps_seen=seen, notes=notes)

@@ -33,3 +33,24 @@ def test_plots_write_png(tmp_path):
         t.curve_m = []
     assert plot_learning_curve(tmp_path / 'none.png', res) is None
     assert not list(tmp_path.glob('.*'))
+
+
+def test_write_plots_with_a_saved_map(tmp_path):
+    from softarm_control.plots import write_plots
+    from softarm_control.sofm import MapConfig, MapDims, SensoryMotorMap
+    from softarm_sim.arm_api import CameraModel
+
+    smap = SensoryMotorMap(MapConfig(lattice=[4, 5]), MapDims('planar', 2, 3, 3))
+    map_file = smap.save(tmp_path / 'map.npz')
+    cam = CameraModel('overhead', 320, 240, np.array([[300.0, 0, 160], [0, 300, 120], [0, 0, 1]]),
+                      np.array([0.0, 0.0, 2.0]), np.diag([1.0, -1.0, -1.0]))
+    targets = [TargetResult(i, [0.1 * i, 0.0, 0.0], basic_m=0.01) for i in range(3)]
+    res = ExperimentResults('planar', 100, 1, 'graph', 1.0, targets)
+    warnings = []
+    paths = write_plots(res, tmp_path, {'overhead': cam}, map_file=map_file,
+                        babble_hand_px={'overhead': np.full((10, 2), 100.0)}, warn=warnings.append)
+    assert sorted(p.name for p in paths) == ['errors.png', 'lattice.png']
+    assert warnings == ['no learning curve: the cerebellar stage did not run']
+    paths = write_plots(res, tmp_path, {'overhead': cam}, map_file=tmp_path / 'nope.npz',
+                        warn=warnings.append)
+    assert [p.name for p in paths] == ['errors.png'] and 'no map file' in warnings[-1]

@@ -7,8 +7,9 @@ import pytest
 
 from softarm_control.config import ConfigError, from_params
 from softarm_control.supervisor import (ExperimentConfig, ExperimentResults, Phase, PhaseClock,
-                                        PhaseError, SettleDetector, TargetResult,
-                                        WorkspaceTracker, distance_m)
+                                        PhaseError, PracticeReport, ReachOutcome,
+                                        SettleDetector, TargetResult, WorkspaceTracker,
+                                        distance_m, run_experiment)
 
 
 def test_phases_go_forward_and_may_skip_only_optional_ones():
@@ -114,3 +115,80 @@ def test_write_json_and_markdown(tmp_path):
 
 def test_distance():
     assert distance_m(np.array([0.0, 3.0, 4.0]), np.zeros(3)) == pytest.approx(5.0)
+
+
+class FakePort:
+    """An in-process stand-in for the graph: a 'map' whose reach error shrinks with babbling,
+    and a corrector that halves the error each practice iteration. Records the call order."""
+
+    def __init__(self):
+        self.calls = []
+        self.t_ns = 0
+        self.trained = 0
+
+    def sim_time_ns(self):
+        self.t_ns += 1_000_000_000
+        return self.t_ns
+
+    def set_babble(self, on):
+        self.calls.append(('babble', on))
+
+    def set_cerebellar(self, on):
+        self.calls.append(('cerebellar', on))
+
+    def babble(self, steps, workspace):
+        rng = np.random.default_rng(0)
+        for _ in range(steps):
+            workspace.add(np.append(rng.uniform(-0.5, 0.5, 2), 0.0))
+        self.trained = steps
+        self.calls.append(('steps', steps))
+        return steps
+
+    def save_map(self):
+        self.calls.append(('save',))
+        return 'saved'
+
+    def _error(self):
+        return 0.2 / (1 + self.trained / 10)
+
+    def reach(self, target):
+        self.calls.append(('reach',))
+        return ReachOutcome(target + np.array([self._error(), 0, 0]), target)
+
+    def practice(self, target):
+        self.calls.append(('practice',))
+        errs = [self._error() / 2 ** k for k in range(1, 6)]
+        return PracticeReport(target + np.array([errs[-1], 0, 0]), target, 5, True,
+                              list(enumerate(errs, 1)))
+
+
+def test_procedure_runs_the_phases_in_order_and_scores_them():
+    cfg = ExperimentConfig(steps=90, targets=2, run_dir='/unused')
+    port = FakePort()
+    said = []
+    wall = iter(range(100))
+    res = run_experiment(cfg, port, np.array([[0.1, 0, 0], [0.2, 0, 0]]),
+                         lambda: float(next(wall)), said.append)
+    assert port.calls == [('cerebellar', False), ('babble', False), ('reach',), ('reach',),
+                          ('babble', True), ('steps', 90), ('babble', False), ('save',),
+                          ('reach',), ('reach',), ('cerebellar', True), ('practice',),
+                          ('practice',), ('cerebellar', False)]
+    s = res.summary()
+    extent = res.workspace_extent_m
+    assert 0.8 < extent <= 1.0
+    assert s['untrained']['mean_error_pct'] == pytest.approx(100 * 0.2 / extent)
+    assert s['basic']['mean_error_pct'] == pytest.approx(100 * 0.02 / extent)
+    assert s['cerebellar']['mean_error_pct'] == pytest.approx(100 * 0.02 / 32 / extent)
+    assert s['practice'] == {'median_iterations': 5.0, 'p90_iterations': 5.0, 'success_rate': 1.0}
+    assert list(res.phase_wall_s) == ['untrained', 'babble', 'basic', 'practice']
+    assert res.curve_pct(res.targets[0])[0] == (1, pytest.approx(100 * 0.01 / extent))
+    assert 'phase babble' in said
+
+
+def test_procedure_without_baseline_and_practice():
+    cfg = ExperimentConfig(steps=10, targets=1, run_dir='/unused', score_untrained=False,
+                           practice=False)
+    port = FakePort()
+    res = run_experiment(cfg, port, np.zeros((1, 3)), lambda: 0.0, lambda s: None)
+    assert ('practice',) not in port.calls and port.calls.count(('reach',)) == 1
+    assert set(res.summary()) >= {'basic'} and 'cerebellar' not in res.summary()

@@ -1,0 +1,377 @@
+"""The `experiment` node: drives the paper's experiment through the graph and scores it.
+
+It talks to the other nodes only through the contract (softarm_msgs.names): the services
+`sofm_controller/set_babble`, `sofm_controller/save`, `cerebellar_corrector/enable`, the
+target placement topic `sim/set_target`, and it listens to `motor_command` (babbling steps),
+the final command (`joint_command` or `pressure_command`: a movement has been commanded),
+`camera/<cam>/target_px` (the target has been seen), `joint_states` (settling, in message
+time) and the ground truth `sim/hand`, `sim/target` (scoring only). The phases, the scoring
+and the results files are `softarm_control.supervisor`; this module is the GraphPort over
+DDS. The procedure runs in a worker thread with blocking waits while the executor spins;
+when it is done the node shuts the process down with exit code 0 (1 on failure).
+
+    experiment --ros-args --params-file config/planar.yaml -p use_sim_time:=true \
+        -p run_dir:=runs/x -p steps:=3000 -p targets:=20
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PointStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from softarm_control.base_node import declare_config, qos_profile, run
+from softarm_control.progress import Progress
+from softarm_control.supervisor import (ExperimentConfig, PracticeReport, ReachOutcome,
+                                        SettleDetector, WorkspaceTracker, run_experiment)
+from softarm_msgs import names, qos
+from softarm_msgs.convert import (joint_state_from_msg, pixel_from_msg, point_from_msg,
+                                  point_to_msg)
+from softarm_msgs.errors import MessageError
+
+
+class GraphError(RuntimeError):
+    """The graph did not do what the experiment needs; the text says what and where."""
+
+
+class Stopped(Exception):
+    """The node is shutting down (Ctrl-C)."""
+
+
+class ExperimentNode(Node):
+    """GraphPort over DDS; see the module docstring."""
+
+    def __init__(self) -> None:
+        super().__init__('experiment')
+        self.cfg = declare_config(self, ExperimentConfig)
+        self.exit_code = 1
+        self._cv = threading.Condition()
+        self._stop = threading.Event()
+        # latest observations (guarded by _cv)
+        self._now_ns = 0                      # stamp of the newest joint_states (sim time)
+        self._last_state_wall = time.monotonic()
+        self._hand: tuple[np.ndarray, int] | None = None
+        self._target: tuple[np.ndarray, int] | None = None
+        self._target_px_ns: dict[str, int] = {}
+        self._hand_px: dict[str, np.ndarray] = {}
+        self._motor_count = 0
+        self._last_motor_wall = time.monotonic()
+        self._command: np.ndarray | None = None
+        self._command_ns = 0                  # message time of the last change of the command
+        self._settle: SettleDetector | None = None
+        self._settled = False
+        self._babble_workspace: WorkspaceTracker | None = None
+        self.babble_hand_px: dict[str, list[np.ndarray]] = {}
+
+        state, command = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
+        self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state)
+        self.create_subscription(PointStamped, names.sim_point('hand'), self._on_hand, state)
+        self.create_subscription(PointStamped, names.sim_point('target'), self._on_target, state)
+        self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor, command)
+        final = names.PRESSURE_COMMAND if self.cfg.arm == 'softarm' else names.JOINT_COMMAND
+        self.create_subscription(Float64MultiArray, final, self._on_final_command, command)
+        self._set_target = self.create_publisher(PointStamped, names.SIM_SET_TARGET, command)
+        self._babble_srv = self.create_client(SetBool, names.SOFM_SET_BABBLE)
+        self._enable_srv = self.create_client(SetBool, names.CEREBELLAR_ENABLE)
+        self._save_srv = self.create_client(Trigger, names.SOFM_SAVE)
+        self._cameras: list[str] = []
+        self._worker = threading.Thread(target=self._main, name='experiment', daemon=True)
+        self._worker.start()
+
+    # --- callbacks (executor thread) -------------------------------------------------------
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        try:
+            _pos, vel = joint_state_from_msg(msg, list(msg.name))
+        except MessageError as exc:
+            self.get_logger().warning(f'ignoring joint_states: {exc}', throttle_duration_sec=5.0)
+            return
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        with self._cv:
+            self._now_ns = max(self._now_ns, stamp)
+            self._last_state_wall = time.monotonic()
+            if self._settle is not None and not self._settled:
+                # Settled only when the joints are still AND the command has not changed for
+                # the hold time: a command ramp (interpolated movement) is not a rest.
+                still = self._settle.update(stamp, vel)
+                self._settled = still and stamp - self._command_ns >= self._settle.hold_ns
+            self._cv.notify_all()
+
+    def _on_hand(self, msg: PointStamped) -> None:
+        xyz, stamp = point_from_msg(msg)
+        with self._cv:
+            self._hand = (xyz, stamp)
+            self._cv.notify_all()
+
+    def _on_target(self, msg: PointStamped) -> None:
+        xyz, stamp = point_from_msg(msg)
+        with self._cv:
+            self._target = (xyz, stamp)
+            self._cv.notify_all()
+
+    def _on_target_px(self, cam: str, msg: PointStamped) -> None:
+        _uv, stamp = pixel_from_msg(msg)
+        with self._cv:
+            self._target_px_ns[cam] = max(stamp, self._target_px_ns.get(cam, 0))
+            self._cv.notify_all()
+
+    def _on_hand_px(self, cam: str, msg: PointStamped) -> None:
+        uv, _stamp = pixel_from_msg(msg)
+        with self._cv:
+            self._hand_px[cam] = uv
+
+    def _on_motor(self, _msg: Float64MultiArray) -> None:
+        with self._cv:
+            self._motor_count += 1
+            self._last_motor_wall = time.monotonic()
+            if self._babble_workspace is not None:
+                # The map commands the next movement once the previous one has settled: the
+                # hand now is a position reached while babbling.
+                if self._hand is not None:
+                    self._babble_workspace.add(self._hand[0])
+                for cam, uv in self._hand_px.items():
+                    self.babble_hand_px.setdefault(cam, []).append(uv)
+            self._cv.notify_all()
+
+    def _on_final_command(self, msg: Float64MultiArray) -> None:
+        data = np.asarray(msg.data, dtype=np.float64)
+        with self._cv:
+            if self._command is None or data.shape != self._command.shape \
+                    or not np.allclose(data, self._command, atol=1e-9):
+                self._command = data
+                self._command_ns = self._now_ns
+                self._settled = False
+            self._cv.notify_all()
+
+    # --- waiting ---------------------------------------------------------------------------
+
+    def _wait(self, ready: Callable[[], bool], what: str, sim_timeout_s: float | None = None,
+              watch_motor: bool = False) -> bool:
+        """Until ready() (called under the lock). False at the sim-time timeout; GraphError
+        when the graph stalls (no joint_states, or no motor_command if watch_motor, for
+        stall_timeout_s of wall time)."""
+        with self._cv:
+            deadline = None if sim_timeout_s is None else self._now_ns + int(sim_timeout_s * 1e9)
+            while not ready():
+                if self._stop.is_set() or not rclpy.ok(context=self.context):
+                    raise Stopped()
+                if deadline is not None and self._now_ns >= deadline:
+                    return False
+                wall = time.monotonic()
+                stall = self.cfg.stall_timeout_s
+                if wall - self._last_state_wall > stall:
+                    raise GraphError(f'{what}: no joint_states for {stall:.0f} s '
+                                     '(is the simulator or the bridge running?)')
+                if watch_motor and wall - self._last_motor_wall > stall:
+                    raise GraphError(f'{what}: no motor_command for {stall:.0f} s '
+                                     '(has sofm_controller stopped?)')
+                self._cv.wait(0.1)
+            return True
+
+    def _call(self, client, request, what: str):
+        if not client.wait_for_service(timeout_sec=self.cfg.service_timeout_s):
+            raise GraphError(f'service {client.srv_name} not available after '
+                             f'{self.cfg.service_timeout_s:.0f} s ({what})')
+        future = client.call_async(request)
+        deadline = time.monotonic() + self.cfg.service_timeout_s
+        while not future.done():
+            if self._stop.is_set():
+                raise Stopped()
+            if time.monotonic() > deadline:
+                raise GraphError(f'service {client.srv_name} did not answer ({what})')
+            time.sleep(0.01)
+        response = future.result()
+        if not response.success:
+            raise GraphError(f'service {client.srv_name} refused ({what}): {response.message}')
+        return response
+
+    # --- GraphPort ---------------------------------------------------------------------------
+
+    def sim_time_ns(self) -> int:
+        with self._cv:
+            return self._now_ns
+
+    def set_babble(self, on: bool) -> None:
+        self._call(self._babble_srv, SetBool.Request(data=on), f'babble {on}')
+
+    def set_cerebellar(self, on: bool) -> None:
+        self._call(self._enable_srv, SetBool.Request(data=on), f'cerebellar stage {on}')
+
+    def save_map(self) -> str:
+        return self._call(self._save_srv, Trigger.Request(), 'save the map').message
+
+    def babble(self, steps: int, workspace: WorkspaceTracker) -> int:
+        with self._cv:
+            start = self._motor_count
+            self._last_motor_wall = time.monotonic()
+            self._babble_workspace = workspace
+        bar = Progress(steps, 'babbling')
+        try:
+            while True:
+                with self._cv:
+                    done = self._motor_count - start
+                bar.update(done, f'sim {self.sim_time_ns() / 1e9:.0f} s')
+                if done >= steps:
+                    break
+                self._wait(lambda: self._motor_count - start > done, 'babbling', watch_motor=True)
+        finally:
+            with self._cv:
+                if self._hand is not None:
+                    workspace.add(self._hand[0])
+                self._babble_workspace = None
+            bar.close()
+        return done
+
+    def _place_target(self, target: np.ndarray) -> int:
+        """Move the simulator's target; returns the stamp of the first sim/target there."""
+        tol = self.cfg.target_tolerance_m
+        sent_wall = -np.inf
+        while True:
+            now = time.monotonic()
+            if now - sent_wall > 1.0:       # resend: a sample may be lost before matching
+                self._set_target.publish(point_to_msg(target, self.sim_time_ns(),
+                                                      names.WORLD_FRAME))
+                sent_wall = now
+            ok = self._wait(lambda: self._target is not None
+                            and float(np.linalg.norm(self._target[0] - target)) <= tol,
+                            'placing the target', sim_timeout_s=1.0)
+            if ok:
+                with self._cv:
+                    return self._target[1]
+            if now - sent_wall > self.cfg.service_timeout_s:
+                raise GraphError(f'sim/target never reached {target.tolist()} '
+                                 '(does the simulator subscribe sim/set_target?)')
+
+    def reach(self, target: np.ndarray) -> ReachOutcome:
+        placed_ns = self._place_target(np.asarray(target, dtype=np.float64))
+        cams = self._cameras
+        # The map answers the target it sees: wait for a frame showing the target where it
+        # now is in every camera, then for a command issued after that frame.
+        self._wait(lambda: all(self._target_px_ns.get(c, -1) >= placed_ns for c in cams),
+                   'seeing the placed target (camera/*/target_px)',
+                   sim_timeout_s=self.cfg.reach_timeout_s)
+        with self._cv:
+            seen_count = self._motor_count
+        self._wait(lambda: self._motor_count > seen_count, 'the map answering the target',
+                   sim_timeout_s=self.cfg.reach_timeout_s)
+        with self._cv:
+            self._settle = SettleDetector(self.cfg.settle_velocity,
+                                          int(self.cfg.settle_hold_s * 1e9))
+            self._settle.arm(self._now_ns)
+            self._settled = False
+        settled = self._wait(lambda: self._settled, 'settling',
+                             sim_timeout_s=self.cfg.reach_timeout_s)
+        with self._cv:
+            self._settle = None
+            return ReachOutcome(self._hand[0].copy(), self._target[0].copy(), settled)
+
+    def practice(self, target: np.ndarray) -> PracticeReport:
+        raise GraphError('practice over the graph: the corrector does not report its '
+                         'iterations yet')
+
+    # --- the procedure -----------------------------------------------------------------------
+
+    def _discover_cameras(self) -> list[str]:
+        """Cameras whose target_px the detector publishes (the graph, not a config copy)."""
+        deadline = time.monotonic() + self.cfg.service_timeout_s
+        while time.monotonic() < deadline:
+            cams = sorted({t.split('/')[2] for t, _ in self.get_topic_names_and_types()
+                           if t.startswith('/camera/') and t.endswith('/target_px')})
+            if cams:
+                return cams
+            time.sleep(0.2)
+        raise GraphError('no camera/<cam>/target_px topic: is target_detector running?')
+
+    def _map_cameras(self) -> list[str] | None:
+        """The order of cameras in the map's r: the one the arm's parameter file gives the
+        controller (the map file does not record camera names)."""
+        from softarm_control.config import ConfigError
+        from softarm_control.sofm_controller_config import load_controller_config
+        try:
+            return list(load_controller_config(self.cfg.arm).cameras)
+        except (ConfigError, FileNotFoundError) as exc:
+            self.get_logger().warning(f'camera order of the map unknown ({exc}); using sorted')
+            return None
+
+    def _main(self) -> None:
+        try:
+            self.exit_code = self._experiment()
+        except Stopped:
+            self.exit_code = 130
+        except (GraphError, ValueError, RuntimeError) as exc:
+            self.get_logger().error(f'experiment failed: {exc}')
+            self.exit_code = 1
+        except Exception:  # noqa: BLE001 - report, then end the process
+            self.get_logger().error('experiment failed:\n' + traceback.format_exc())
+            self.exit_code = 1
+        finally:
+            if not self._stop.is_set():
+                rclpy.try_shutdown(context=self.context)
+
+    def _experiment(self) -> int:
+        from softarm_control.evaluation import make_test_targets, seed_streams
+        from softarm_control.plots import write_plots
+        from softarm_sim.arms import load_arm_config, make_arm
+
+        cfg = self.cfg
+        log = self.get_logger()
+        self._cameras = self._discover_cameras()
+        for cam in self._cameras:
+            self.create_subscription(PointStamped, names.pixel_point(cam, 'target'),
+                                     lambda m, c=cam: self._on_target_px(c, m),
+                                     qos_profile(qos.STATE))
+            self.create_subscription(PointStamped, names.pixel_point(cam, 'hand'),
+                                     lambda m, c=cam: self._on_hand_px(c, m),
+                                     qos_profile(qos.STATE))
+        self._wait(lambda: self._hand is not None and self._target is not None,
+                   'waiting for sim/hand and sim/target')
+        log.info(f'cameras {self._cameras}; making {cfg.targets} test targets (seed {cfg.seed})')
+        scratch = make_arm(cfg.arm, load_arm_config(cfg.arm))
+        try:
+            targets = make_test_targets(scratch, cfg.targets, seed_streams(cfg.seed)['targets'])
+            cameras = {c: scratch.camera(c) for c in self._cameras}
+        finally:
+            getattr(scratch, 'close', lambda: None)()
+        results = run_experiment(cfg, self, targets, time.monotonic, log.info)
+        with self._cv:
+            hand_px = {c: np.array(v).reshape(-1, 2) for c, v in self.babble_hand_px.items()}
+        paths = list(results.write(cfg.run_dir).values())
+        paths += write_plots(results, Path(cfg.run_dir), cameras, map_file=cfg.map_file or None,
+                             map_cameras=self._map_cameras(), babble_hand_px=hand_px,
+                             warn=log.warning)
+        print(results.text_table(), flush=True)
+        log.info('wrote ' + ', '.join(str(p) for p in paths))
+        return 0
+
+    def close(self) -> None:
+        self._stop.set()
+        self._worker.join(timeout=5.0)
+
+
+def main(args: list[str] | None = None) -> int:
+    holder: list[ExperimentNode] = []
+
+    def make() -> ExperimentNode:
+        node = ExperimentNode()
+        holder.append(node)
+        return node
+
+    code = run(make, args, threads=2)
+    if code == 0 and holder:
+        code = holder[0].exit_code
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

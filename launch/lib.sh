@@ -296,18 +296,24 @@ sa_start_node() {  # NODE ARM [EXTRA ROS ARGS...]
     "${SA_EXTRA_PARAMS[@]}" -p "use_sim_time:=$sim_time" "$@"
 }
 
-# Start NODES of ARM one by one, each waited for before the next (later nodes subscribe to
-# earlier ones). Returns 1 (after reporting) if one fails to come up.
+# Until NODE's topics (sa_node_topics) are up; reports and returns 1 if not.
+sa_wait_node() {  # NODE ARM
+  local topics
+  topics="$(sa_node_topics "$1" "$2")"
+  [ -z "$topics" ] && return 0
+  # shellcheck disable=SC2086
+  sa_wait_topics "$1" $topics
+}
+
+# Start NODES of ARM (all at once: they find each other through DDS), then wait for each
+# one's topics. Returns 1 (after reporting) if one fails to come up.
 sa_start_graph() {  # ARM NODE...
   local arm="$1"; shift
-  local node topics
+  local node
   for node in "$@"; do
     sa_start_node "$node" "$arm"
   done
   for node in "$@"; do
-    topics="$(sa_node_topics "$node" "$arm")"
-    [ -z "$topics" ] && continue
-    # shellcheck disable=SC2086
-    sa_wait_topics "$node" $topics || return 1
+    sa_wait_node "$node" "$arm" || return 1
   done
 }

@@ -1,0 +1,92 @@
+#!/usr/bin/env bash
+# The node graph on the real arm: servo_bridge on the drive's serial line and a camera source
+# instead of the simulator, each node its own process over real DDS, wall-clock time.
+#
+#   launch/hardware.sh --port /dev/ttyX [--emulate] [--no-camera] [--only NODE...]
+#                      [--network] [--run-dir DIR] [--params FILE] [--timeout S] [--grace S]
+#
+# Starts servo_bridge (port from --port), camera, target_detector, sofm_controller and
+# cerebellar_corrector with config/hardware.yaml; logs under runs/<timestamp>/; a fresh
+# ROS_DOMAIN_ID unless one is set; DDS discovery on this host unless --network (anyone who
+# can reach the graph can command the arm's pressures). Runs until Ctrl-C or a node dying,
+# then stops every process it started and says which one failed and where its log is.
+#   --emulate      no hardware: `softarm emulate-drive --link PATH` (the MuJoCo SoftArm behind
+#                  the documented drive protocol on a pseudo-terminal) and the bridge on PATH;
+#                  PATH is --port if given, else <run dir>/drive
+#   --no-camera    do not start the `camera` node (images come from elsewhere)
+#   --only NODE... start a subset (for a graph spread over several hosts)
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
+
+GRAPH=(servo_bridge camera target_detector sofm_controller cerebellar_corrector)
+
+usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d; s/^# \{0,1\}//' >&2; exit 2; }
+
+sa_parse_common "$@"
+port=''
+emulate=0
+camera=1
+only=()
+set -- ${SA_REST[@]+"${SA_REST[@]}"}
+while [ $# -gt 0 ]; do
+  case "$1" in
+    -h|--help) usage ;;
+    --port) [ $# -ge 2 ] || sa_die "--port needs a device path"; port="$2"; shift ;;
+    --emulate) emulate=1 ;;
+    --no-camera) camera=0 ;;
+    --only) shift
+            while [ $# -gt 0 ] && [ "${1#--}" = "$1" ]; do only+=("$1"); shift; done
+            [ ${#only[@]} -gt 0 ] || sa_die "--only needs at least one of: ${GRAPH[*]}"
+            continue ;;
+    *) sa_die "unknown argument '$1' (see --help)" ;;
+  esac
+  shift
+done
+nodes=("${GRAPH[@]}")
+if [ ${#only[@]} -gt 0 ]; then
+  for n in "${only[@]}"; do
+    case " ${GRAPH[*]} " in *" $n "*) ;; *) sa_die "--only: unknown node '$n' (nodes: ${GRAPH[*]})" ;; esac
+  done
+  nodes=("${only[@]}")
+fi
+if [ "$camera" = 0 ]; then
+  kept=(); for n in "${nodes[@]}"; do [ "$n" = camera ] || kept+=("$n"); done; nodes=("${kept[@]}")
+fi
+if [ "$emulate" = 0 ] && [ -z "$port" ]; then
+  case " ${nodes[*]} " in *" servo_bridge "*) sa_die "--port /dev/ttyX is required (or --emulate)" ;; esac
+fi
+
+sa_setup
+sa_begin hardware.sh
+SA_SIM_TIME=0          # real arm: every node on wall-clock time
+for n in "${nodes[@]}"; do
+  sa_have_node "$n" || sa_die "node $n is not installed yet (its module is missing); use --only or --no-camera"
+done
+if [ "$emulate" = 1 ]; then
+  [ -n "$port" ] || port="$SA_RUN_DIR/drive"
+  sa_start emulate-drive softarm emulate-drive --link "$port" --stats "$SA_RUN_DIR/drive_stats.json"
+  # The emulator creates the link once its pseudo-terminal is open.
+  for _ in $(seq 1 $(( SA_TIMEOUT * 10 ))); do
+    [ -e "$port" ] && break
+    i="$(sa_index emulate-drive)"
+    sa_reap "$i" && { sa_report_failure emulate-drive "exited (code ${SA_RC[$i]}) before opening $port"; exit 1; }
+    sleep 0.1
+  done
+  [ -e "$port" ] || { sa_report_failure emulate-drive "did not create $port within $SA_TIMEOUT s"; exit 1; }
+  sa_say "emulated drive on $port"
+elif [ -n "$port" ] && [ ! -e "$port" ]; then
+  sa_die "--port $port: no such device (is the drive connected? or use --emulate)"
+fi
+sa_say "hardware: ${nodes[*]}"
+for n in "${nodes[@]}"; do
+  if [ "$n" = servo_bridge ]; then
+    sa_start_node servo_bridge hardware -p "port:=$port"
+  else
+    sa_start_node "$n" hardware
+  fi
+done
+for n in "${nodes[@]}"; do
+  sa_wait_node "$n" hardware || exit 1
+done
+sa_say "graph up; Ctrl-C to stop"
+sa_supervise

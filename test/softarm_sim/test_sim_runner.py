@@ -1,0 +1,79 @@
+"""SimRunner: stamps, frame hand-off and resets, in-process (no ROS)."""
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from softarm_sim.arms import make_arm
+from softarm_sim.sim_runner import SimRunner
+
+
+def _run(runner, until, timeout=20.0):
+    runner.start()
+    deadline = time.monotonic() + timeout
+    try:
+        while not until() and time.monotonic() < deadline:
+            assert runner.error is None, runner.error
+            time.sleep(0.01)
+    finally:
+        runner.stop()
+    assert runner.error is None, runner.error
+    assert until(), 'timed out'
+
+
+def test_states_are_evenly_stamped_and_frames_carry_the_state_stamp():
+    states, frames = [], []
+    lock = threading.Lock()
+
+    def on_frames(stamp, images):
+        with lock:
+            frames.append((stamp, {k: v.shape for k, v in images.items()}))
+
+    arm = make_arm('planar')
+    runner = SimRunner(arm, speed_factor=0.0, state_rate_hz=250.0, camera_rate_hz=20.0,
+                       on_state=states.append, on_frames=on_frames)
+    _run(runner, lambda: len(frames) >= 3 and len(states) >= 200)
+    stamps = np.array([s.stamp_ns for s in states])
+    assert np.all(np.diff(stamps) == 4_000_000)        # 2 steps of 2 ms
+    state_stamps = set(stamps.tolist())
+    for stamp, shapes in frames:
+        assert stamp in state_stamps                    # a frame shows a published state
+        assert shapes == {'overhead': (480, 640, 3)}
+    frame_stamps = np.array([f[0] for f in frames])
+    assert np.all(np.diff(frame_stamps) >= 50_000_000)  # at most 20 Hz of simulated time
+    assert set(states[-1].markers) == {'hand', 'wrist', 'target'}
+
+
+def test_commands_move_the_arm_and_reset_keeps_time_monotonic():
+    states = []
+    arm = make_arm('planar')
+    runner = SimRunner(arm, speed_factor=0.0, publish_cameras=False, on_state=states.append)
+    runner.with_arm(lambda a: a.apply_motor(np.array([1.0, 0.0, 1.0])))
+    _run(runner, lambda: len(states) >= 300)
+    assert states[-1].position[0] > 1.4                 # shoulder went to its upper limit
+    before = runner.stamp_ns
+    runner.reset()
+    assert runner.stamp_ns == before
+    n = len(states)
+    _run(runner, lambda: len(states) >= n + 50)
+    stamps = np.array([s.stamp_ns for s in states])
+    assert np.all(np.diff(stamps) > 0)
+    assert abs(states[-1].position[0]) < 0.2             # back home, servo goal reset
+
+
+def test_speed_factor_paces_simulated_time():
+    states = []
+    runner = SimRunner(make_arm('planar'), speed_factor=2.0, publish_cameras=False,
+                       on_state=states.append)
+    t0 = time.monotonic()
+    _run(runner, lambda: len(states) >= 125)            # 0.5 s of simulated time
+    wall = time.monotonic() - t0
+    assert wall > 0.2                                   # not run flat out (would be ~ms)
+    assert runner.stats.sim_time_s / runner.stats.wall_time_s < 2.5
+
+
+def test_bad_runner_parameters():
+    with pytest.raises(ValueError, match='speed_factor'):
+        SimRunner(make_arm('planar'), speed_factor=-1.0)

@@ -80,7 +80,7 @@ fi
 sa_say "hardware: ${nodes[*]}"
 for n in "${nodes[@]}"; do
   if [ "$n" = servo_bridge ]; then
-    sa_start_node servo_bridge hardware -p "port:=$port"
+    sa_start_node servo_bridge hardware "port='$port'"
   else
     sa_start_node "$n" hardware
   fi

@@ -285,15 +285,28 @@ EOF
   [ -n "$mod" ] && python -c "import importlib.util, sys; sys.exit(importlib.util.find_spec('$mod') is None)" 2>/dev/null
 }
 
-# Start NODE of ARM with the arm's parameter file; the simulator keeps wall time (it is the
-# clock), every other node follows sim time unless SA_SIM_TIME=0 (real hardware).
-sa_start_node() {  # NODE ARM [EXTRA ROS ARGS...]
+# Start NODE of ARM with the arm's parameter file (then --params files, then KEY=VALUE
+# overrides for this node). The simulator keeps wall time (it is the clock); every other node
+# follows sim time unless SA_SIM_TIME=0 (real hardware).
+# Overrides go through a generated parameter file: with these rclpy wheels a `-p key:=value`
+# does NOT override the same key from a --params-file (measured), a later file's node
+# section does. VALUE is written as YAML (quote strings that could read as numbers).
+sa_start_node() {  # NODE ARM [KEY=VALUE...]
   local node="$1" arm="$2"; shift 2
-  local sim_time=true
+  local sim_time=true kv own=()
   [ "$node" = softarm_sim ] && sim_time=false
   [ "${SA_SIM_TIME:-1}" = 0 ] && sim_time=false
+  if [ $# -gt 0 ]; then
+    mkdir -p "$SA_RUN_DIR/params"
+    own=(--params-file "$SA_RUN_DIR/params/$node.yaml")
+    { printf '%s:\n  ros__parameters:\n' "$node"
+      for kv in "$@"; do
+        [ "${kv#*=}" != "$kv" ] || sa_die "override '$kv' for $node is not KEY=VALUE"
+        printf '    %s: %s\n' "${kv%%=*}" "${kv#*=}"
+      done; } > "$SA_RUN_DIR/params/$node.yaml"
+  fi
   sa_start "$node" "$node" --ros-args --params-file "$SA_ROOT/config/$arm.yaml" \
-    "${SA_EXTRA_PARAMS[@]}" -p "use_sim_time:=$sim_time" "$@"
+    ${SA_EXTRA_PARAMS[@]+"${SA_EXTRA_PARAMS[@]}"} ${own[@]+"${own[@]}"} -p "use_sim_time:=$sim_time"
 }
 
 # Until NODE's topics (sa_node_topics) are up; reports and returns 1 if not.

@@ -117,7 +117,11 @@ sa_start() {
   sa_index "$name" >/dev/null && sa_die "process $name started twice"
   local log="$SA_RUN_DIR/$name.log"
   printf '+ %s\n' "$*" > "$log"
-  setsid env --default-signal=INT "$@" >>"$log" 2>&1 </dev/null &
+  if [ "${SA_TEE:-0}" = 1 ]; then   # also show its output (the main process of a script)
+    setsid env --default-signal=INT "$@" > >(tee -a "$log" >&2) 2>&1 </dev/null &
+  else
+    setsid env --default-signal=INT "$@" >>"$log" 2>&1 </dev/null &
+  fi
   SA_NAMES+=("$name")
   SA_PIDS+=("$!")
   SA_RC+=('')

@@ -1,0 +1,86 @@
+#!/usr/bin/env bash
+# The paper's experiment over the node graph: babble, reach, practice; then the table.
+#
+#   launch/demo.sh [--arm planar|limb3d|softarm] [--steps N] [--targets N] [--seed S]
+#                  [--speed F] [--network] [--run-dir DIR] [--params FILE] [--timeout S]
+#
+# Starts the graph of launch/sim.sh (simulator with cameras, target_detector,
+# sofm_controller, cerebellar_corrector: separate processes over DDS) and the `experiment`
+# node, which reaches the test targets with the untrained map (baseline), lets the map babble
+# N steps (default 3000), reaches the targets with the trained map (basic), then with the
+# cerebellar stage practising each target (cerebellar), scored against the simulator's ground
+# truth. Prints progress, then the table: reach error in % of the workspace per target and
+# stage, practice iterations. Writes under runs/<timestamp>/: results.json, results.md,
+# map.npz, lattice.png, errors.png, learning_curve.png and every node's log.
+#   --steps N    babbling steps (default 3000)     --targets N  test targets (default 20)
+#   --seed S     seed of the test targets (default 1)
+#   --speed F    simulated seconds per wall second (default 0: as fast as the machine goes;
+#                the graph follows sim time, so nothing waits on the wall clock)
+# If a node of the graph is not there yet, it says which and runs the most complete
+# in-process experiment (`softarm experiment`, same classes, no ROS) instead.
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
+
+usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d; s/^# \{0,1\}//' >&2; exit 2; }
+is_int() { [[ "$1" =~ ^[0-9]+$ ]] || sa_die "$2 needs a non-negative integer, got '$1'"; }
+
+sa_parse_common "$@"
+arm=planar steps=3000 targets=20 seed=1 speed=0
+set -- ${SA_REST[@]+"${SA_REST[@]}"}
+while [ $# -gt 0 ]; do
+  case "$1" in
+    -h|--help) usage ;;
+    --arm) [ $# -ge 2 ] || sa_die "--arm needs a name"; arm="$2"; shift ;;
+    --steps) [ $# -ge 2 ] || sa_die "--steps needs N"; is_int "$2" --steps; steps="$2"; shift ;;
+    --targets) [ $# -ge 2 ] || sa_die "--targets needs N"; is_int "$2" --targets; targets="$2"; shift ;;
+    --seed) [ $# -ge 2 ] || sa_die "--seed needs S"; is_int "$2" --seed; seed="$2"; shift ;;
+    --speed) [ $# -ge 2 ] || sa_die "--speed needs F"
+             [[ "$2" =~ ^[0-9]+(\.[0-9]+)?$ ]] || sa_die "--speed needs a number >= 0, got '$2'"
+             speed="$2"; shift ;;
+    *) sa_die "unknown argument '$1' (see --help)" ;;
+  esac
+  shift
+done
+case "$arm" in planar|limb3d|softarm) ;; *) sa_die "--arm: '$arm' is not one of planar limb3d softarm" ;; esac
+[ "$steps" -ge 1 ] && [ "$targets" -ge 1 ] || sa_die "--steps and --targets must be >= 1"
+
+sa_setup
+sa_begin demo.sh
+start_s=$SECONDS
+GRAPH=(softarm_sim target_detector sofm_controller cerebellar_corrector)
+missing=()
+for n in "${GRAPH[@]}" experiment; do
+  sa_have_node "$n" || missing+=("$n")
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  sa_say "arm $arm, $steps babbling steps, $targets targets, seed $seed, sim speed ${speed} (0 = max)"
+  sa_start_node softarm_sim "$arm" "speed_factor=$speed"
+  sa_start_node target_detector "$arm"
+  sa_start_node sofm_controller "$arm" "map_file='$SA_RUN_DIR/map.npz'"
+  sa_start_node cerebellar_corrector "$arm"
+  for n in "${GRAPH[@]}"; do sa_wait_node "$n" "$arm" || exit 1; done
+  SA_TEE=1 sa_start_node experiment "$arm" "run_dir='$SA_RUN_DIR'" \
+    "map_file='$SA_RUN_DIR/map.npz'" "steps=$steps" "targets=$targets" "seed=$seed"
+  rc=0; sa_supervise experiment || rc=$?
+  [ "$rc" = 0 ] || exit "$rc"
+  echo
+  cat "$SA_RUN_DIR/results.md"
+else
+  echo "NOT THERE YET: ${missing[*]} (their node modules are missing), so the experiment" \
+       "cannot run over the ROS graph."
+  echo "Running the most complete in-process experiment instead (softarm experiment:" \
+       "the same classes, no ROS processes, cameras rendered and detected in the loop)."
+  stages=(basic)
+  softarm experiment --help 2>/dev/null | grep -q cerebellar && stages+=(cerebellar)
+  for stage in "${stages[@]}"; do
+    extra=()
+    [ "$stage" = basic ] && extra=(--save-map "$SA_RUN_DIR/map.npz")
+    echo "+ softarm experiment --stage $stage --arm $arm --steps $steps --targets $targets --seed $seed --vision rendered"
+    softarm experiment --stage "$stage" --arm "$arm" --steps "$steps" --targets "$targets" \
+      --seed "$seed" --vision rendered --json "$SA_RUN_DIR/inprocess_$stage.json" "${extra[@]}"
+  done
+  python -c 'import sys; from softarm_control.supervisor import write_inprocess_results as w; w(sys.argv[1], sys.argv[2:])' "$SA_RUN_DIR" "${missing[@]}"
+  cat "$SA_RUN_DIR/results.md"
+fi
+sa_say "wall time $(( SECONDS - start_s )) s; results in $SA_RUN_DIR"

@@ -14,18 +14,21 @@ Motor vectors: for the servo arms component i maps linearly onto joint i's range
 (0 -> lower limit, 1 -> upper limit); for the softarm it is the agonist share at the
 configured co-contraction (`softarm_msgs.convert.motor_to_pressures`).
 
-Markers (pure, saturated colours, emissive, no specular, so hue and saturation stay pure
-in the rendered frames; links are grey, the floor dark grey, the background black):
+Markers: pure, saturated, emissive colours without specular, on a scene with no colour at
+all (links light grey, floor grey, background black: saturation 0 everywhere else).
 
-| object | geom(s)            | RGB         | HSV (OpenCV: H 0-179, S, V 0-255) in rendered frames |
-|--------|--------------------|-------------|------------------------------------------------------|
-| target | `target` ring      | (255, 0, 0) | H 0 (or 179 wrap), S 255, V >= 120                    |
-| hand   | `hand_marker`      | (0, 255, 0) | H 60, S 255, V >= 120                                 |
-| wrist  | `wrist_marker`     | (0, 0, 255) | H 120, S 255, V >= 120                                |
+| object | geom(s)                      | RGB         | HSV of the rendered marker (OpenCV: H 0-179, S, V 0-255) |
+|--------|------------------------------|-------------|------------------------------------------------------------|
+| target | ring around body `target`    | (255, 0, 0) | H 0, S 255, V >= 250 (edge pixels blend towards the grey)  |
+| hand   | sphere `hand_marker`         | (0, 255, 0) | H 60, S 255, V >= 250                                     |
+| wrist  | sphere `wrist_marker`        | (0, 0, 255) | H 120, S 255, V >= 250                                    |
 
-The measured ranges are checked by test/softarm_sim/test_cameras.py. The target is a
-red ring (radius 4.5 cm) around the target point, so the hand marker stays visible inside it
-when the hand reaches the target; the centroid of its pixels is the target's projection.
+Measured over random postures of all three arms (interior pixels by segmentation); a
+detector threshold of |H - H0| <= 10, S >= 150, V >= 100 keeps the anti-aliased rim and
+nothing else (test/softarm_sim/test_cameras.py checks it). The target is a red ring
+(radius 4.5 cm, in the arm's plane for `planar`, facing the cameras for the 3-D arms)
+around the target point, so the hand marker stays visible inside it when the hand
+reaches the target; its pixel centroid is the target's projection.
 Ground truth: `hand` and `wrist` are the marker sphere centres, `target` the ring centre.
 """
 
@@ -37,7 +40,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from softarm_control.config import from_params, load_node_params
+from softarm_control.config import ConfigError, from_params, load_node_params
 from softarm_control.paths import arm_config, models_dir
 from softarm_msgs.convert import CHAMBERS, check_unit_interval, finite_array, motor_to_pressures
 from softarm_msgs.errors import MessageError
@@ -66,7 +69,6 @@ class ArmConfig:
     pneumatics: PneumaticsConfig = field(default_factory=PneumaticsConfig)  # softarm only
 
     def validate(self) -> None:
-        from softarm_control.config import ConfigError
         if self.camera_width <= 0 or self.camera_height <= 0:
             raise ConfigError(f'model.camera_width/height: {self.camera_width}x'
                               f'{self.camera_height} must be positive')

@@ -35,6 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from softarm_control.config import ConfigError
+
 
 @dataclass(frozen=True)
 class McKibben:
@@ -90,7 +92,6 @@ class PneumaticsConfig:
     end_correction: float = 1.25           # Tondu-Lopez k, 1
 
     def validate(self) -> None:
-        from softarm_control.config import ConfigError
         positive = ('max_kpa', 'stiffness_kpa', 'time_constant_s', 'max_rate_kpa_s',
                     'dahl_sigma', 'end_correction')
         for key in positive:

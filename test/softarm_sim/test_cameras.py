@@ -86,3 +86,29 @@ def test_marker_colours_are_pure_and_distinct_from_the_scene(arm):
         assert (saturated & (hsv[..., 2] >= 100) & ~union).sum() == 0
         for obj, mask in masks.items():
             assert mask.sum() > 0, (name, obj)
+
+
+def test_marker_interiors_have_the_documented_hsv(arm):
+    """Interior pixels (by segmentation, eroded by one pixel): H exact, S 255, V >= 250."""
+    import mujoco
+    seg = mujoco.Renderer(arm.model, arm.config.camera_height, arm.config.camera_width)
+    seg.enable_segmentation_rendering()
+    m = arm.model
+    geoms = {'hand': [m.geom('hand_marker').id], 'wrist': [m.geom('wrist_marker').id],
+             'target': [i for i in range(m.ngeom) if m.geom_bodyid[i] == m.body('target').id]}
+    arm.reset()
+    arm.apply_motor(np.full(arm.n_motors, 0.6))
+    arm.settle()
+    try:
+        for name in arm.camera_names:
+            hsv = cv2.cvtColor(arm.render(name), cv2.COLOR_RGB2HSV)
+            seg.update_scene(arm.data, name)
+            ids = seg.render()[..., 0]
+            for obj, g in geoms.items():
+                core = cv2.erode(np.isin(ids, g).astype(np.uint8), np.ones((3, 3), np.uint8))
+                px = hsv[core.astype(bool)]
+                assert len(px) >= 10, (name, obj)
+                assert np.all(px[:, 0] == HUES[obj]) and px[:, 1].min() == 255
+                assert px[:, 2].min() >= 250
+    finally:
+        seg.close()

@@ -30,10 +30,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import tempfile
 import zipfile
 from dataclasses import dataclass, field
+from functools import reduce
 from pathlib import Path
 
 import numpy as np
@@ -59,7 +61,7 @@ class Schedule:
     def at(self, t: int | np.ndarray) -> float | np.ndarray:
         frac = np.clip(np.asarray(t, dtype=np.float64) / max(self.steps - 1, 1), 0.0, 1.0)
         value = self.start * (self.end / self.start) ** frac
-        return float(value) if np.ndim(value) == 0 else value
+        return float(value) if value.ndim == 0 else value
 
 
 @dataclass
@@ -137,17 +139,65 @@ class SensoryMotorMap:
         self.shape = tuple(int(n) for n in config.lattice)
         n, nr, m = config.n_neurons, dims.n_visual, dims.n_motors
         rng = np.random.default_rng(config.seed)
-        # Textbook start: random weights in the unit box of U (r is normalized to [0, 1],
-        # scaled Theta is centred on 0) and random motor vectors (paper: "random values").
-        self.weights = np.concatenate(
+        self._nu = nr + dims.n_joints
+        # One array holds [w_j, V_j] per row, so a Kohonen step and eq. 4 (same eps * h) are
+        # a single update of the row. Textbook start: random weights in the unit box of U
+        # (r is normalized to [0, 1], scaled Theta centred on 0) and random V (paper).
+        self._proto = np.concatenate(
             [rng.uniform(0.0, 1.0, (n, nr)),
-             rng.uniform(-0.5, 0.5, (n, dims.n_joints)) * config.theta_weight], axis=1)
-        self.motors = rng.uniform(0.0, 1.0, (n, m))
+             rng.uniform(-0.5, 0.5, (n, dims.n_joints)) * config.theta_weight,
+             rng.uniform(0.0, 1.0, (n, m))], axis=1)
         self.jacobians = np.zeros((n, m, nr)) if config.llm else None
         self.t = 0
-        # Per lattice axis, the coordinate of every neuron index along it; the Gaussian is
-        # separable, so h is an outer product of per-axis Gaussians (N exps -> sum of sizes).
+        self._refresh()
+        # The schedules, tabulated per step (plain floats: the per-step path stays cheap).
+        steps = np.arange(config.steps)
+        self._eps_table = config.eps.at(steps).tolist()
+        self._sigma_table = config.sigma.at(steps).tolist()
+        self._eps_jacobian_table = config.eps_jacobian.at(steps).tolist()
+        # Per lattice axis, squared distances between indices (n_k, n_k); the Gaussian is
+        # separable, so h is an outer product of per-axis Gaussians.
         self._axes = [np.arange(k, dtype=np.float64) for k in self.shape]
+        self._axis_d2 = [(a[:, None] - a[None, :]) ** 2 for a in self._axes]
+        self._coords = [tuple(int(i) for i in c) for c in
+                        zip(*np.unravel_index(np.arange(n), self.shape))]
+        self._grid = self._proto.reshape(self.shape + (self._proto.shape[1],))
+
+    # Neurons farther than H_CUTOFF_SIGMAS * sigma along a lattice axis have h < 1e-20: their
+    # update is below the rounding of a double, so a step touches only the lattice window
+    # inside that radius (equal to the full update up to that rounding; tested).
+    H_CUTOFF_SIGMAS = math.sqrt(2.0 * math.log(1e20))
+
+    def _refresh(self) -> None:
+        w = self._proto[:, :self._nu]
+        self._sqnorm = np.einsum('ij,ij->i', w, w)   # |w_j|^2 (N,), for the winner search
+
+    @property
+    def weights(self) -> np.ndarray:
+        """(N, n_u) input weights (a view). Assign a new array rather than editing in place:
+        the winner search caches |w_j|^2."""
+        return self._proto[:, :self._nu]
+
+    @weights.setter
+    def weights(self, value: np.ndarray) -> None:
+        self._set('weights', slice(0, self._nu), value)
+        self._refresh()
+
+    @property
+    def motors(self) -> np.ndarray:
+        """(N, m) motor vectors V_j (a view)."""
+        return self._proto[:, self._nu:]
+
+    @motors.setter
+    def motors(self, value: np.ndarray) -> None:
+        self._set('motors', slice(self._nu, None), value)
+
+    def _set(self, name: str, cols: slice, value: np.ndarray) -> None:
+        value = np.asarray(value, dtype=np.float64)
+        if value.shape != self._proto[:, cols].shape:
+            raise ValueError(f'{name}: expected shape {self._proto[:, cols].shape}, '
+                             f'got {value.shape}')
+        self._proto[:, cols] = value
 
     # --- geometry ----------------------------------------------------------------------------
 
@@ -171,9 +221,16 @@ class SensoryMotorMap:
 
     def input_vector(self, r: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """U = [r, theta_weight * Theta], shape (n_u,)."""
-        r = self._check('r', r, self.dims.n_visual)
-        theta = self._check('theta', theta, self.dims.n_joints)
-        return np.concatenate([r, self.config.theta_weight * theta])
+        nr, nj = self.dims.n_visual, self.dims.n_joints
+        r, theta = np.asarray(r, dtype=np.float64), np.asarray(theta, dtype=np.float64)
+        if r.shape != (nr,) or theta.shape != (nj,):
+            self._check('r', r, nr), self._check('theta', theta, nj)
+        x = np.empty(nr + nj)
+        x[:nr] = r
+        np.multiply(theta, self.config.theta_weight, out=x[nr:])
+        if not math.isfinite(x.dot(x)):     # one cheap test; name the culprit if it fails
+            self._check('r', r, nr), self._check('theta', theta, nj)
+        return x
 
     @staticmethod
     def _check(name: str, value: np.ndarray, n: int) -> np.ndarray:
@@ -185,9 +242,10 @@ class SensoryMotorMap:
         return arr
 
     def winner(self, x: np.ndarray) -> int:
-        """Index of the neuron whose weights are nearest the full input x (n_u,)."""
-        diff = self.weights - x
-        return int(np.argmin(np.einsum('ij,ij->i', diff, diff)))
+        """Index of the neuron whose weights are nearest the full input x (n_u,).
+
+        |w - x|^2 = |w|^2 - 2 w.x + |x|^2, with |w|^2 cached: one matrix-vector product."""
+        return int(np.argmin(self._sqnorm - self.weights @ (2.0 * np.asarray(x))))
 
     def visual_winner(self, r: np.ndarray, theta: np.ndarray | None = None) -> int:
         """Winner on the visual part, plus reach_posture_weight * posture distance if given."""
@@ -205,27 +263,56 @@ class SensoryMotorMap:
 
     def train_step(self, r: np.ndarray, theta: np.ndarray, u: np.ndarray) -> int:
         """One babbling sample (observation r, encoders theta after command u). Returns s."""
-        x = self.input_vector(r, theta)
-        u = self._check('u', u, self.dims.n_motors)
-        cfg = self.config
-        s = self.winner(x)
-        h = self.neighbourhood(s, cfg.sigma.at(self.t))
-        a = (cfg.eps.at(self.t) * h)[:, None]
+        nr, nu = self.dims.n_visual, self._nu
+        if np.shape(r) != (nr,) or np.shape(theta) != (self.dims.n_joints,) \
+                or np.shape(u) != (self.dims.n_motors,):
+            self._check_all(r, theta, u)
+        z = np.empty(self._proto.shape[1])      # [x, u]: the row target of w_j and V_j
+        z[:nr] = r
+        np.multiply(theta, self.config.theta_weight, out=z[nr:nu])
+        z[nu:] = u
+        if not math.isfinite(z.dot(z)):         # one cheap test; name the culprit if it fails
+            self._check_all(r, theta, u)
+        t = min(self.t, len(self._eps_table) - 1)
+        s = int((self._sqnorm - self._proto[:, :nu] @ (2.0 * z[:nu])).argmin())
+        window, h = self._window(s, self._sigma_table[t])
+        rows = self._grid[window]                                # a view of the window
         if self.jacobians is not None:
-            self._train_jacobians(r=x[:self.dims.n_visual], u=u, h=h)
-        self.weights += a * (x - self.weights)
-        self.motors += a * (u - self.motors)
+            jac = self.jacobians.reshape(self.shape + self.jacobians.shape[1:])[window]
+            self._train_jacobians(jac, rows[..., :nu], rows[..., nu:], z[:nr], z[nu:], h)
+        h *= self._eps_table[t]
+        rows += h[..., None] * (z - rows)
+        w = rows[..., :nu]
+        np.einsum('...i,...i->...', w, w, out=self._sqnorm.reshape(self.shape)[window])
         self.t += 1
         return s
 
-    def _train_jacobians(self, r: np.ndarray, u: np.ndarray, h: np.ndarray) -> None:
-        """Normalized LMS on the residual of the local linear model around each neuron."""
-        assert self.jacobians is not None
-        d = r - self.weights[:, :self.dims.n_visual]                         # (N, n_r)
-        residual = u - self.motors - np.einsum('jmr,jr->jm', self.jacobians, d)   # (N, m)
-        gain = self.config.eps_jacobian.at(self.t) * h / (
-            np.einsum('jr,jr->j', d, d) + self.config.jacobian_delta)
-        self.jacobians += gain[:, None, None] * residual[:, :, None] * d[:, None, :]
+    def _check_all(self, r: np.ndarray, theta: np.ndarray, u: np.ndarray) -> None:
+        self._check('r', r, self.dims.n_visual)
+        self._check('theta', theta, self.dims.n_joints)
+        self._check('u', u, self.dims.n_motors)
+
+    def _window(self, winner: int, sigma: float) -> tuple[tuple[slice, ...], np.ndarray]:
+        """The lattice window around `winner` where h matters, and h on it (window shape)."""
+        radius = int(self.H_CUTOFF_SIGMAS * sigma) + 1
+        inv = -0.5 / (sigma * sigma)
+        slices, h = [], None
+        for d2, c in zip(self._axis_d2, self._coords[winner]):
+            lo, hi = max(0, c - radius), min(len(d2), c + radius + 1)
+            slices.append(slice(lo, hi))
+            g = np.exp(d2[c, lo:hi] * inv)
+            h = g if h is None else h[..., None] * g
+        return tuple(slices), h
+
+    def _train_jacobians(self, jac: np.ndarray, w: np.ndarray, v: np.ndarray, r: np.ndarray,
+                         u: np.ndarray, h: np.ndarray) -> None:
+        """Normalized LMS on the residual of each neuron's local linear model (window views:
+        jac (..., m, n_r), w (..., n_u), v (..., m), h (...))."""
+        d = r - w[..., :self.dims.n_visual]                                   # (..., n_r)
+        residual = u - v - np.einsum('...mr,...r->...m', jac, d)               # (..., m)
+        gain = self._eps_jacobian_table[min(self.t, len(self._eps_table) - 1)] * h / (
+            np.einsum('...r,...r->...', d, d) + self.config.jacobian_delta)
+        jac += (gain[..., None] * residual)[..., :, None] * d[..., None, :]
 
     # --- reaching ----------------------------------------------------------------------------
 
@@ -328,8 +415,8 @@ class SensoryMotorMap:
                                    f'expected {shape} float')
             if not np.isfinite(arr).all():
                 raise MapFileError(f'{path}: array {key!r} contains NaN or inf')
-        smap.weights = data['weights'].astype(np.float64)
-        smap.motors = data['motors'].astype(np.float64)
+        smap.weights = data['weights']
+        smap.motors = data['motors']
         smap.jacobians = data['jacobians'].astype(np.float64) if config.llm else None
         smap.t = int(meta.get('t', 0))
         return smap

@@ -92,6 +92,33 @@ def test_train_step_uses_the_scheduled_eps_and_sigma():
     np.testing.assert_allclose(smap.motors, before + 0.05 * h[:, None] * (u - before))
 
 
+@given(lattice=lattices, llm=st.booleans(), steps=st.integers(1, 30), seed=st.integers(0, 99))
+def test_train_step_equals_the_full_kohonen_and_eq4_update(lattice, llm, steps, seed):
+    """Reference: every neuron updated with the full h (no window), plain numpy."""
+    rng = np.random.default_rng(seed)
+    smap = make_map(lattice, llm=llm, steps=steps, sigma_start=3.0, sigma_end=0.2, seed=seed)
+    w, v = smap.weights.copy(), smap.motors.copy()
+    jac = None if smap.jacobians is None else smap.jacobians.copy()
+    for t in range(steps):
+        r, theta, u = rng.uniform(0, 1, 2), rng.uniform(-1, 1, 3), rng.uniform(0, 1, 3)
+        x = np.concatenate([r, smap.config.theta_weight * theta])
+        s_ref = int(np.argmin(((w - x) ** 2).sum(1)))
+        s = smap.train_step(r, theta, u)
+        assert s == s_ref
+        h = smap.neighbourhood(s, smap.config.sigma.at(t))
+        a = smap.config.eps.at(t) * h[:, None]
+        if jac is not None:
+            d = r - w[:, :2]
+            res = u - v - np.einsum('jmr,jr->jm', jac, d)
+            g = smap.config.eps_jacobian.at(t) * h / ((d * d).sum(1) + smap.config.jacobian_delta)
+            jac = jac + g[:, None, None] * res[:, :, None] * d[:, None, :]
+        w, v = w + a * (x - w), v + a * (u - v)
+    np.testing.assert_allclose(smap.weights, w, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(smap.motors, v, rtol=0, atol=1e-12)
+    if jac is not None:
+        np.testing.assert_allclose(smap.jacobians, jac, rtol=0, atol=1e-9)
+
+
 # --- eq. 4 and learning ------------------------------------------------------------------
 
 def test_motor_vector_converges_to_mean_command_of_its_receptive_field():
@@ -107,7 +134,7 @@ def test_motor_vector_converges_to_mean_command_of_its_receptive_field():
         u[0] = 0.2 + 0.6 * r[0]     # a systematic relation the field means must show
         winners.append(smap.train_step(r, theta, u))
         commands.append(u)
-        smap.weights[:] = frozen    # only V learns here: receptive fields stay put
+        smap.weights = frozen       # only V learns here: receptive fields stay put
     winners, commands = np.array(winners), np.array(commands)
     field_means = []
     for j in np.unique(winners):

@@ -64,8 +64,8 @@ class ArmConfig:
     settle_velocity: float = 0.02      # rad/s: settled when every joint is slower ...
     settle_hold_s: float = 0.1         # ... for this long (simulated s)
     settle_timeout_s: float = 3.0      # simulated s
-    encoder_noise_rad: float = -1.0    # std of encoder noise; < 0: the arm's default
-    encoder_resolution_rad: float = -1.0  # quantization step; 0 = none; < 0: the arm's default
+    encoder_noise_rad: float | None = None       # std of encoder noise; None: the arm's default
+    encoder_resolution_rad: float | None = None  # quantization step, 0 = none; None: the arm's
     pneumatics: PneumaticsConfig = field(default_factory=PneumaticsConfig)  # softarm only
 
     def validate(self) -> None:
@@ -77,6 +77,10 @@ class ArmConfig:
         for key in ('settle_velocity', 'settle_hold_s', 'settle_timeout_s'):
             if getattr(self, key) <= 0:
                 raise ConfigError(f'model.{key}: {getattr(self, key)} must be > 0')
+        for key in ('encoder_noise_rad', 'encoder_resolution_rad'):
+            value = getattr(self, key)
+            if value is not None and value < 0:
+                raise ConfigError(f'model.{key}: {value} must be >= 0')
 
 
 def load_arm_config(arm: str, path: str | Path | None = None) -> ArmConfig:
@@ -118,10 +122,10 @@ class MujocoArm:
         self._home_key = m.key('home').id
         self._dt_ns = int(round(m.opt.timestep * 1e9))
         cfg = self.config
-        self._noise = cfg.encoder_noise_rad if cfg.encoder_noise_rad >= 0 \
-            else self.default_encoder_noise_rad
-        self._resolution = cfg.encoder_resolution_rad if cfg.encoder_resolution_rad >= 0 \
-            else self.default_encoder_resolution_rad
+        self._noise = self.default_encoder_noise_rad if cfg.encoder_noise_rad is None \
+            else cfg.encoder_noise_rad
+        self._resolution = self.default_encoder_resolution_rad \
+            if cfg.encoder_resolution_rad is None else cfg.encoder_resolution_rad
         self._renderer: SceneRenderer | None = None
         self._steps = 0
         self._rng = np.random.default_rng(cfg.seed)

@@ -40,6 +40,21 @@ def test_ramp_up_then_down_leaves_angle_hysteresis(arm, joint):
     assert gap[3] > 5 * ENCODER_STEP          # measurable by the encoders (7.7 mrad)
 
 
+def test_agonist_pressure_ramp_up_then_down_leaves_angle_hysteresis(arm):
+    pressures = np.full((5, 2), 200.0)
+    ramp = np.linspace(100.0, 300.0, 9)
+    angles = {}
+    for direction, values in (('up', ramp), ('down', ramp[::-1])):
+        for p in values:
+            pressures[2, 0] = p                 # elbow agonist; antagonist stays at 200 kPa
+            arm.apply_pressures(pressures)
+            assert arm.settle()
+            angles[direction, p] = arm.true_joint_angles()[2]
+    assert angles['up', 300.0] - angles['up', 100.0] > 0.3       # the ramp moves the elbow
+    gap = angles['down', 200.0] - angles['up', 200.0]
+    assert gap > 5 * ENCODER_STEP
+
+
 def test_gravity_load_changes_the_posture_of_the_same_command(arm):
     v = np.full(5, 0.5)
     v[2] = 0.0                                 # forearm stretched out: large moment

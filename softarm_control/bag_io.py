@@ -22,6 +22,7 @@ Messages stay CDR bytes end to end: the recorder writes what rclpy received with
 
 from __future__ import annotations
 
+import array
 import functools
 import importlib
 import shutil
@@ -39,6 +40,7 @@ from rosbags.rosbag2 import Reader, ReaderError, Writer, WriterError
 from rosbags.rosbag2.enums import StoragePlugin
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
+import numpy as np
 from ruamel.yaml import YAML
 
 from softarm_msgs.qos import QosSpec
@@ -331,8 +333,41 @@ class BagWriter:
 
 
 def serialize(msg: Any, msgtype: str) -> bytes:
-    """rosbags message object -> CDR (for messages built without rclpy)."""
+    """rosbags message object -> CDR."""
     return bytes(typestore().serialize_cdr(msg, msgtype))
+
+
+def msgtype_of(msg: Any) -> str:
+    """'pkg/msg/Name' of a generated (rosidl) Python message object."""
+    pkg = type(msg).__module__.split('.')[0]
+    return f'{pkg}/msg/{type(msg).__name__}'
+
+
+def to_cdr(msg: Any) -> bytes:
+    """A generated (rosidl) message, as `softarm_msgs.convert` builds them, -> CDR bytes.
+
+    Without rclpy: the message is copied field by field into the typestore's class of the
+    same type and serialized by rosbags. The bytes decode to an equal message with
+    rclpy (tested); they are not byte-identical, as Fast CDR leaves padding bytes unset.
+    """
+    return serialize(_to_rosbags(msg), msgtype_of(msg))
+
+
+def _to_rosbags(value: Any) -> Any:
+    if hasattr(value, 'get_fields_and_field_types'):
+        cls = typestore().types[msgtype_of(value)]
+        return cls(**{name: _to_rosbags(getattr(value, name))
+                      for name in value.get_fields_and_field_types()})
+    if isinstance(value, (list, tuple)):
+        if value and hasattr(value[0], 'get_fields_and_field_types'):
+            return [_to_rosbags(v) for v in value]
+        if not value or isinstance(value[0], str):
+            return list(value)
+        return np.asarray(value)
+    if isinstance(value, (array.array, bytes, bytearray, memoryview)):
+        return np.frombuffer(value, dtype=np.uint8).copy() if not isinstance(value, array.array) \
+            else np.array(value)
+    return value
 
 
 def _load_yaml(path: Path) -> dict[str, Any]:

@@ -26,8 +26,6 @@ import array
 import functools
 import importlib
 import shutil
-import sqlite3
-import struct
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -128,8 +126,9 @@ class BagMessage:
     data: bytes        # CDR
 
 
-_READ_ERRORS = (ReaderError, sqlite3.DatabaseError, struct.error, OSError, KeyError, ValueError,
-                AssertionError, IndexError, EOFError)
+# A damaged storage file can fail anywhere in the storage plugins (sqlite3 errors, struct
+# unpacking, overflowing lengths, bad enum values...): all of it means "corrupt bag".
+_READ_ERRORS = (Exception,)
 
 
 class BagReader:

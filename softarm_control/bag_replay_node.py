@@ -87,16 +87,22 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else argv
     ours, ros_args = split_ros_args(argv)
     args = parse_args(ours)
+    reader = None
     try:
         opts = PlayOptions(rate=args.rate, loop=args.loop, start_offset_s=args.start_offset,
                            topics=tuple(args.topics) if args.topics else None,
                            remap=parse_remaps(args.remap), clock_hz=args.clock or 100.0)
         reader = BagReader(args.bag)
         player = Player(reader, opts)
-        for out in player.outputs.values():
-            message_class(out.msgtype)  # unknown type: say so before anything goes out
+        for topic, out in player.outputs.items():
+            try:
+                message_class(out.msgtype)  # unknown type: say so before anything goes out
+            except BagError as exc:
+                raise BagError(f'{reader.path}: topic {topic!r}: {exc}') from None
     except BagError as exc:
         print(f'[bag_replay] error: {exc}', file=sys.stderr)
+        if reader is not None:
+            reader.close()
         return 1
     rclpy.init(args=ros_args)
     node = None

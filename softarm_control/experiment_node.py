@@ -86,6 +86,7 @@ class ExperimentNode(Node):
         self._enable_srv = self.create_client(SetBool, names.CEREBELLAR_ENABLE)
         self._save_srv = self.create_client(Trigger, names.SOFM_SAVE)
         self._cameras: list[str] = []
+        self._notes: list[str] = []
         self._worker = threading.Thread(target=self._main, name='experiment', daemon=True)
         self._worker.start()
 
@@ -166,17 +167,19 @@ class ExperimentNode(Node):
 
     def _wait(self, ready: Callable[[], bool], what: str, sim_timeout_s: float | None = None,
               watch_motor: bool = False) -> bool:
-        """Until ready() (called under the lock). False at the sim-time timeout; GraphError
-        when the graph stalls (no joint_states, or no motor_command if watch_motor, for
-        stall_timeout_s of wall time)."""
+        """Until ready() (called under the lock). False at the timeout: `sim_timeout_s` of
+        message time AND `min_wait_s` of wall time (the cameras' frames come at the renderer's
+        wall-clock pace, however fast the simulator runs). GraphError when the graph stalls (no
+        joint_states, or no motor_command if watch_motor, for stall_timeout_s wall)."""
         with self._cv:
             deadline = None if sim_timeout_s is None else self._now_ns + int(sim_timeout_s * 1e9)
+            wall_deadline = time.monotonic() + self.cfg.min_wait_s
             while not ready():
                 if self._stop.is_set() or not rclpy.ok(context=self.context):
                     raise Stopped()
-                if deadline is not None and self._now_ns >= deadline:
-                    return False
                 wall = time.monotonic()
+                if deadline is not None and self._now_ns >= deadline and wall >= wall_deadline:
+                    return False
                 stall = self.cfg.stall_timeout_s
                 if wall - self._last_state_wall > stall:
                     raise GraphError(f'{what}: no joint_states for {stall:.0f} s '
@@ -266,12 +269,16 @@ class ExperimentNode(Node):
         cams = self._cameras
         # The map answers the target it sees: wait for a frame showing the target where it
         # now is in every camera, then for a command issued after that frame.
-        self._wait(lambda: all(self._target_px_ns.get(c, -1) >= placed_ns for c in cams),
-                   'seeing the placed target (camera/*/target_px)',
-                   sim_timeout_s=self.cfg.reach_timeout_s)
+        seen = self._wait(lambda: all(self._target_px_ns.get(c, -1) >= placed_ns for c in cams),
+                          'seeing the placed target (camera/*/target_px)',
+                          sim_timeout_s=self.cfg.reach_timeout_s)
+        if not seen:
+            self._notes.append(f'target {target.tolist()} not seen by every camera in time')
+        # Two answers after that frame: the first may still be the answer to an older frame
+        # that was in flight; the second answers a frame that shows the new target.
         with self._cv:
             seen_count = self._motor_count
-        self._wait(lambda: self._motor_count > seen_count, 'the map answering the target',
+        self._wait(lambda: self._motor_count >= seen_count + 2, 'the map answering the target',
                    sim_timeout_s=self.cfg.reach_timeout_s)
         with self._cv:
             self._settle = SettleDetector(self.cfg.settle_velocity,
@@ -352,6 +359,7 @@ class ExperimentNode(Node):
         finally:
             getattr(scratch, 'close', lambda: None)()
         results = run_experiment(cfg, self, targets, time.monotonic, log.info)
+        results.notes += self._notes
         with self._cv:
             hand_px = {c: np.array(v).reshape(-1, 2) for c, v in self.babble_hand_px.items()}
         paths = list(results.write(cfg.run_dir).values())

@@ -60,6 +60,8 @@ class ExperimentConfig:
     target_tolerance_m: float = 1e-3  # sim/target must be this close to where we placed it
     service_timeout_s: float = 60.0   # wall s to wait for a service or the graph to come up
     stall_timeout_s: float = 60.0     # wall s without progress (no message) before failing
+    min_wait_s: float = 3.0           # wall s a sim-time timeout lasts at least (frames come
+                                      # at the renderer's pace however fast the sim runs)
 
     def validate(self) -> None:
         if self.arm not in ARMS:
@@ -71,7 +73,7 @@ class ExperimentConfig:
         if not self.run_dir:
             raise ConfigError('run_dir: required (the directory results are written to)')
         for key in ('settle_velocity', 'settle_hold_s', 'reach_timeout_s', 'practice_timeout_s',
-                    'target_tolerance_m', 'service_timeout_s', 'stall_timeout_s'):
+                    'target_tolerance_m', 'service_timeout_s', 'stall_timeout_s', 'min_wait_s'):
             if not getattr(self, key) > 0:
                 raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
 

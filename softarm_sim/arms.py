@@ -342,8 +342,8 @@ class SoftArm(MujocoArm):
             mujoco.mj_step(m, d)
 
 
-def make_arm(name: str, config: ArmConfig | None = None) -> Arm:
-    """Build the simulated arm `name` ('planar', 'limb3d', 'softarm')."""
+def make_arm(name: str, config: ArmConfig | None = None) -> MujocoArm:
+    """Build the simulated arm `name` ('planar', 'limb3d', 'softarm'): an `Arm`."""
     builders = {'planar': ServoArm, 'limb3d': ServoArm, 'softarm': SoftArm}
     if name not in builders:
         raise ValueError(f'unknown arm {name!r}; known: {sorted(builders)}')

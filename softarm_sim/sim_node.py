@@ -209,6 +209,8 @@ class SimNode(Node):
         ok = self.runner.alive()
         level = DiagnosticStatus.OK if ok else DiagnosticStatus.ERROR
         message = 'running' if ok else f'simulation stopped: {self.runner.error!r}'
+        if not ok:
+            self.get_logger().error(message, throttle_duration_sec=10.0)
         speed_ok = self.cfg.speed_factor == 0 or s.real_time_factor >= 0.9 * self.cfg.speed_factor
         if ok and not speed_ok:
             level, message = DiagnosticStatus.WARN, 'slower than speed_factor'

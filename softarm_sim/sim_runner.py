@@ -19,10 +19,11 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import TypeVar
 
 import numpy as np
 
+from softarm_sim.arm_api import CameraModel
 from softarm_sim.arms import MujocoArm
 from softarm_sim.cameras import SceneRenderer, Snapshot
 
@@ -201,5 +202,5 @@ class SimRunner:
         finally:
             renderer.close()
 
-    def camera_models(self) -> dict[str, Any]:
+    def camera_models(self) -> dict[str, CameraModel]:
         return self.with_arm(lambda arm: {c: arm.camera(c) for c in arm.camera_names})

@@ -76,16 +76,30 @@ class ColorRange:
                  np.array([h1, self.s_max, self.v_max], np.uint8)) for h0, h1 in ranges]
 
 
-def _red() -> ColorRange:
-    return ColorRange(h_min=170, h_max=10)
+# One class per marker so that each has its own defaults: `config.from_params` builds a
+# nested dataclass from its class defaults (a field's default_factory is not consulted).
+@dataclass
+class TargetColor(ColorRange):
+    """The simulator's target ring: red, hue wrapping through 0."""
+
+    h_min: int = 170
+    h_max: int = 10
 
 
-def _green() -> ColorRange:
-    return ColorRange(h_min=45, h_max=75)
+@dataclass
+class HandColor(ColorRange):
+    """The hand marker: green (hue 60)."""
+
+    h_min: int = 45
+    h_max: int = 75
 
 
-def _blue() -> ColorRange:
-    return ColorRange(h_min=105, h_max=135)
+@dataclass
+class WristColor(ColorRange):
+    """The wrist marker: blue (hue 120)."""
+
+    h_min: int = 105
+    h_max: int = 135
 
 
 @dataclass
@@ -113,9 +127,9 @@ class ArucoConfig:
 class DetectorConfig:
     """Defaults match the simulator's markers: target red, hand green, wrist blue."""
 
-    target: ColorRange = field(default_factory=_red)
-    hand: ColorRange = field(default_factory=_green)
-    wrist: ColorRange = field(default_factory=_blue)
+    target: TargetColor = field(default_factory=TargetColor)
+    hand: HandColor = field(default_factory=HandColor)
+    wrist: WristColor = field(default_factory=WristColor)
     min_area_px: float = 12.0       # silhouette area limits at full resolution
     max_area_px: float = 40000.0
     min_roundness: float = 0.55     # area / area of the minimum enclosing circle (disc = 1)

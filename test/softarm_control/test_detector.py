@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from softarm_control.config import ConfigError, from_params
-from softarm_control.detector import (ArucoConfig, ColorRange, DetectorConfig, FrameError,
-                                      MarkerDetector)
+from softarm_control.detector import ArucoConfig, DetectorConfig, FrameError, MarkerDetector
 
 SHIFT = 8  # cv2 drawing with 8 fractional bits: sub-pixel centres and radii
 COLORS = {'target': (255, 0, 0), 'hand': (0, 255, 0), 'wrist': (0, 0, 255)}
@@ -185,7 +184,10 @@ def test_odd_sizes_and_non_contiguous_frames_work():
 
 def test_config_from_params_and_its_errors():
     cfg = from_params(DetectorConfig, {'hand.h_min': 40, 'hand.h_max': 80, 'min_area_px': 20})
-    assert cfg.hand == ColorRange(h_min=40, h_max=80) and cfg.min_area_px == 20.0
+    assert (cfg.hand.h_min, cfg.hand.h_max, cfg.min_area_px) == (40, 80, 20.0)
+    # Every key left out keeps the default of its marker, as DetectorConfig() has them.
+    assert from_params(DetectorConfig, {}) == DetectorConfig()
+    assert (cfg.target.h_min, cfg.target.h_max, cfg.wrist.h_min) == (170, 10, 105)
     with pytest.raises(ConfigError, match='h_min'):
         from_params(DetectorConfig, {'target.h_min': 200})
     with pytest.raises(ConfigError, match='s_min'):

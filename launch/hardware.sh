@@ -5,8 +5,9 @@
 #   launch/hardware.sh --port /dev/ttyX [--emulate] [--no-camera] [--only NODE...]
 #                      [--network] [--run-dir DIR] [--params FILE] [--timeout S] [--grace S]
 #
-# Starts servo_bridge (port from --port), camera, target_detector, sofm_controller and
-# cerebellar_corrector with config/hardware.yaml; logs under runs/<timestamp>/; a fresh
+# Starts servo_bridge (port from --port), a `camera` process per `camera_<name>:` section of
+# config/hardware.yaml, target_detector, sofm_controller and cerebellar_corrector with
+# config/hardware.yaml; logs under runs/<timestamp>/; a fresh
 # ROS_DOMAIN_ID unless one is set; DDS discovery on this host unless --network (anyone who
 # can reach the graph can command the arm's pressures). Runs until Ctrl-C or a node dying,
 # then stops every process it started and says which one failed and where its log is.
@@ -77,15 +78,26 @@ if [ "$emulate" = 1 ]; then
 elif [ -n "$port" ] && [ ! -e "$port" ]; then
   sa_die "--port $port: no such device (is the drive connected? or use --emulate)"
 fi
-sa_say "hardware: ${nodes[*]}"
+# One `camera` process per `camera_<name>:` section of config/hardware.yaml.
+procs=()
 for n in "${nodes[@]}"; do
-  if [ "$n" = servo_bridge ]; then
-    sa_start_node servo_bridge hardware "port='$port'"
+  if [ "$n" = camera ]; then
+    mapfile -t cams < <(grep -oE '^camera_[A-Za-z0-9_]+:' "$SA_ROOT/config/hardware.yaml" | tr -d :)
+    [ ${#cams[@]} -gt 0 ] || sa_die "no camera_<name>: section in config/hardware.yaml for the camera node (add one per camera, or use --no-camera)"
+    procs+=("${cams[@]}")
   else
-    sa_start_node "$n" hardware
+    procs+=("$n")
   fi
 done
-for n in "${nodes[@]}"; do
+sa_say "hardware: ${procs[*]}"
+for n in "${procs[@]}"; do
+  case "$n" in
+    servo_bridge) sa_start_node servo_bridge hardware "port='$port'" ;;
+    camera_*) sa_start_named "$n" camera hardware ;;
+    *) sa_start_node "$n" hardware ;;
+  esac
+done
+for n in "${procs[@]}"; do
   sa_wait_node "$n" hardware || exit 1
 done
 sa_say "graph up; Ctrl-C to stop"

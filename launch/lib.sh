@@ -265,7 +265,7 @@ sa_node_topics() {  # NODE ARM
   case "$1" in
     softarm_sim) echo "joint_states clock sim/hand sim/target" ;;
     servo_bridge) echo "joint_states diagnostics" ;;
-    camera) echo "camera/*/image_raw" ;;
+    camera|camera_*) echo "camera/*/image_raw" ;;
     target_detector) echo "camera/*/hand_px camera/*/target_px" ;;
     sofm_controller) echo "motor_command" ;;
     cerebellar_corrector)
@@ -296,9 +296,16 @@ EOF
 # does NOT override the same key from a --params-file (measured), a later file's node
 # section does. VALUE is written as YAML (quote strings that could read as numbers).
 sa_start_node() {  # NODE ARM [KEY=VALUE...]
-  local node="$1" arm="$2"; shift 2
-  local sim_time=true kv own=()
-  [ "$node" = softarm_sim ] && sim_time=false
+  sa_start_named "$1" "$@"
+}
+
+# The same for executable EXE running as node NAME (`-r __node:=NAME`, its own parameter
+# section and log), e.g. one `camera` process per camera.
+sa_start_named() {  # NAME EXE ARM [KEY=VALUE...]
+  local node="$1" exe="$2" arm="$3"; shift 3
+  local sim_time=true kv own=() remap=()
+  [ "$node" != "$exe" ] && remap=(-r "__node:=$node")
+  [ "$exe" = softarm_sim ] && sim_time=false
   [ "${SA_SIM_TIME:-1}" = 0 ] && sim_time=false
   if [ $# -gt 0 ]; then
     mkdir -p "$SA_RUN_DIR/params"
@@ -309,7 +316,8 @@ sa_start_node() {  # NODE ARM [KEY=VALUE...]
         printf '    %s: %s\n' "${kv%%=*}" "${kv#*=}"
       done; } > "$SA_RUN_DIR/params/$node.yaml"
   fi
-  sa_start "$node" "$node" --ros-args --params-file "$SA_ROOT/config/$arm.yaml" \
+  sa_start "$node" "$exe" --ros-args ${remap[@]+"${remap[@]}"} \
+    --params-file "$SA_ROOT/config/$arm.yaml" \
     ${SA_EXTRA_PARAMS[@]+"${SA_EXTRA_PARAMS[@]}"} ${own[@]+"${own[@]}"} -p "use_sim_time:=$sim_time"
 }
 

@@ -128,7 +128,8 @@ def step_pressure(pressure_kpa: np.ndarray, command_kpa: np.ndarray, dt: float,
 def dahl_step(z: np.ndarray, dtheta: np.ndarray, sigma: float) -> np.ndarray:
     """Exact rate-independent Dahl update for an angle increment dtheta (rad). Shapes (J,)."""
     direction = np.sign(dtheta)
-    return np.where(direction == 0, z, direction + (z - direction) * np.exp(-sigma * np.abs(dtheta)))
+    relaxed = direction + (z - direction) * np.exp(-sigma * np.abs(dtheta))
+    return np.where(direction == 0, z, relaxed)
 
 
 class MusclePairs:
@@ -190,7 +191,8 @@ class MusclePairs:
         self.friction_state = dahl_step(self.friction_state, theta - self._theta,
                                         self.cfg.dahl_sigma)
         self._theta = np.array(theta, dtype=np.float64)
-        return self.static_torque(self.pressure_kpa, theta) + self.friction_torque(self.pressure_kpa)
+        p = self.pressure_kpa
+        return self.static_torque(p, theta) + self.friction_torque(p)
 
     def pressures_settled(self, tol_kpa: float = 1.0) -> bool:
         return bool(np.all(np.abs(self.pressure_kpa - self.command_kpa) < tol_kpa))

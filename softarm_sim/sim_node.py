@@ -53,7 +53,8 @@ class SimNodeConfig:
         if self.arm not in ARMS:
             raise ConfigError(f'arm: {self.arm!r} is not one of {list(ARMS)}')
         if self.speed_factor < 0:
-            raise ConfigError(f'speed_factor: {self.speed_factor} must be >= 0 (0 = as fast as possible)')
+            raise ConfigError(f'speed_factor: {self.speed_factor} must be >= 0 '
+                              '(0 = as fast as possible)')
         for key in ('joint_state_rate_hz', 'camera_rate_hz', 'diagnostics_period_s'):
             if getattr(self, key) <= 0:
                 raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
@@ -83,7 +84,8 @@ class SimNode(Node):
         self._info_pubs = {}
         if cfg.publish_cameras:
             for cam in self.arm.camera_names:
-                self._image_pubs[cam] = self.create_publisher(Image, names.image_raw(cam), image_qos)
+                self._image_pubs[cam] = self.create_publisher(Image, names.image_raw(cam),
+                                                              image_qos)
                 self._info_pubs[cam] = self.create_publisher(CameraInfo, names.camera_info(cam),
                                                              image_qos)
         latched = qos_profile(qos.LATCHED)
@@ -111,7 +113,8 @@ class SimNode(Node):
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics)
         self.runner.start()
         self.get_logger().info(
-            f'{cfg.arm}: joints {list(self.arm.joint_names)}, cameras {list(self.arm.camera_names)}, '
+            f'{cfg.arm}: joints {list(self.arm.joint_names)}, '
+            f'cameras {list(self.arm.camera_names)}, '
             f'speed_factor {cfg.speed_factor}, joint_states every {self.runner.steps_per_state} '
             f'steps, cameras {"at %g Hz" % cfg.camera_rate_hz if cfg.publish_cameras else "off"}')
 
@@ -134,7 +137,8 @@ class SimNode(Node):
                 return
             self._last_warning[what] = now
             count = self._rejected
-        self.get_logger().warning(f'rejected {what} (never applied; {count} rejected so far): {exc}')
+        self.get_logger().warning(
+            f'rejected {what} (never applied; {count} rejected so far): {exc}')
 
     def _on_joint_command(self, msg: Float64MultiArray) -> None:
         try:
@@ -163,7 +167,8 @@ class SimNode(Node):
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.runner.reset()
         response.success = True
-        response.message = f'{self.cfg.arm} reset to its home posture at t = {self.runner.stamp_ns} ns'
+        response.message = (f'{self.cfg.arm} reset to its home posture '
+                            f'at t = {self.runner.stamp_ns} ns')
         return response
 
     def _on_random_target(self, _request: Trigger.Request,

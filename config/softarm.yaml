@@ -42,3 +42,9 @@ target_detector:
       min_roundness: 0.55
       downscale: 2
       centroid: ellipse        # ellipse (robust to occluding links) | moments
+sofm_controller:
+  ros__parameters:
+    cameras: [left, right]     # order of r (2 normalized pixel coordinates per camera)
+    map:                       # softarm_control.sofm.MapConfig
+      lattice: [20, 20]
+      theta_weight: 0.3        # Theta (rad) -> units of normalized pixels in U

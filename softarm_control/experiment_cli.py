@@ -141,8 +141,9 @@ def _check_args(args: argparse.Namespace) -> None:
 
 
 def make_context(args: argparse.Namespace) -> Context:
-    from softarm_sim.arms import make_arm
+    from softarm_sim.arms import load_arm_config, make_arm
     cfg = _overridden_config(args)
+    arm_cfg = load_arm_config(args.arm, args.config)
     rngs = seed_streams(args.seed)
     noise_seed = int(rngs['pixel_noise'].integers(2**63))
     try:
@@ -151,7 +152,8 @@ def make_context(args: argparse.Namespace) -> Context:
         raise ConfigError(f'--vision {args.vision}: {exc}') from None
     cfg = dataclasses.replace(cfg, map=dataclasses.replace(
         cfg.map, seed=int(rngs['map_init'].integers(2**31))))
-    return Context(arm=make_arm(args.arm), scratch_arm=make_arm(args.arm), observer=observer,
+    return Context(arm=make_arm(args.arm, arm_cfg), scratch_arm=make_arm(args.arm, arm_cfg),
+                   observer=observer,
                    config=cfg, rngs=rngs, progress=not args.quiet)
 
 

@@ -73,7 +73,7 @@ class MapConfig:
     eps_start: float = 0.5
     eps_end: float = 0.02
     sigma_start: float = 5.0        # lattice units
-    sigma_end: float = 0.5
+    sigma_end: float = 0.3
     theta_weight: float = 0.3       # Theta (rad) -> units of r in U; 0 = visual-only map
     reach_posture_weight: float = 0.0
     llm: bool = False               # learn a local Jacobian dV/dr per neuron

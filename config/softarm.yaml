@@ -48,3 +48,30 @@ sofm_controller:
     map:                       # softarm_control.sofm.MapConfig
       lattice: [20, 20]
       theta_weight: 0.3        # Theta (rad) -> units of normalized pixels in U
+cerebellar_corrector:
+  ros__parameters:
+    enabled: true              # service cerebellar_corrector/enable switches
+    cameras: [left, right]
+    max_iterations: 100        # practice movements per task
+    wrist_joint: ''            # '' = first joint named wrist*
+    memory_file: ''            # map .npz holding the task memory ('' = none)
+    workspace_extent_px: 0.0   # 0 = from the memory file
+    stiffness_kpa: 300.0       # softarm pressure_command: total pressure per joint
+    max_kpa: 400.0
+    control_rate_hz: 100.0     # points q per second of a movement
+    cerebellum:                # softarm_control.cerebellum.CerebellumConfig
+      variant: bipolar_best    # literal | signed | signed_accumulating | signed_best | bipolar_best
+      neurons: 100             # D
+      kappa: [0.03]            # one value or one per joint (motor units)
+      delta_hat: 0.01          # fraction of the workspace extent
+      task_tolerance: 0.005    # same task within this fraction of the extent
+      adaptive_kappa: false
+      kappa_error_ref: 0.05
+      kappa_scale_min: 0.05
+      kappa_scale_max: 2.0
+      seed: 0
+    movement:                  # softarm_control.movement.MovementConfig
+      duration_s: 0.5
+      check_interval_s: 0.01
+      settle_timeout_s: 3.0
+      rest_frames: 3

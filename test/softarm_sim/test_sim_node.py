@@ -66,8 +66,6 @@ def test_planar_node_topics_rates_services_and_bad_commands(ros_graph):
         names.JOINT_STATES: (JointState, qos.STATE),
         names.sim_point('hand'): (PointStamped, qos.STATE),
         names.CLOCK: (Clock, qos.CLOCK),
-        names.image_raw('overhead'): (Image, qos.IMAGE),
-        names.camera_info('overhead'): (CameraInfo, qos.IMAGE),
     }
     got = _collect_many(probe, topics, 2.0)
     js = got[names.JOINT_STATES]
@@ -78,12 +76,15 @@ def test_planar_node_topics_rates_services_and_bad_commands(ros_graph):
     hand_stamps = {convert.stamp_to_ns(m.header.stamp) for _, m in got[names.sim_point('hand')]}
     assert len(js_stamps & hand_stamps) >= 0.9 * len(js_stamps)   # ground truth, same stamps
     assert got[names.CLOCK], 'no clock'
-    images = got[names.image_raw('overhead')]
-    assert len(images) >= 3, f'{len(images)} images in 2 s at 10 Hz'
-    rgb = convert.image_from_msg(images[-1][1])
+    # images flow (best effort: a loaded machine may drop some, so no rate is asserted here;
+    # bench_sim measures the rendering rate)
+    image = probe.wait_for_message(names.image_raw('overhead'), Image, qos=qos.IMAGE, timeout=15)
+    rgb = convert.image_from_msg(image)
     assert rgb.shape == (480, 640, 3)
-    assert images[-1][1].header.frame_id == names.optical_frame('overhead')
-    k, _d, w, h = convert.camera_info_from_msg(got[names.camera_info('overhead')][-1][1])
+    assert image.header.frame_id == names.optical_frame('overhead')
+    assert convert.stamp_to_ns(image.header.stamp) % 4_000_000 == 0   # a state's stamp
+    info = probe.wait_for_message(names.camera_info('overhead'), CameraInfo, qos=qos.IMAGE)
+    k, _d, w, h = convert.camera_info_from_msg(info)
     assert (w, h) == (640, 480) and k[0, 0] > 0
     pose = probe.wait_for_message(names.camera_pose('overhead'), PoseStamped, qos=qos.LATCHED)
     position, rotation = convert.pose_from_msg(pose)

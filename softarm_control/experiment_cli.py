@@ -89,7 +89,23 @@ STAGES: dict[str, Callable[[argparse.Namespace, Context], dict[str, Any]]] = {
 }
 
 
+#: stages kept in their own modules: name -> module defining add_arguments(parser) (its own
+#: options) and run_stage(args, ctx) -> result fields; imported when the parser is built.
+STAGE_MODULES: dict[str, str] = {
+    'cerebellar': 'softarm_control.cerebellar_experiment',
+}
+
+
+def _register_stage_modules(parser: argparse.ArgumentParser) -> None:
+    import importlib
+    for name, module_name in STAGE_MODULES.items():
+        module = importlib.import_module(module_name)
+        module.add_arguments(parser)
+        STAGES[name] = module.run_stage
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    _register_stage_modules(parser)
     parser.add_argument('--arm', choices=ARMS, default='planar')
     parser.add_argument('--stage', choices=sorted(STAGES), default='basic')
     parser.add_argument('--steps', type=int, default=3000, help='babbling steps')

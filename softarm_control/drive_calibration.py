@@ -58,7 +58,7 @@ class DriveCalibration:
     @property
     def min_kpa(self) -> float:
         """The lowest pressure every chamber can express (drive unit 0)."""
-        return float(np.max(-self.offset_units / self.units_per_kpa))
+        return float(np.max(-self.offset_units / self.units_per_kpa)) + 0.0  # no -0.0
 
     def counts_to_rad(self, counts: np.ndarray) -> np.ndarray:
         """counts: (J,) int -> (J,) rad."""

@@ -43,6 +43,7 @@ from softarm_control.drive_calibration import DriveCalibration
 class BridgeConfig:
     """Parameters of the `servo_bridge` node (config/hardware.yaml, section servo_bridge)."""
 
+    arm: str = 'softarm'                            # shared key (`/**`): the arm behind the drive
     port: str = '/dev/ttyUSB0'                      # serial device (or the emulator's link)
     baud: int = 460800
     calibration_file: str = 'drive_calibration.yaml'  # relative: in the package's config/

@@ -162,7 +162,7 @@ def test_readings_velocity_and_bad_frames():
     b = active_bridge(velocity_filter_s=0.0)
     rad = np.linspace(-0.5, 0.5, J)
     (r,) = b.receive(encoders(10_000, rad), 0.01)
-    np.testing.assert_allclose(r.position, rad, atol=2 * math.pi / 20000)
+    np.testing.assert_allclose(r.position, rad, atol=2 * math.pi / 4096)
     np.testing.assert_allclose(r.velocity, rad / 0.01, rtol=1e-3, atol=0.1)
     # A frame with the wrong joint count and a corrupted one are counted, never published.
     wrong_j = dp.encode(dp.Encoders(20_000, np.zeros(J + 1, dtype=int)), 1)

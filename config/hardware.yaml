@@ -1,6 +1,18 @@
 /**:
   ros__parameters:
     arm: softarm
+servo_bridge:
+  ros__parameters:
+    port: /dev/ttyUSB0                       # the drive's serial line (emulator: its --link path)
+    baud: 460800
+    calibration_file: drive_calibration.yaml # relative: in this config directory
+    min_kpa: 0.0                             # commands outside [min_kpa, max_kpa] are rejected
+    max_kpa: 500.0                           # the SoftArm's supply limit per chamber
+    watchdog_timeout_s: 0.2                  # vent when no valid pressure_command for this long
+    safe_vent_kpa: 0.0                       # every chamber when venting (0 = open to air)
+    link_timeout_s: 0.25                     # no encoder frame for this long: link stalled
+    reconnect_min_s: 0.1                     # reopen back-off, doubling up to reconnect_max_s
+    reconnect_max_s: 2.0
 target_detector:
   ros__parameters:
     cameras: [left, right]   # order of r; each: image_raw, camera_info, pose
@@ -18,3 +30,21 @@ target_detector:
       min_roundness: 0.55
       downscale: 2
       centroid: ellipse        # ellipse (robust to occluding links) | moments
+camera_left:                      # camera --ros-args -r __node:=camera_left --params-file hardware.yaml
+  ros__parameters:
+    camera: left                  # topics camera/left/...
+    source: "0"                  # device index, or a video file / stream URL
+    calibration_file: ""         # ROS camera_calibration YAML (in config/), e.g. left_calibration.yaml
+    extrinsics_file: ""          # optical frame pose in world (softarm_control.calibration)
+    rate_hz: 0.0                 # 0 = as the device delivers
+    width: 640
+    height: 480
+camera_right:                      # camera --ros-args -r __node:=camera_right --params-file hardware.yaml
+  ros__parameters:
+    camera: right                  # topics camera/right/...
+    source: "2"                  # device index, or a video file / stream URL
+    calibration_file: ""         # ROS camera_calibration YAML (in config/), e.g. right_calibration.yaml
+    extrinsics_file: ""          # optical frame pose in world (softarm_control.calibration)
+    rate_hz: 0.0                 # 0 = as the device delivers
+    width: 640
+    height: 480

@@ -375,6 +375,8 @@ class SensoryMotorMap:
         path = Path(path)
         if not path.is_file():
             raise MapFileError(f'{path}: no such map file')
+        if not zipfile.is_zipfile(path):
+            raise MapFileError(f'{path}: truncated or not a map file (not an .npz archive)')
         try:
             with np.load(path, allow_pickle=False) as npz:
                 data = {key: npz[key] for key in npz.files}

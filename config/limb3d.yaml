@@ -23,6 +23,7 @@ target_detector:
     camera_timeout_s: 2.0      # wall s without a frame -> "stopped publishing" warning
     max_reprojection_px: 3.0   # worse triangulations are not published
     sync_window: 4             # image stamps kept waiting for the other cameras
+    opencv_threads: 1          # cv2.setNumThreads in the node (0 = OpenCV's default)
     detector:                  # softarm_control.detector.DetectorConfig; HSV in OpenCV units
       target: {h_min: 170, h_max: 10, s_min: 100, v_min: 60}   # red ring (hue wraps)
       hand: {h_min: 45, h_max: 75, s_min: 100, v_min: 60}      # green sphere

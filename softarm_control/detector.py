@@ -5,7 +5,7 @@ Pixel coordinates follow the contract (`softarm_sim.cameras`): (u, v) = (column,
 
 Color markers, per object, in two passes so that a 640x480 frame costs a few ms:
 1. Candidates: HSV threshold of a frame subsampled by `downscale` (nearest pixel, so the
-   colors stay pure), connected components, coarse area limits.
+   colors stay pure), external contours, coarse area limits.
 2. Refinement on the full-resolution region of each candidate: HSV threshold, the outer
    contour filled (a ring target or a specular hole becomes a solid silhouette), then
    area, roundness and image-border checks, then the sub-pixel point from a soft
@@ -213,7 +213,9 @@ class MarkerDetector:
         color_objects = [o for o in objects if o not in self._aruco_ids]
         if color_objects:
             s = self.config.downscale
-            small = frame if s == 1 else np.ascontiguousarray(frame[::s, ::s])
+            # Nearest-pixel subsampling (pixel (s*i, s*j)): colors stay pure, no blending.
+            small = frame if s == 1 else cv2.resize(frame, (frame.shape[1] // s, frame.shape[0] // s),
+                                                    interpolation=cv2.INTER_NEAREST)
             hsv_small = cv2.cvtColor(small, cv2.COLOR_RGB2HSV)
             for obj in color_objects:
                 out[obj] = self._detect_color(frame, hsv_small, getattr(self.config, obj))
@@ -227,19 +229,22 @@ class MarkerDetector:
                       color: ColorRange) -> Detection | None:
         cfg = self.config
         s = cfg.downscale
-        n, _labels, stats, _ = cv2.connectedComponentsWithStats(_in_range(hsv_small, color), connectivity=8)
-        if n <= 1:
+        # External contours, not connected components: several times faster on sparse masks.
+        contours, _ = cv2.findContours(_in_range(hsv_small, color), cv2.RETR_EXTERNAL,
+                                       cv2.CHAIN_APPROX_SIMPLE)
+        if not contours:
             return None
-        stats = stats[1:]
-        area_full = stats[:, cv2.CC_STAT_AREA] * (s * s)
-        # Coarse limits only: subsampling can halve or double a small blob's area.
-        keep = (area_full >= 0.25 * cfg.min_area_px) & (area_full <= 4.0 * cfg.max_area_px)
-        stats = stats[keep]
-        if len(stats) == 0:
+        # Pixel count of a blob from its outline (area inside the pixel-centre polygon plus
+        # half a pixel along it); coarse limits only, subsampling changes small blobs a lot.
+        area_full = np.array([cv2.contourArea(c) + cv2.arcLength(c, True) / 2 + 1
+                              for c in contours]) * (s * s)
+        keep = np.flatnonzero((area_full >= 0.25 * cfg.min_area_px) & (area_full <= 4.0 * cfg.max_area_px))
+        if keep.size == 0:
             return None
-        stats = stats[np.argsort(-stats[:, cv2.CC_STAT_AREA])][:cfg.max_candidates]
+        keep = keep[np.argsort(-area_full[keep])][:cfg.max_candidates]
+        boxes = [cv2.boundingRect(contours[i]) for i in keep]
         h, w = frame.shape[:2]
-        found = [d for d in (self._refine(frame, color, st, s, w, h) for st in stats) if d is not None]
+        found = [d for d in (self._refine(frame, color, box, s, w, h) for box in boxes) if d is not None]
         if not found:
             return None
         scores = np.array([d.area * d.roundness for d in found])
@@ -247,14 +252,14 @@ class MarkerDetector:
         share = best.area / sum(d.area for d in found)
         return Detection(best.uv, best.area, best.radius, best.confidence * share, best.roundness)
 
-    def _refine(self, frame: np.ndarray, color: ColorRange, st: np.ndarray, s: int,
-                w: int, h: int) -> Detection | None:
+    def _refine(self, frame: np.ndarray, color: ColorRange, box: tuple[int, int, int, int],
+                s: int, w: int, h: int) -> Detection | None:
+        """box: (left, top, width, height) of a candidate in the subsampled frame."""
         cfg = self.config
         margin = s + 2  # the subsampled box can miss up to s-1 pixels, plus the soft band
-        x0 = max(0, int(st[cv2.CC_STAT_LEFT]) * s - margin)
-        y0 = max(0, int(st[cv2.CC_STAT_TOP]) * s - margin)
-        x1 = min(w, (int(st[cv2.CC_STAT_LEFT]) + int(st[cv2.CC_STAT_WIDTH])) * s + margin)
-        y1 = min(h, (int(st[cv2.CC_STAT_TOP]) + int(st[cv2.CC_STAT_HEIGHT])) * s + margin)
+        bx, by, bw, bh = box
+        x0, y0 = max(0, bx * s - margin), max(0, by * s - margin)
+        x1, y1 = min(w, (bx + bw) * s + margin), min(h, (by + bh) * s + margin)
         roi = frame[y0:y1, x0:x1]
         mask = _in_range(cv2.cvtColor(roi, cv2.COLOR_RGB2HSV), color)
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)

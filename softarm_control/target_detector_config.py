@@ -30,6 +30,7 @@ class TargetDetectorConfig:
     camera_timeout_s: float = 2.0      # wall time without a frame (or camera_info) -> warn
     max_reprojection_px: float = 3.0   # a worse triangulation is a mismatch: not published
     sync_window: int = 4               # image stamps kept waiting for the other cameras
+    opencv_threads: int = 1            # cv2.setNumThreads; small ROIs: threads cost more than they give
 
     def validate(self) -> None:
         if not self.cameras:
@@ -41,6 +42,8 @@ class TargetDetectorConfig:
         for key in ('camera_timeout_s', 'max_reprojection_px'):
             if not getattr(self, key) > 0:
                 raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
+        if self.opencv_threads < 0:
+            raise ConfigError(f'opencv_threads: {self.opencv_threads} must be >= 0 (0 = OpenCV default)')
         if self.sync_window < 1:
             raise ConfigError(f'sync_window: {self.sync_window} must be >= 1')
 

@@ -17,6 +17,7 @@ import sys
 import time
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.clock import Clock, ClockType
@@ -64,6 +65,8 @@ class TargetDetectorNode(Node):
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
         self.cfg = declare_config(self, TargetDetectorConfig)
+        if self.cfg.opencv_threads > 0:
+            cv2.setNumThreads(self.cfg.opencv_threads)
         self.detector = MarkerDetector(self.cfg.detector)
         self.matcher: StampMatcher[FrameDetections] = StampMatcher(self.cfg.sync_window)
         self.cams = {name: CameraState(name) for name in self.cfg.cameras}

@@ -9,8 +9,10 @@ reconnect back-off.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
+import traceback
 from collections.abc import Callable
 
 import numpy as np
@@ -137,7 +139,11 @@ class SerialLink:
             self._emit(readings, events)
 
     def _emit(self, readings: list[JointReading], events: list[Event]) -> None:
-        for event in events:
-            self._on_event(event)
-        for reading in readings:
-            self._on_reading(reading)
+        # A failing callback must not end the thread: the watchdog runs here.
+        try:
+            for event in events:
+                self._on_event(event)
+            for reading in readings:
+                self._on_reading(reading)
+        except Exception:  # noqa: BLE001
+            traceback.print_exc(file=sys.stderr)

@@ -87,9 +87,13 @@ class ServoBridgeNode(Node):
             pass
 
     def _on_event(self, event: Event) -> None:
-        log = self.get_logger()
-        {'info': log.info, 'warn': log.warning}.get(event.level, log.error)(event.text)
-        if event.level == 'error':
+        # One call site per severity: rclpy refuses to change a call site's severity.
+        if event.level == 'info':
+            self.get_logger().info(event.text)
+        elif event.level == 'warn':
+            self.get_logger().warning(event.text)
+        else:
+            self.get_logger().error(event.text)
             self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:

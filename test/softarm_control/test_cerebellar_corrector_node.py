@@ -1,0 +1,133 @@
+"""The cerebellar_corrector node as a real process over DDS: the probe plays arm and cameras.
+
+Pass-through when disabled (V_s unchanged on joint_command), practice when enabled (the
+published commands leave V_s, and the log reports practice iterations).
+"""
+
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+from geometry_msgs.msg import PointStamped, PoseStamped
+from sensor_msgs.msg import CameraInfo, JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool
+
+from ros_graph import RosGraph
+from softarm_control.paths import arm_config
+from softarm_msgs import convert, names, qos
+
+pytestmark = pytest.mark.integration
+
+JOINTS = ('shoulder', 'elbow', 'wrist')
+V_S = np.array([0.2, 0.4, 0.6])
+
+
+def _start(ros_graph: RosGraph, enabled: bool):
+    # node-specific keys of a params file win over -p, so the overrides go in a file
+    tree = yaml.safe_load(arm_config('planar').read_text())
+    params = tree['cerebellar_corrector']['ros__parameters']
+    params.update(enabled=enabled, workspace_extent_px=400.0)
+    params['movement']['duration_s'] = 0.2
+    path = ros_graph.log_dir / 'planar.yaml'
+    path.write_text(yaml.safe_dump(tree))
+    ros_graph.start('cerebellar_corrector', '--ros-args', '--params-file', str(path),
+                    name='corrector')
+    probe = ros_graph.probe
+    probe.wait_for_subscribers(names.MOTOR_COMMAND, timeout=30)
+    return probe
+
+
+class FakeArmAndCamera:
+    """Publishes camera_info, pose, joint_states at rest, and target/hand/wrist pixels."""
+
+    def __init__(self, probe) -> None:
+        self.probe = probe
+        self.pubs = {
+            'info': probe.publisher(names.camera_info('overhead'), CameraInfo, qos.IMAGE),
+            'pose': probe.publisher(names.camera_pose('overhead'), PoseStamped, qos.LATCHED),
+            'joints': probe.publisher(names.JOINT_STATES, JointState),
+            **{o: probe.publisher(names.pixel_point('overhead', o), PointStamped)
+               for o in names.OBJECTS}}
+        k = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+        self.info = convert.camera_info_to_msg(k, 640, 480, 0, 'overhead_optical')
+        down = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])   # looking down at the plane
+        self.pose = convert.pose_to_msg(np.array([0, 0, 1.6]), down, 0)
+        self.pixels = {'target': (400.0, 300.0), 'hand': (200.0, 200.0), 'wrist': (230.0, 150.0)}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        i = 0
+        self.pubs['pose'].publish(self.pose)
+        while not self._stop.is_set():
+            i += 1
+            stamp = i * 50_000_000
+            self.pubs['info'].publish(self.info)
+            self.pubs['joints'].publish(convert.joint_state_to_msg(
+                JOINTS, np.array([0.1, 0.5, 0.2]), np.zeros(3), stamp))
+            for obj, uv in self.pixels.items():
+                self.pubs[obj].publish(convert.point_to_msg(np.array(uv), stamp, 'overhead_optical'))
+            time.sleep(0.05)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+
+
+def _commands(probe, duration: float) -> list[np.ndarray]:
+    got = probe.collect(names.JOINT_COMMAND, Float64MultiArray, duration, qos.COMMAND)
+    return [convert.motor_from_msg(m, 3, 'joint_command') for _, m in got]
+
+
+def _publish_v_s(probe, stop: threading.Event) -> threading.Thread:
+    pub = probe.publisher(names.MOTOR_COMMAND, Float64MultiArray, qos.COMMAND)
+
+    def loop():
+        while not stop.is_set():
+            pub.publish(convert.motor_to_msg(V_S))
+            time.sleep(0.1)
+    t = threading.Thread(target=loop, daemon=True)
+    t.start()
+    return t
+
+
+def test_disabled_passes_v_s_through_unchanged(ros_graph: RosGraph):
+    probe = _start(ros_graph, enabled=False)
+    fake = FakeArmAndCamera(probe)
+    stop = threading.Event()
+    _publish_v_s(probe, stop)
+    try:
+        commands = _commands(probe, 3.0)
+    finally:
+        stop.set()
+        fake.close()
+    assert commands, f'no joint_command\n{ros_graph.logs()}'
+    for c in commands:
+        np.testing.assert_array_equal(c, V_S)
+
+
+def test_enabled_practises_and_the_service_switches_it_off(ros_graph: RosGraph):
+    probe = _start(ros_graph, enabled=True)
+    fake = FakeArmAndCamera(probe)
+    stop = threading.Event()
+    _publish_v_s(probe, stop)
+    try:
+        commands = _commands(probe, 6.0)
+        assert commands, f'no joint_command\n{ros_graph.logs()}'
+        corrected = [c for c in commands if not np.allclose(c, V_S)]
+        assert corrected, f'every command was V_s\n{ros_graph.logs()}'
+        assert 'practice iteration' in ros_graph.log('corrector'), ros_graph.logs()
+        resp = probe.call(names.CEREBELLAR_ENABLE, SetBool, SetBool.Request(data=False))
+        assert resp.success
+        time.sleep(0.5)
+        after = _commands(probe, 2.0)
+    finally:
+        stop.set()
+        fake.close()
+    assert after, ros_graph.logs()
+    for c in after:
+        np.testing.assert_array_equal(c, V_S)

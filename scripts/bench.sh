@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# The benchmark report in one command (set-up included):
+#
+#   scripts/bench.sh [--quick] [--out DIR] [--arms ...] [--skip accuracy|compute|latency ...]
+#
+# Default sizes fit ~30 minutes on a 2-core machine, --quick ~3 minutes. Writes
+# bench/results/<UTC date>/{results.json,report.md,*.png} and bench/results/latest.md
+# (see `softarm bench --help`). Progress on stderr, the report's tables on stdout.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+"$ROOT/scripts/setup.sh" >&2
+# shellcheck disable=SC1091
+source "$ROOT/scripts/env.sh"
+cd "$ROOT"
+exec softarm bench "$@"

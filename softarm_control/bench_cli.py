@@ -1,0 +1,347 @@
+"""`softarm bench`: the benchmark report, reproducibly, in one command.
+
+    softarm bench [--quick] [--out DIR] [--arms planar limb3d softarm] [--skip SECTION ...]
+
+Sections (fixed seeds and sizes; `--quick` shrinks every size to fit ~3 minutes):
+- accuracy: per arm and vision mode (projected, rendered), the basic map, local linear maps
+  (+ K corrections) and each cerebellar variant: reach error mean / median / p95 in % of the
+  workspace and mm, success rate, practice iterations, beside the literature's figures;
+- curves: error against babbling steps (one babbling run replayed into maps of each length);
+- compute: map training throughput ours vs MiniSom, winner search, input dimension, detector
+  ms per frame, rendered observation against cameras, node-graph latency over DDS;
+- scaling: the fitted exponent of each cost against neurons, input dimension and cameras.
+
+Writes `<out>/results.json`, `<out>/report.md` and PNG plots (default out:
+bench/results/<UTC date>/) and `bench/results/latest.md` (the main table) unless --out is
+given. Progress goes to stderr; the tables to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import shlex
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from softarm_control.config import ConfigError
+
+SECTIONS = ('accuracy', 'compute', 'latency')
+ARMS = ('planar', 'limb3d', 'softarm')
+VISIONS = ('projected', 'rendered')
+
+
+@dataclass
+class VisionSizes:
+    """Sizes of the accuracy runs of one vision mode."""
+
+    record_steps: int              # babbling recorded once; every map replays a prefix
+    accuracy_steps: int            # the map of the accuracy table (the paper's ~3000)
+    curve_steps: list[int]
+    targets: int                   # map rows
+    curve_targets: int
+    corrections: int               # llm + K visually guided corrections
+    cerebellar_targets: dict[str, int]
+    max_iterations: dict[str, int]
+    final_delta_hat: dict[str, float]   # continued practice (0 = skip)
+    final_iterations: int
+    all_variants: bool             # False: the config's variant and the best projected one
+    check_interval_s: float | None  # points q of a practice movement (None: the config's)
+
+
+@dataclass
+class Sizes:
+    mode: str
+    seed: int
+    projected: VisionSizes
+    rendered: VisionSizes
+    neurons: list[int]
+    throughput_steps: int
+    repeats: int
+    winner_queries: int
+    input_dims: list[int]
+    input_dim_neurons: int
+    input_dim_steps: int
+    detector_frames: int
+    render_seconds: float
+    camera_counts: list[int]
+    camera_observations: int
+    latency_arm: str
+    latency_moves: int
+    latency_babble_steps: int
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def default_sizes(seed: int = 1) -> Sizes:
+    return Sizes(
+        mode='default', seed=seed,
+        projected=VisionSizes(
+            record_steps=10000, accuracy_steps=3000,
+            curve_steps=[100, 300, 1000, 3000, 10000], targets=100, curve_targets=50,
+            corrections=3, cerebellar_targets={'planar': 40, 'limb3d': 20, 'softarm': 12},
+            max_iterations={'planar': 100, 'limb3d': 100, 'softarm': 50},
+            final_delta_hat={'planar': 0.003, 'limb3d': 0.0, 'softarm': 0.0},
+            final_iterations=50, all_variants=True, check_interval_s=None),
+        # rendering is the cost: fewer steps and targets; practice movements checked at the
+        # cameras' 10 Hz (what the graph sees), not at every 10 ms
+        rendered=VisionSizes(
+            record_steps=1000, accuracy_steps=1000, curve_steps=[100, 300, 1000],
+            targets=40, curve_targets=20, corrections=3,
+            cerebellar_targets={'planar': 8, 'limb3d': 6, 'softarm': 6},
+            max_iterations={'planar': 20, 'limb3d': 20, 'softarm': 20},
+            final_delta_hat={'planar': 0.0, 'limb3d': 0.0, 'softarm': 0.0},
+            final_iterations=0, all_variants=False, check_interval_s=0.1),
+        neurons=[100, 400, 1024, 2500, 10000], throughput_steps=2000, repeats=2,
+        winner_queries=2000, input_dims=[4, 8, 16, 32, 64], input_dim_neurons=1024,
+        input_dim_steps=1000, detector_frames=20, render_seconds=2.0,
+        camera_counts=[1, 2, 3, 4], camera_observations=10, latency_arm='planar',
+        latency_moves=15, latency_babble_steps=1500)
+
+
+def quick_sizes(seed: int = 1) -> Sizes:
+    return Sizes(
+        mode='quick', seed=seed,
+        projected=VisionSizes(
+            record_steps=300, accuracy_steps=300, curve_steps=[100, 300], targets=10,
+            curve_targets=5, corrections=1,
+            cerebellar_targets={'planar': 3, 'limb3d': 2, 'softarm': 2},
+            max_iterations={'planar': 5, 'limb3d': 3, 'softarm': 3},
+            final_delta_hat={'planar': 0.003, 'limb3d': 0.0, 'softarm': 0.0},
+            final_iterations=3, all_variants=True, check_interval_s=None),
+        rendered=VisionSizes(
+            record_steps=60, accuracy_steps=60, curve_steps=[30, 60], targets=3,
+            curve_targets=2, corrections=1,
+            cerebellar_targets={'planar': 1, 'limb3d': 1, 'softarm': 1},
+            max_iterations={'planar': 2, 'limb3d': 2, 'softarm': 2},
+            final_delta_hat={'planar': 0.0, 'limb3d': 0.0, 'softarm': 0.0},
+            final_iterations=0, all_variants=False, check_interval_s=0.1),
+        neurons=[100, 400, 1024], throughput_steps=200, repeats=1, winner_queries=200,
+        input_dims=[4, 8, 16], input_dim_neurons=100, input_dim_steps=100, detector_frames=3,
+        render_seconds=0.3, camera_counts=[1, 2], camera_observations=2,
+        latency_arm='planar', latency_moves=3, latency_babble_steps=200)
+
+
+class Log:
+    """Section progress lines on stderr with the elapsed time."""
+
+    def __init__(self, enabled: bool = True) -> None:
+        self.start = time.monotonic()
+        self.enabled = enabled
+
+    def __call__(self, text: str) -> None:
+        if self.enabled:
+            print(f'[bench {time.monotonic() - self.start:7.1f} s] {text}', file=sys.stderr,
+                  flush=True)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--quick', action='store_true', help='small sizes (~3 minutes)')
+    parser.add_argument('--out', type=Path, default=None,
+                        help='output directory (default bench/results/<UTC date>/)')
+    parser.add_argument('--arms', nargs='+', choices=ARMS, default=list(ARMS))
+    parser.add_argument('--vision', nargs='+', choices=VISIONS, default=list(VISIONS))
+    parser.add_argument('--skip', nargs='+', choices=SECTIONS, default=[],
+                        help='sections not to run')
+    parser.add_argument('--seed', type=int, default=1)
+    parser.add_argument('--quiet', action='store_true', help='no progress on stderr')
+
+
+# --- accuracy and learning curves ------------------------------------------------------------
+
+def run_accuracy(arm: str, vision: str, vs: VisionSizes, seed: int, best_variant: str | None,
+                 log: Log, progress: bool) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(accuracy entry, learning-curve entry) of one arm and vision mode."""
+    from softarm_control import bench_accuracy as ba
+    from softarm_control.cerebellar_corrector_config import load_corrector_config
+    from softarm_control.cerebellum import VARIANT_NAMES
+    from softarm_control.evaluation import make_test_targets
+
+    args = ba.experiment_args(arm, vision, seed, vs.accuracy_steps, vs.targets)
+    ctx = experiment_context(args)
+    n_targets = max(vs.targets, vs.curve_targets, max(vs.cerebellar_targets.values()))
+    targets = make_test_targets(ctx.scratch_arm, n_targets, ctx.rngs['targets'])
+    log(f'{arm}/{vision}: babbling {vs.record_steps} steps (recorded once)')
+    t0 = time.monotonic()
+    rec = ba.record_babbling(ctx, vs.record_steps, progress)
+    babble_s = time.monotonic() - t0
+    delta_hat = load_corrector_config(arm).cerebellum.delta_hat
+
+    curve = {'steps': [], 'basic_mean_pct': [], 'llm_mean_pct': [], 'basic_median_pct': [],
+             'llm_median_pct': [], 'targets': vs.curve_targets}
+    for steps in vs.curve_steps:
+        smap, extent_m, _ = ba.train_on_prefix(ctx, rec, steps)
+        log(f'{arm}/{vision}: learning curve at {steps} steps')
+        for name, m in (('basic', ba.basic_view(smap)), ('llm', smap)):
+            e = ba.score_map(ctx, m, targets[:vs.curve_targets], extent_m, 0,
+                             f'{arm} {name} @{steps}', progress)
+            row = ba.error_row(e, extent_m, delta_hat)
+            curve[f'{name}_mean_pct'].append(row['mean_pct'])
+            curve[f'{name}_median_pct'].append(row['median_pct'])
+        curve['steps'].append(steps)
+
+    smap, extent_m, extent_px = ba.train_on_prefix(ctx, rec, vs.accuracy_steps)
+    rows: dict[str, dict[str, Any]] = {}
+    for name, m, k in (('basic', ba.basic_view(smap), 0), ('llm', smap, 0),
+                       (f'llm+{vs.corrections}', smap, vs.corrections)):
+        log(f'{arm}/{vision}: reaching {vs.targets} targets, {name}')
+        e = ba.score_map(ctx, m, targets[:vs.targets], extent_m, k, f'{arm} {name}', progress)
+        rows[name] = ba.error_row(e, extent_m, delta_hat)
+    if vs.all_variants:
+        variants = list(VARIANT_NAMES)
+    else:
+        default = load_corrector_config(arm).cerebellum.variant
+        variants = list(dict.fromkeys([default] + ([best_variant] if best_variant else [])))
+    csizes = ba.CerebellarSizes(variants, vs.cerebellar_targets[arm], vs.max_iterations[arm],
+                                vs.final_delta_hat[arm], vs.final_iterations or 1,
+                                vs.check_interval_s)
+    log(f'{arm}/{vision}: cerebellar practice, {len(variants)} variant(s), '
+        f'{csizes.targets} targets, <= {csizes.max_iterations} iterations')
+    t1 = time.monotonic()
+    for variant, row in ba.cerebellar_rows(ctx, smap, targets, extent_m, extent_px, csizes,
+                                           seed, progress).items():
+        rows[f'cerebellar/{variant}'] = row
+    entry = {'steps': vs.accuracy_steps, 'recorded_steps': vs.record_steps,
+             'updates': int(np.searchsorted(np.asarray(rec.samples.step), vs.accuracy_steps)),
+             'neurons': smap.n_neurons, 'lattice': list(smap.shape),
+             'workspace_extent_m': extent_m, 'workspace_extent_px': extent_px,
+             'babble_s': babble_s, 'babble_ms_per_step': 1e3 * babble_s / vs.record_steps,
+             'cerebellar_s': time.monotonic() - t1,
+             'check_interval_s': vs.check_interval_s, 'rows': rows}
+    return entry, curve
+
+
+def experiment_context(args: argparse.Namespace):
+    from softarm_control.experiment_cli import make_context
+    return make_context(args)
+
+
+def best_variant_of(entry: dict[str, Any]) -> str | None:
+    cer = {k.split('/', 1)[1]: r for k, r in entry['rows'].items() if k.startswith('cerebellar/')}
+    if not cer:
+        return None
+    return max(cer, key=lambda v: (cer[v]['success_rate'], -np.nan_to_num(cer[v]['mean_pct'],
+                                                                          nan=1e9)))
+
+
+# --- compute and scaling ---------------------------------------------------------------------
+
+def run_compute(sizes: Sizes, arms: list[str], log: Log, progress: bool) -> dict[str, Any]:
+    from softarm_control import bench_compute as bc
+    out: dict[str, Any] = {}
+    log(f'compute: training throughput ours vs MiniSom, {sizes.neurons} neurons')
+    out['throughput'] = bc.training_throughput(sizes.neurons, sizes.throughput_steps,
+                                               sizes.repeats, sizes.seed, progress)
+    log('compute: winner search')
+    out['winner'] = bc.winner_search(sizes.neurons, sizes.winner_queries, sizes.repeats,
+                                     sizes.seed, progress)
+    log(f'compute: input dimension {sizes.input_dims}')
+    out['input_dim'] = bc.input_dimension(sizes.input_dims, sizes.input_dim_neurons,
+                                          sizes.input_dim_steps, sizes.repeats, sizes.seed,
+                                          progress)
+    log('compute: detector per frame')
+    out['detector'] = bc.detector_costs(arms, sizes.detector_frames, sizes.render_seconds,
+                                        progress)
+    cam_arm = 'softarm' if 'softarm' in arms else arms[0]
+    log(f'compute: rendered observation against cameras ({cam_arm})')
+    out['cameras'] = bc.observation_vs_cameras(cam_arm, sizes.camera_counts,
+                                               sizes.camera_observations, progress)
+    return out
+
+
+def scaling_fits(compute: dict[str, Any]) -> list[dict[str, Any]]:
+    from softarm_control.bench_compute import loglog_exponent
+    fits = []
+
+    def add(cost: str, against: str, rows: list[dict], xkey: str, ykey: str) -> None:
+        if not rows:
+            return
+        x = [r[xkey] for r in rows]
+        fits.append({'cost': cost, 'against': against, 'range': f'{min(x)}..{max(x)}',
+                     'exponent': loglog_exponent(x, [r[ykey] for r in rows])})
+
+    t, w, d = compute.get('throughput', []), compute.get('winner', []), compute.get('input_dim', [])
+    add('ours training µs/update', 'neurons', t, 'neurons', 'ours_us_per_update')
+    add('minisom training µs/update', 'neurons', t, 'neurons', 'minisom_us_per_update')
+    add('ours winner µs', 'neurons', w, 'neurons', 'ours_us')
+    add('ours reach winner µs', 'neurons', w, 'neurons', 'ours_reach_us')
+    add('minisom winner µs', 'neurons', w, 'neurons', 'minisom_us')
+    add('ours training µs/update', 'input dimension', d, 'input_dim', 'ours_us_per_update')
+    add('minisom training µs/update', 'input dimension', d, 'input_dim', 'minisom_us_per_update')
+    add('ours winner µs', 'input dimension', d, 'input_dim', 'ours_winner_us')
+    add('minisom winner µs', 'input dimension', d, 'input_dim', 'minisom_winner_us')
+    add('rendered observation ms', 'camera frames', compute.get('cameras', []), 'camera_frames',
+        'ms_per_observation')
+    return fits
+
+
+# --- the command -----------------------------------------------------------------------------
+
+def _check(sizes: Sizes, args: argparse.Namespace) -> None:
+    for vs in (sizes.projected, sizes.rendered):
+        if vs.accuracy_steps > vs.record_steps or max(vs.curve_steps) > vs.record_steps:
+            raise ConfigError('sizes: map steps exceed the recorded babbling')
+
+
+def run(args: argparse.Namespace) -> int:
+    sizes = quick_sizes(args.seed) if args.quick else default_sizes(args.seed)
+    _check(sizes, args)
+    from softarm_control import bench_report as br
+    today = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d')
+    root = Path(__file__).resolve().parent.parent / 'bench' / 'results'
+    out_dir = args.out if args.out is not None else root / today
+    log = Log(not args.quiet)
+    progress = not args.quiet
+    results: dict[str, Any] = {
+        'date': today, 'mode': sizes.mode, 'seed': sizes.seed,
+        'command': 'softarm bench ' + ' '.join(shlex.quote(a) for a in sys.argv[2:])
+        if sys.argv[1:2] == ['bench'] else 'softarm bench' + (' --quick' if args.quick else ''),
+        'machine': br.machine_info(), 'sizes': dataclasses.asdict(sizes),
+        'accuracy': {}, 'learning_curves': {}, 'compute': {}, 'scaling': [], 'wall_s': {}}
+    log(f'{sizes.mode} sizes; machine: {br.machine_line(results["machine"])}')
+    start = time.monotonic()
+    try:
+        if 'accuracy' not in args.skip:
+            for arm in args.arms:
+                best = None
+                for vision in VISIONS:
+                    if vision not in args.vision:
+                        continue
+                    t0 = time.monotonic()
+                    entry, curve = run_accuracy(arm, vision, getattr(sizes, vision), sizes.seed,
+                                                best, log, progress)
+                    results['accuracy'][f'{arm}/{vision}'] = entry
+                    results['learning_curves'][f'{arm}/{vision}'] = curve
+                    results['wall_s'][f'accuracy {arm}/{vision}'] = time.monotonic() - t0
+                    best = best or best_variant_of(entry)
+        if 'compute' not in args.skip:
+            t0 = time.monotonic()
+            results['compute'] = run_compute(sizes, list(args.arms), log, progress)
+            results['scaling'] = scaling_fits(results['compute'])
+            results['wall_s']['compute'] = time.monotonic() - t0
+        if 'latency' not in args.skip:
+            from softarm_control.bench_latency import measure_latency
+            t0 = time.monotonic()
+            log(f'latency: the node graph on {sizes.latency_arm} over DDS')
+            results['compute']['latency'] = measure_latency(
+                sizes.latency_arm, sizes.latency_moves, sizes.latency_babble_steps,
+                sizes.seed, log)
+            results['wall_s']['latency'] = time.monotonic() - t0
+    except ConfigError as exc:
+        print(f'softarm bench: error: {exc}', file=sys.stderr)
+        return 2
+    results['wall_s']['total'] = time.monotonic() - start
+    files = br.write_outputs(out_dir, results)
+    if args.out is None:
+        br.write_atomic(root / 'latest.md', br.main_table(results) +
+                        f'\n![throughput]({today}/throughput.png)\n\n'
+                        f'Full report: [{today}/report.md]({today}/report.md)\n')
+        files.append(root / 'latest.md')
+    print(br.report_markdown(results, []).split('## Plots')[0])
+    log('wrote ' + ', '.join(str(f) for f in files))
+    return 0

@@ -15,6 +15,7 @@ from pathlib import Path
 from softarm_control.config import ConfigError, from_params, load_node_params
 from softarm_control.detector import DetectorConfig
 from softarm_control.paths import arm_config
+from softarm_msgs import names
 
 NODE_NAME = 'target_detector'
 SHARED_KEYS_IGNORED = ('use_sim_time',)
@@ -37,6 +38,11 @@ class TargetDetectorConfig:
             raise ConfigError('cameras: at least one camera is needed')
         if len(set(self.cameras)) != len(self.cameras):
             raise ConfigError(f'cameras: {self.cameras} has duplicates')
+        for cam in self.cameras:
+            try:
+                names.image_raw(cam)
+            except ValueError as exc:
+                raise ConfigError(f'cameras: {exc}') from None
         if not 0.0 <= self.min_confidence <= 1.0:
             raise ConfigError(f'min_confidence: {self.min_confidence} must be in [0, 1]')
         for key in ('camera_timeout_s', 'max_reprojection_px'):

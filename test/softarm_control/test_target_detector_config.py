@@ -28,6 +28,7 @@ def test_hardware_section_is_valid():
 @pytest.mark.parametrize('params, match', [
     ({'cameras': []}, 'at least one camera'),
     ({'cameras': ['a', 'a']}, 'duplicates'),
+    ({'cameras': ['left/x']}, 'non-empty identifier'),
     ({'min_confidence': 2.0}, 'min_confidence'),
     ({'camera_timeout_s': 0.0}, 'camera_timeout_s'),
     ({'detector.hand.v_min': 300}, 'v_min'),

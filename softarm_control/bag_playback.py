@@ -22,8 +22,13 @@ from softarm_msgs.qos import QosSpec
 _SPIN_S = 0.002  # the last stretch before a due time is busy-waited
 
 
-def _busy_wait(now: Callable[[], float], until: float) -> None:
-    while now() < until:
+def precise_sleep(seconds: float) -> None:
+    """time.sleep overshoots by a millisecond or more on a busy machine, and so does
+    yielding: sleep until just before the end, then busy-wait the last stretch."""
+    until = time.monotonic() + seconds
+    if seconds > _SPIN_S:
+        time.sleep(seconds - _SPIN_S)
+    while time.monotonic() < until:
         pass
 
 
@@ -115,7 +120,7 @@ class Player:
     def run(self, publish: Callable[[str, bytes], None],
             clock: Callable[[int], None] | None = None, *,
             now: Callable[[], float] = time.monotonic,
-            sleep: Callable[[float], None] = time.sleep,
+            sleep: Callable[[float], None] = precise_sleep,
             stop: Callable[[], bool] = lambda: False,
             progress: bool = False) -> PlayStats:
         """Publish every chosen message as publish(out_topic, cdr_bytes); return stats."""
@@ -127,6 +132,7 @@ class Player:
             stats.passes += 1
             t0 = now()
             next_clock = t0
+            last_clock = self.first_ns
             for msg in self.reader.messages(self.outputs, start_ns=self.first_ns):
                 if stop():
                     break
@@ -135,20 +141,18 @@ class Player:
                     while (remaining := due - now()) > 0:
                         if clock is not None and now() >= next_clock:
                             bag_now = self.first_ns + int((now() - t0) * rate * 1e9)
-                            clock(min(bag_now, msg.timestamp_ns))
+                            # Float rounding must not take the clock back past the last one.
+                            last_clock = max(last_clock, min(bag_now, msg.timestamp_ns))
+                            clock(last_clock)
                             next_clock += period
                         wait = remaining if clock is None else min(remaining, next_clock - now())
-                        if wait > _SPIN_S:
-                            sleep(wait - _SPIN_S)
-                        else:
-                            # Sleep overshoots by a millisecond or more on a busy machine,
-                            # and so does yielding: busy-wait the last stretch.
-                            _busy_wait(now, now() + wait)
+                        sleep(max(0.0, wait))
                         if stop():
                             break
                     stats.max_late_s = max(stats.max_late_s, now() - due)
                 if clock is not None:
-                    clock(msg.timestamp_ns)
+                    last_clock = max(last_clock, msg.timestamp_ns)
+                    clock(last_clock)
                 out = self.outputs[msg.topic]
                 publish(out.topic, msg.data)
                 stats.messages += 1

@@ -366,7 +366,7 @@ class ServoBridge:
         position = self.cal.counts_to_rad(msg.counts)
         if self._prev is not None:
             dt = ((msg.time_us - self._prev[0]) & 0xFFFFFFFF) * 1e-6
-            if 0 < dt < 0.5:
+            if 0 < dt <= 2.0:   # else a gap (reconnect, reset): restart the estimate
                 raw = (position - self._prev[1]) / dt
                 alpha = dt / (self.cfg.velocity_filter_s + dt)
                 self._velocity = self._velocity + alpha * (raw - self._velocity)

@@ -113,7 +113,9 @@ class DriveEmulator:
         self._master: int | None = None
         self._slave: int | None = None
         self.pty_generation = 0
-        self._lock = threading.Lock()
+        # Held while the loop touches the arm; take it to use the arm from another thread
+        # (reset, markers, target), then call `resync_clock()` if the arm's time changed.
+        self.lock = threading.RLock()
         self._hangup_request: float | None = None
         self._reopen_at: float | None = None
         self._stall_until = -1.0
@@ -200,12 +202,17 @@ class DriveEmulator:
             self._reopen_at = None
             self.open()
         stalled = self._clock() < self._stall_until
+        ready = False
         if self.is_open and not stalled:
-            ready, _, _ = select.select([self._master], [], [], timeout_s)
-            if ready:
-                self._read()
+            ready = bool(select.select([self._master], [], [], timeout_s)[0])
         elif timeout_s > 0:
             time.sleep(timeout_s)
+        with self.lock:
+            if ready:
+                self._read()
+            self._tick(stalled)
+
+    def _tick(self, stalled: bool) -> None:
         now = self._clock()
         self._advance_physics(now)
         if stalled or not self.is_open:
@@ -222,6 +229,11 @@ class DriveEmulator:
             self.stats.host_timeouts += 1
             self.faults |= dp.FAULT_HOST_TIMEOUT
             self._apply('vent', np.zeros((self.cal.n_joints, 2)))
+
+    def resync_clock(self) -> None:
+        """Real time restarts from the arm's current time (after `arm.reset()`)."""
+        with self.lock:
+            self._anchor = (self._clock(), self.arm.time_ns)
 
     def _advance_physics(self, now: float) -> None:
         wall0, sim0 = self._anchor

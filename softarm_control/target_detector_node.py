@@ -9,6 +9,11 @@ the image's stamp) for every object visible in the frame, and the annotated fram
 detections of calibrated cameras with equal image stamps are triangulated into
 `visual/<object>` (frame `world`, that stamp). An object not visible gets no message (never
 a stale point). Bad frames, missing calibration and silent cameras give throttled warnings.
+
+Transport: a 640x480 rgb8 frame (921,600 bytes) is larger than Fast DDS's default
+shared-memory segment (512 KiB); best effort over the UDP fallback loses most frames
+(simulator -> detector measured: 5 of ~40 frames per camera arrived, no stereo pair). Export
+FASTDDS_DEFAULT_PROFILES_FILE=<config dir>/fastdds.xml for every process of the graph.
 """
 
 from __future__ import annotations

@@ -27,8 +27,9 @@ Which blob is the object when several pass (the rule): the one with the largest
 area x roundness. Markers are the largest round blobs of their color by design; smaller or
 less round look-alikes lose. The confidence (0, 1] is roundness x the share of edge points
 on the fitted ellipse (`ellipse` method) x the winner's share of the accepted area, so an
-ambiguous scene reports a low confidence instead of a guess that looks certain. A blob that touches the image border is cut off (its centroid would be
-biased): not visible. Nothing is remembered between frames, so nothing can be stale.
+ambiguous scene reports a low confidence instead of a guess that looks certain. A blob that
+touches the image border is cut off (its centroid would be biased): not visible. Nothing is
+remembered between frames, so nothing can be stale.
 
 ArUco markers (real rigs): an object given a marker id is found with `cv2.aruco.ArucoDetector`
 instead of by color; its point is the intersection of the marker's diagonals (the projective

@@ -78,7 +78,8 @@ class TargetDetectorNode(Node):
         self._started = time.monotonic()
         self._warned: dict[str, float] = {}
         image_qos, state_qos = qos_profile(qos.IMAGE), qos_profile(qos.STATE)
-        self._px_pubs = {(cam, obj): self.create_publisher(PointStamped, names.pixel_point(cam, obj), state_qos)
+        self._px_pubs = {(cam, obj): self.create_publisher(PointStamped, names.pixel_point(cam, obj),
+                                                           state_qos)
                          for cam in self.cams for obj in names.OBJECTS}
         self._visual_pubs = {obj: self.create_publisher(PointStamped, names.visual_point(obj), state_qos)
                              for obj in names.OBJECTS}
@@ -130,7 +131,8 @@ class TargetDetectorNode(Node):
             if d is not None:
                 self._px_pubs[cam, obj].publish(convert.point_to_msg(d.uv, stamp, frame_id))
         if self.cfg.annotate:
-            self._annotated_pubs[cam].publish(convert.image_to_msg(annotate(rgb, detections), stamp, frame_id))
+            self._annotated_pubs[cam].publish(
+                convert.image_to_msg(annotate(rgb, detections), stamp, frame_id))
         calibrated = state.calibrated()
         if calibrated is None:
             return

@@ -38,6 +38,7 @@ from softarm_control.cerebellar_loop import CorrectorLoop, RestDetector
 from softarm_control.cerebellum import Cerebellum
 from softarm_control.cerebellum_store import MemoryFileError, attach_to_map_file, load_memory
 from softarm_control.config import ConfigError
+from softarm_control.movement import ServoPostureCommand
 from softarm_control.observation import normalize_pixels
 from softarm_control.stereo import CalibratedCamera
 from softarm_control.wrist_geometry import WristAxisModel, WristGeometry
@@ -132,9 +133,13 @@ class CerebellarCorrectorNode(Node):
             self._cb = Cerebellum(cfg.cerebellum, self._v_s.size, cfg.workspace_extent_px,
                                   n_views=len(cfg.cameras), scale=scale)
         geometry = self._geometry()
+        hold = None
+        if self._joint_names is not None and not self._pressure:
+            from softarm_sim.arms import model_path
+            hold = ServoPostureCommand.for_model(model_path(cfg.arm), self._joint_names)
         self._loop = CorrectorLoop(
             self._cb, geometry, cfg.movement, cfg.max_iterations, self.get_logger().info,
-            RestDetector(timeout_ns=int(cfg.movement.settle_timeout_s * 1e9)))
+            RestDetector(timeout_ns=int(cfg.movement.settle_timeout_s * 1e9)), hold)
         return self._loop
 
     def _geometry(self) -> WristGeometry | None:

@@ -30,6 +30,7 @@ from softarm_control.cerebellar_corrector_config import (CerebellarCorrectorConf
 from softarm_control.cerebellum import VARIANT_NAMES, Cerebellum, CerebellumConfig
 from softarm_control.config import ConfigError
 from softarm_control.evaluation import error_pct, make_test_targets, workspace_extent
+from softarm_control.movement import ServoPostureCommand, move_to
 from softarm_control.observation import Observer
 from softarm_control.practice import PracticeOutcome, practice_task
 from softarm_control.progress import Progress
@@ -139,7 +140,7 @@ def run_variant(arm: Arm, observer: Observer, smap: SensoryMotorMap, geometry: W
                 targets: np.ndarray, extent_m: float, extent_px: float, scale: np.ndarray,
                 cfg: CerebellumConfig, ccfg: CerebellarCorrectorConfig, max_iterations: int,
                 final_delta_hat: float, final_iterations: int, label: str,
-                progress: bool) -> VariantRun:
+                progress: bool, hold=None) -> VariantRun:
     cb = Cerebellum(cfg, arm.n_motors, extent_px, n_views=len(arm.camera_names), scale=scale)
     arm.reset()
     n = len(targets)
@@ -155,7 +156,8 @@ def run_variant(arm: Arm, observer: Observer, smap: SensoryMotorMap, geometry: W
             outcomes.append(PracticeOutcome(False, max_iterations, False, np.inf))
             continue
         init_errs[i] = error_pct(_hand_after_map(arm, smap, r_t, ccfg), target, extent_m)
-        out = practice_task(arm, observer, smap, cb, geometry, r_t, max_iterations, ccfg.movement)
+        out = practice_task(arm, observer, smap, cb, geometry, r_t, max_iterations, ccfg.movement,
+                            hold)
         outcomes.append(out)
         errs[i] = error_pct(arm.marker_positions()['hand'], target, extent_m)
         done = sum(o.reached for o in outcomes)
@@ -167,7 +169,8 @@ def run_variant(arm: Arm, observer: Observer, smap: SensoryMotorMap, geometry: W
     replay_ok = 0
     for i in stored:
         arm.place_target(targets[i])
-        out = practice_task(arm, observer, smap, cb, geometry, r_targets[i], 1, ccfg.movement)
+        out = practice_task(arm, observer, smap, cb, geometry, r_targets[i], 1, ccfg.movement,
+                            hold)
         replay_ok += int(out.reached and out.replayed)
     replay_rate = replay_ok / len(stored) if stored else float('nan')
 
@@ -181,7 +184,7 @@ def run_variant(arm: Arm, observer: Observer, smap: SensoryMotorMap, geometry: W
                 continue
             arm.place_target(target)
             out = practice_task(arm, observer, smap, cb, geometry, r_targets[i],
-                                final_iterations, ccfg.movement)
+                                final_iterations, ccfg.movement, hold)
             final_outcomes.append(out)
             final_errs[i] = error_pct(arm.marker_positions()['hand'], target, extent_m)
             bar.update(i + 1, f'reached {sum(o.reached for o in final_outcomes)}/{i + 1}')
@@ -192,7 +195,6 @@ def run_variant(arm: Arm, observer: Observer, smap: SensoryMotorMap, geometry: W
 
 def _hand_after_map(arm: Arm, smap: SensoryMotorMap, r_target: np.ndarray,
                     ccfg: CerebellarCorrectorConfig) -> np.ndarray:
-    from softarm_control.movement import move_to
     move_to(arm, smap.reach(r_target), ccfg.movement.settle_timeout_s)
     return arm.marker_positions()['hand']
 
@@ -236,6 +238,7 @@ def run_stage(args: argparse.Namespace, ctx) -> dict[str, Any]:
     scale = pixel_scale(ctx.arm)
     extent_px = observed_extent(np.array(recorder.hands), scale)
     geometry = WristGeometry.for_arm(ctx.arm, model_path(args.arm), ccfg.wrist_joint)
+    hold = ServoPostureCommand.for_model(model_path(args.arm), ctx.arm.joint_names)
 
     results: dict[str, dict[str, Any]] = {}
     for variant in variants:
@@ -244,7 +247,7 @@ def run_stage(args: argparse.Namespace, ctx) -> dict[str, Any]:
             label = f'{variant}{"+adaptive" if adaptive else ""}'
             run = run_variant(ctx.arm, ctx.observer, smap, geometry, targets, extent_m,
                               extent_px, scale, cfg, ccfg, max_it, args.final_delta_hat,
-                              final_it, label, ctx.progress)
+                              final_it, label, ctx.progress, hold)
             results[label] = _summary(run, max_it, args.final_delta_hat)
     print(format_results(results, base.delta_hat))
     best = max(results, key=lambda k: (results[k]['success_rate'],

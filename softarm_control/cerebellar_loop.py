@@ -44,13 +44,15 @@ class CorrectorLoop:
 
     def __init__(self, cb: Cerebellum, geometry: WristGeometry | None, movement: MovementConfig,
                  max_iterations: int, log: Callable[[str], None],
-                 rest: RestDetector | None = None) -> None:
+                 rest: RestDetector | None = None,
+                 hold: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.cb = cb
         self.geometry = geometry
         self.movement = movement
         self.max_iterations = max_iterations
         self.log = log
         self.rest = rest or RestDetector(timeout_ns=int(movement.settle_timeout_s * 1e9))
+        self.hold = hold    # encoders -> command holding the posture (servo arms), see movement
         self.v_s: np.ndarray | None = None
         self.target: np.ndarray | None = None
         self.hand: tuple[np.ndarray, int] | None = None     # (r, receive time ns)
@@ -155,6 +157,8 @@ class CorrectorLoop:
             if hand is not None and s.check(hand):
                 self._stop_fraction = self._path.fraction(now_ns)
                 self._paused_at = now_ns
+                if self.hold is not None and self.theta is not None:
+                    self.command = self.hold(self.theta)   # stop in place
                 self._enter('confirm', now_ns)
             elif self._path.done(now_ns):
                 self._stop_fraction = 1.0

@@ -11,8 +11,9 @@ in-process through the Arm API.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -78,6 +79,34 @@ class MovementResult:
     hand: np.ndarray | None    # last observation of the hand (None if it was out of view)
 
 
+class ServoPostureCommand:
+    """For position-servo arms: the command that holds the current posture, u = (theta - lo)
+    / (hi - lo) per joint, from the actuators' control ranges in the arm's MJCF model (the
+    linear motor -> joint map of `softarm_sim.arm_api`). `for_model` gives None for an arm
+    without position servos (the softarm: its hold is the last command)."""
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        self.lo, self.hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+
+    @classmethod
+    def for_model(cls, model_file: str | Path, joint_names: Sequence[str]) -> ServoPostureCommand | None:
+        import mujoco
+        model = mujoco.MjModel.from_xml_path(str(model_file))
+        lo, hi = [], []
+        for name in joint_names:
+            jid = model.joint(name).id
+            acts = [a for a in range(model.nu) if int(model.actuator_trnid[a, 0]) == jid
+                    and model.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_AFFINE]
+            if not acts:
+                return None
+            lo.append(model.actuator_ctrlrange[acts[0], 0])
+            hi.append(model.actuator_ctrlrange[acts[0], 1])
+        return cls(np.array(lo), np.array(hi))
+
+    def __call__(self, joint_angles: np.ndarray) -> np.ndarray:
+        return np.clip((np.asarray(joint_angles) - self.lo) / (self.hi - self.lo), 0.0, 1.0)
+
+
 def observe_at_rest(arm: Arm, observer: Observer, frames: int) -> np.ndarray | None:
     """The hand's r averaged over `frames` observations of the resting arm (frame noise
     averages out; the arm does not move in between), None if any frame missed it."""
@@ -94,11 +123,15 @@ def move_to(arm: Arm, command: np.ndarray, timeout_s: float | None = None) -> No
 
 
 def execute(arm: Arm, observer: Observer, start: np.ndarray, goal: np.ndarray,
-            check: Callable[[np.ndarray], bool], cfg: MovementConfig) -> MovementResult:
+            check: Callable[[np.ndarray], bool], cfg: MovementConfig,
+            hold: Callable[[np.ndarray], np.ndarray] | None = None) -> MovementResult:
     """Move from `start` to `goal` (commands (m,); the arm is assumed to rest at `start`),
     observing the hand at every point q; stop in place at the first q where `check(hand)`
     and the check still holds once the arm rests there (psi = 1 of eq. 12 at a point the arm
     stays at, so that storing that command reproduces the accurate reach).
+    hold: encoder angles -> the command that keeps the arm where it is (position servos,
+    `ServoPostureCommand`); None holds the command of the point q, which a lagging arm
+    overshoots.
 
     After the interpolation the arm settles on the goal and is checked once more there.
     """
@@ -116,8 +149,11 @@ def execute(arm: Arm, observer: Observer, start: np.ndarray, goal: np.ndarray,
         hand = observer.observe(arm, 'hand')
         points += 1
         if hand is not None and check(hand):
-            # stop in place: hold this command; the arm lags its commands, so psi is
-            # confirmed once it rests there, else the movement goes on from here
+            # stop in place: hold the posture (or this command); psi is confirmed once the
+            # arm rests there, else the movement goes on from here
+            if hold is not None:
+                command = hold(arm.joint_angles())
+                arm.apply_motor(command)
             arm.settle(timeout_s=cfg.settle_timeout_s)
             hand = observe_at_rest(arm, observer, cfg.rest_frames)
             points += 1

@@ -9,6 +9,7 @@ every point q (`movement.execute`), and storage on psi = 1 (`Practice.finish`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,9 +37,11 @@ class PracticeOutcome:
 
 def practice_task(arm: Arm, observer: Observer, smap: SensoryMotorMap, cb: Cerebellum,
                   geometry: WristGeometry, r_target: np.ndarray, max_iterations: int,
-                  movement: MovementConfig) -> PracticeOutcome:
+                  movement: MovementConfig,
+                  hold: Callable[[np.ndarray], np.ndarray] | None = None) -> PracticeOutcome:
     """Reach r_target (observation space) with the map, then practice until psi = 1 or
-    `max_iterations` movements. Leaves the arm where the practice ended."""
+    `max_iterations` movements. Leaves the arm where the practice ended. hold: see
+    `movement.execute` (stop in place at the posture)."""
     v_s = smap.reach(r_target)
     move_to(arm, v_s, movement.settle_timeout_s)
     session = cb.begin(r_target, v_s)
@@ -65,7 +68,7 @@ def practice_task(arm: Arm, observer: Observer, smap: SensoryMotorMap, cb: Cereb
             gamma = geometry.gamma(r_target, wrist, hand, arm.joint_angles())
             delta = cb.delta(r_target, hand)
         move = session.next_goal(gamma, delta)
-        result = execute(arm, observer, move.start, move.goal, session.check, movement)
+        result = execute(arm, observer, move.start, move.goal, session.check, movement, hold)
         current = result.command
         end = np.inf if result.hand is None else cb.delta(r_target, result.hand)
         session.finish(result.reached, result.fraction, result.command, end)

@@ -110,8 +110,8 @@ def test_limits_never_reach_the_wire_and_the_watchdog_vents_in_time(ros_graph, t
     assert msgs[-1][1].name == ['shoulder_yaw', 'shoulder_pitch', 'elbow', 'wrist_pitch', 'wrist_roll']
 
 
-def test_bridge_survives_a_hang_up_and_vents_before_anything_else(ros_graph, tmp_path):
-    emu, record = start_pair(ros_graph, tmp_path, '--hangup-for', '1.0')
+def test_bridge_survives_hang_up_and_stall_and_vents_on_shutdown(ros_graph, tmp_path):
+    emu, record = start_pair(ros_graph, tmp_path, '--hangup-for', '1.0', '--stall-for', '0.6')
     pub = ros_graph.probe.publisher(names.PRESSURE_COMMAND, Float64MultiArray, qos.COMMAND)
     ros_graph.probe.wait_for_subscribers(names.PRESSURE_COMMAND)
     stop = threading.Event()
@@ -126,30 +126,41 @@ def test_bridge_survives_a_hang_up_and_vents_before_anything_else(ros_graph, tmp
         ros_graph.probe.collect(names.JOINT_STATES, JointState, 5.5)), daemon=True)
     streamer = threading.Thread(target=stream, daemon=True)
     streamer.start()
-    collector.start()
     try:
+        collector.start()
         time.sleep(1.5)                        # the collector's subscription is matched by now
         os.kill(emu.pid, signal.SIGUSR1)
         t_hang = time.monotonic()
         collector.join()
+        stamps = np.array([t for t, _ in box])
+        assert (stamps < t_hang).any(), 'the collector saw nothing before the hang-up'
+        gaps = np.diff(stamps)
+        assert gaps.max() >= 0.8, 'joint_states never stopped: the hang-up was not noticed'
+        resumed = stamps[np.argmax(gaps) + 1]
+        assert (stamps > resumed).sum() >= 50, 'joint_states did not come back after the hang-up'
+        print(f'reconnected {resumed - t_hang:.2f} s after a 1.0 s hang-up')
+        values = diag_values(ros_graph, lambda v: v['state'] == 'active' and int(v['connects']) >= 2)
+        assert int(values['disconnects']) >= 1
+        # A stalled drive (port open, silent): detected, then the link is active again.
+        os.kill(emu.pid, signal.SIGUSR2)
+        values = diag_values(ros_graph, lambda v: int(v['stalls']) >= 1 and v['state'] == 'active')
+        assert values['disconnects'] == '1', 'a 0.6 s stall must not need a reopen'
+        # Shutdown while commands still stream: the bridge vents on its way out (the drive's
+        # own host-timeout vent would take 1 s).
+        t_stop = time.monotonic()
+        assert ros_graph.stop('servo_bridge') == 0
     finally:
         stop.set()
         streamer.join()
-    msgs = box
-    assert [t for t, _ in msgs if t < t_hang], 'the collector saw nothing before the hang-up'
-    stamps = np.array([t for t, _ in msgs])
-    gaps = np.diff(stamps)
-    assert gaps.max() >= 0.8, 'joint_states never stopped: the hang-up was not noticed'
-    resumed = stamps[np.argmax(gaps) + 1]
-    assert (stamps > resumed).sum() >= 50, 'joint_states did not come back after the hang-up'
-    print(f'reconnected {resumed - t_hang:.2f} s after a 1.0 s hang-up')
-    values = diag_values(ros_graph, lambda v: v['state'] == 'active' and int(v['connects']) >= 2)
-    assert int(values['disconnects']) >= 1
     log = received(record)
     second = [e for e in log if e['pty'] == 2]
     assert second and second[0]['kind'] == 'vent', 'after reconnecting, the drive is vented first'
     assert [e for e in second if e['kind'] == 'set_pressures'], 'commands did not resume'
     assert 'link lost' in ros_graph.log('servo_bridge')
+    assert 'link stalled' in ros_graph.log('servo_bridge')
+    vents = [e['t'] - t_stop for e in log if e['kind'] == 'vent' and e['t'] > t_stop]
+    assert vents and vents[0] < 0.9, f'no shutdown vent: {vents}'
+    assert not [e for e in log if e['kind'] == 'set_pressures' and e['t'] > t_stop + vents[0]]
 
 
 def test_corrupted_frames_are_counted_and_dropped(ros_graph, tmp_path):

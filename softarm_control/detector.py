@@ -275,8 +275,12 @@ class MarkerDetector:
                 or pts[:, 0].min() == 0 and x0 > 0 or pts[:, 1].min() == 0 and y0 > 0
                 or pts[:, 0].max() == x1 - x0 - 1 and x1 < w or pts[:, 1].max() == y1 - y0 - 1 and y1 < h):
             return None
+        # The ellipse fit rejects edge points off the ellipse, so it may fill the convex hull:
+        # a ring target partly covered (the hand passing over it) opens into a C whose own
+        # outline would hold only the ring's pixels. Moments have no such defence.
+        shape = cv2.convexHull(contour) if cfg.centroid == 'ellipse' else contour
         filled = np.zeros_like(mask)
-        cv2.drawContours(filled, [contour], -1, 255, thickness=cv2.FILLED)
+        cv2.drawContours(filled, [shape], -1, 255, thickness=cv2.FILLED)
         binary_area = float(cv2.countNonZero(filled))
         if not cfg.min_area_px <= binary_area <= cfg.max_area_px:
             return None

@@ -89,6 +89,20 @@ def test_ring_target_with_hand_inside_it():
     assert np.linalg.norm(found['hand'].uv - (303.1, 198.2)) < 0.3
 
 
+def test_ring_target_partly_covered_by_the_hand():
+    rng = np.random.default_rng(9)
+    errors = []
+    for _ in range(10):
+        img = blank()
+        centre = rng.uniform(100, 380, 2)
+        ring(img, centre, 18.0, 4, COLORS['target'])
+        angle = rng.uniform(0, 2 * np.pi)   # the hand marker over the ring's edge
+        disc(img, centre + 18.0 * np.array([np.cos(angle), np.sin(angle)]), 6.0, COLORS['hand'])
+        d = MarkerDetector().detect(img)['target']
+        errors.append(np.inf if d is None else np.linalg.norm(d.uv - centre))
+    assert np.median(errors) < 0.3 and max(errors) < 1.0, errors
+
+
 @pytest.mark.parametrize('where', ['left', 'top', 'right', 'bottom'])
 def test_blob_cut_by_the_image_border_is_not_visible(where):
     centre = {'left': (3.0, 240.0), 'top': (320.0, 2.5), 'right': (637.5, 240.0),

@@ -189,6 +189,10 @@ class CameraNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
+    # This node publishes 640x480 frames (image_raw / annotated): the same Fast DDS profile
+    # as the simulator (config/fastdds.xml), set before rclpy creates the participant.
+    from softarm_sim.sim_node import use_large_frame_transport
+    use_large_frame_transport()
     sys.exit(run(CameraNode, args))
 
 

@@ -12,8 +12,9 @@ a stale point). Bad frames, missing calibration and silent cameras give throttle
 
 Transport: a 640x480 rgb8 frame (921,600 bytes) is larger than Fast DDS's default
 shared-memory segment (512 KiB); best effort over the UDP fallback loses most frames
-(simulator -> detector measured: 5 of ~40 frames per camera arrived, no stereo pair). Export
-FASTDDS_DEFAULT_PROFILES_FILE=<config dir>/fastdds.xml for every process of the graph.
+(simulator -> detector measured: 5 of ~40 frames per camera arrived, no stereo pair). The
+publisher's profile decides; `config/fastdds.xml` fixes it (the simulator and this node,
+for its annotated frames, select it themselves unless a profile is set already).
 """
 
 from __future__ import annotations
@@ -220,6 +221,10 @@ class TargetDetectorNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
+    # This node publishes 640x480 frames (image_raw / annotated): the same Fast DDS profile
+    # as the simulator (config/fastdds.xml), set before rclpy creates the participant.
+    from softarm_sim.sim_node import use_large_frame_transport
+    use_large_frame_transport()
     sys.exit(run(TargetDetectorNode, args))
 
 

@@ -60,8 +60,26 @@ if [ ${#missing[@]} -eq 0 ]; then
   sa_start_node sofm_controller "$arm" "map_file='$SA_RUN_DIR/map.npz'"
   sa_start_node cerebellar_corrector "$arm"
   for n in "${GRAPH[@]}"; do sa_wait_node "$n" "$arm" || exit 1; done
-  SA_TEE=1 sa_start_node experiment "$arm" "run_dir='$SA_RUN_DIR'" \
-    "map_file='$SA_RUN_DIR/map.npz'" "steps=$steps" "targets=$targets" "seed=$seed"
+  exp=("run_dir='$SA_RUN_DIR'" "map_file='$SA_RUN_DIR/map.npz'" "steps=$steps"
+       "targets=$targets" "seed=$seed")
+  # Stage map: untrained baseline, babbling, basic reaches. The corrector passes V_s through
+  # meanwhile (it has no workspace extent yet: that is measured while babbling).
+  SA_TEE=1 sa_start_node experiment "$arm" "${exp[@]}" "stage=map"
+  rc=0; sa_supervise experiment || rc=$?
+  [ "$rc" = 0 ] || exit "$rc"
+  sa_stop_one experiment
+  # The corrector takes its delta-hat reference at start: restart it with the extent the
+  # babbling measured, its task memory kept in the map file.
+  extent_px="$(python -c 'import json, sys; print(json.load(open(sys.argv[1]))["workspace_extent_px"])' \
+    "$SA_RUN_DIR/results.json")"
+  [ "$extent_px" != None ] || sa_die "no workspace extent in pixels after babbling (hand never seen?)"
+  sa_say "restarting cerebellar_corrector with workspace_extent_px=$extent_px"
+  sa_stop_one cerebellar_corrector
+  sa_start_node cerebellar_corrector "$arm" "workspace_extent_px=$extent_px" \
+    "memory_file='$SA_RUN_DIR/map.npz'"
+  sa_wait_node cerebellar_corrector "$arm" || exit 1
+  # Stage practice: the cerebellar stage on the same targets, merged into results.json.
+  SA_TEE=1 sa_start_node experiment "$arm" "${exp[@]}" "stage=practice"
   rc=0; sa_supervise experiment || rc=$?
   [ "$rc" = 0 ] || exit "$rc"
   echo

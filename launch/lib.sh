@@ -116,7 +116,7 @@ sa_start() {
   local name="$1"; shift
   sa_index "$name" >/dev/null && sa_die "process $name started twice"
   local log="$SA_RUN_DIR/$name.log"
-  printf '+ %s\n' "$*" > "$log"
+  printf '+ %s\n' "$*" >> "$log"     # appended: a restarted process keeps its history
   if [ "${SA_TEE:-0}" = 1 ]; then   # also show its output (the main process of a script)
     setsid env --default-signal=INT "$@" > >(tee -a "$log" >&2) 2>&1 </dev/null &
   else
@@ -247,6 +247,30 @@ sa_stop_all() {
   done
   [ ${#SA_PIDS[@]} -gt 0 ] && sa_say "stopped ${#SA_PIDS[@]} process(es); logs in $SA_RUN_DIR"
   return 0
+}
+
+# Stop one process NAME (SIGINT, SIGKILL after the grace period) and forget it, so that it
+# can be started again under the same name.
+sa_stop_one() {  # NAME
+  local i pid deadline
+  i="$(sa_index "$1")" || sa_die "unknown process $1"
+  pid="${SA_PIDS[$i]}"
+  if ! sa_reap "$i"; then
+    kill -INT -- "-$pid" 2>/dev/null || true
+    deadline=$(( SECONDS + SA_GRACE ))
+    until sa_reap "$i"; do
+      if [ $SECONDS -ge $deadline ]; then
+        sa_say "$1 (pid $pid) ignored SIGINT for $SA_GRACE s: SIGKILL"
+        kill -KILL -- "-$pid" 2>/dev/null || true
+        wait "$pid" 2>/dev/null || true
+        break
+      fi
+      sleep 0.1
+    done
+  fi
+  unset 'SA_NAMES[i]' 'SA_PIDS[i]' 'SA_RC[i]'
+  SA_NAMES=("${SA_NAMES[@]}"); SA_PIDS=("${SA_PIDS[@]}"); SA_RC=("${SA_RC[@]}")
+  sa_say "stopped $1 (pid $pid)"
 }
 
 sa_exit_cleanup() {

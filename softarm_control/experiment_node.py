@@ -16,6 +16,7 @@ when it is done the node shuts the process down with exit code 0 (1 on failure).
 
 from __future__ import annotations
 
+import re
 import sys
 import threading
 import time
@@ -26,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import rclpy
 from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -33,8 +35,9 @@ from std_srvs.srv import SetBool, Trigger
 
 from softarm_control.base_node import declare_config, qos_profile, run
 from softarm_control.progress import Progress
-from softarm_control.supervisor import (ExperimentConfig, PracticeReport, ReachOutcome,
-                                        SettleDetector, WorkspaceTracker, run_experiment)
+from softarm_control.supervisor import (ExperimentConfig, ExperimentResults, PracticeReport,
+                                        ReachOutcome, SettleDetector, WorkspaceTracker,
+                                        distance_m, run_experiment)
 from softarm_msgs import names, qos
 from softarm_msgs.convert import (joint_state_from_msg, pixel_from_msg, point_from_msg,
                                   point_to_msg)
@@ -47,6 +50,15 @@ class GraphError(RuntimeError):
 
 class Stopped(Exception):
     """The node is shutting down (Ctrl-C)."""
+
+
+#: The corrector reports practice only in its log (DESIGN.md names no topic for it), so the
+#: experiment reads it where every ROS node's log goes, /rosout, as rqt_console would.
+ROSOUT = '/rosout'
+CORRECTOR = 'cerebellar_corrector'
+_NEW_TASK = re.compile(r'^new task')
+_ITERATION = re.compile(r'^practice iteration (\d+):')
+_OUTCOME = re.compile(r'^task (reached|failed):')
 
 
 class ExperimentNode(Node):
@@ -73,6 +85,7 @@ class ExperimentNode(Node):
         self._settled = False
         self._babble_workspace: WorkspaceTracker | None = None
         self.babble_hand_px: dict[str, list[np.ndarray]] = {}
+        self._corrector_log: list[tuple[str, np.ndarray | None]] = []  # (line, hand then)
 
         state, command = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
         self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state)
@@ -85,6 +98,8 @@ class ExperimentNode(Node):
         self._babble_srv = self.create_client(SetBool, names.SOFM_SET_BABBLE)
         self._enable_srv = self.create_client(SetBool, names.CEREBELLAR_ENABLE)
         self._save_srv = self.create_client(Trigger, names.SOFM_SAVE)
+        # rosout is latched (transient local, depth 1000) by rcl: take only live lines.
+        self.create_subscription(Log, ROSOUT, self._on_log, qos_profile(qos.DIAGNOSTICS))
         self._cameras: list[str] = []
         self._notes: list[str] = []
         self._worker = threading.Thread(target=self._main, name='experiment', daemon=True)
@@ -149,8 +164,19 @@ class ExperimentNode(Node):
                 # hand now is a position reached while babbling.
                 if self._hand is not None:
                     self._babble_workspace.add(self._hand[0])
+                if self._cameras and all(c in self._hand_px for c in self._cameras):
+                    self._babble_workspace.add_pixels(
+                        np.concatenate([self._hand_px[c] for c in self._cameras]))
                 for cam, uv in self._hand_px.items():
                     self.babble_hand_px.setdefault(cam, []).append(uv)
+            self._cv.notify_all()
+
+    def _on_log(self, msg: Log) -> None:
+        if msg.name.rsplit('.', 1)[-1] != CORRECTOR:
+            return
+        with self._cv:
+            hand = None if self._hand is None else self._hand[0].copy()
+            self._corrector_log.append((msg.msg, hand))
             self._cv.notify_all()
 
     def _on_final_command(self, msg: Float64MultiArray) -> None:
@@ -222,6 +248,19 @@ class ExperimentNode(Node):
     def save_map(self) -> str:
         return self._call(self._save_srv, Trigger.Request(), 'save the map').message
 
+    def prime_map(self) -> None:
+        """sofm_controller makes its map on its first babbling step: one random command,
+        then back to reach before that step can settle and be learned (it learns only from
+        a camera frame after the arm has settled)."""
+        with self._cv:
+            start = self._motor_count
+        self.set_babble(True)
+        try:
+            self._wait(lambda: self._motor_count > start, 'the controller making its map',
+                       watch_motor=True)
+        finally:
+            self.set_babble(False)
+
     def babble(self, steps: int, workspace: WorkspaceTracker) -> int:
         with self._cv:
             start = self._motor_count
@@ -232,8 +271,9 @@ class ExperimentNode(Node):
             while True:
                 with self._cv:
                     done = self._motor_count - start
-                bar.update(done, f'sim {self.sim_time_ns() / 1e9:.0f} s')
-                if done >= steps:
+                bar.update(min(done, steps), f'sim {self.sim_time_ns() / 1e9:.0f} s')
+                # Command k + 1 is sent once step k has settled and been learned (or skipped).
+                if done >= steps + 1:
                     break
                 self._wait(lambda: self._motor_count - start > done, 'babbling', watch_motor=True)
         finally:
@@ -242,7 +282,7 @@ class ExperimentNode(Node):
                     workspace.add(self._hand[0])
                 self._babble_workspace = None
             bar.close()
-        return done
+        return done - 1
 
     def _place_target(self, target: np.ndarray) -> int:
         """Move the simulator's target; returns the stamp of the first sim/target there."""
@@ -280,6 +320,48 @@ class ExperimentNode(Node):
             seen_count = self._motor_count
         self._wait(lambda: self._motor_count >= seen_count + 2, 'the map answering the target',
                    sim_timeout_s=self.cfg.reach_timeout_s)
+        return self._settled_outcome()
+
+    def practice(self, target: np.ndarray) -> PracticeReport:
+        """Place the target and follow the corrector's report of the task: 'new task', then
+        'practice iteration N' lines (the ground-truth hand at each is the learning curve),
+        then 'task reached' or 'task failed'; score once the arm has settled."""
+        with self._cv:
+            first = len(self._corrector_log)
+        target = np.asarray(target, dtype=np.float64)
+        self._place_target(target)
+        begun: list[int] = []
+
+        def outcome() -> bool:
+            lines = self._corrector_log[first:]
+            if not begun:
+                i = next((k for k, (line, _) in enumerate(lines) if _NEW_TASK.match(line)), None)
+                if i is None:
+                    return False
+                begun.append(first + i)
+            return any(_OUTCOME.match(line) for line, _ in self._corrector_log[begun[0]:])
+
+        done = self._wait(outcome, 'practice (cerebellar_corrector log on /rosout)',
+                          sim_timeout_s=self.cfg.practice_timeout_s)
+        with self._cv:
+            lines = self._corrector_log[begun[0]:] if begun else []
+        curve, success = [], False
+        for line, hand in lines:
+            m = _ITERATION.match(line)
+            if m and hand is not None:
+                curve.append((int(m.group(1)), distance_m(hand, target)))
+            m = _OUTCOME.match(line)
+            if m:
+                success = m.group(1) == 'reached'
+                break
+        if not done:
+            self._notes.append(f'practice of target {target.tolist()}: no outcome from the '
+                               f'corrector within {self.cfg.practice_timeout_s:g} s sim')
+        out = self._settled_outcome()
+        return PracticeReport(out.hand, out.target, curve[-1][0] if curve else 0, success,
+                              curve)
+
+    def _settled_outcome(self) -> ReachOutcome:
         with self._cv:
             self._settle = SettleDetector(self.cfg.settle_velocity,
                                           int(self.cfg.settle_hold_s * 1e9))
@@ -290,10 +372,6 @@ class ExperimentNode(Node):
         with self._cv:
             self._settle = None
             return ReachOutcome(self._hand[0].copy(), self._target[0].copy(), settled)
-
-    def practice(self, target: np.ndarray) -> PracticeReport:
-        raise GraphError('practice over the graph: the corrector does not report its '
-                         'iterations yet')
 
     # --- the procedure -----------------------------------------------------------------------
 
@@ -358,7 +436,8 @@ class ExperimentNode(Node):
             cameras = {c: scratch.camera(c) for c in self._cameras}
         finally:
             getattr(scratch, 'close', lambda: None)()
-        results = run_experiment(cfg, self, targets, time.monotonic, log.info)
+        previous = ExperimentResults.read(cfg.run_dir) if cfg.stage == 'practice' else None
+        results = run_experiment(cfg, self, targets, time.monotonic, log.info, previous)
         results.notes += self._notes
         with self._cv:
             hand_px = {c: np.array(v).reshape(-1, 2) for c, v in self.babble_hand_px.items()}
@@ -367,6 +446,8 @@ class ExperimentNode(Node):
                              map_cameras=self._map_cameras(), babble_hand_px=hand_px,
                              warn=log.warning)
         print(results.text_table(), flush=True)
+        if results.workspace_extent_px is not None:
+            log.info(f'workspace extent in the cameras: {results.workspace_extent_px:.1f} px')
         log.info('wrote ' + ', '.join(str(p) for p in paths))
         return 0
 

@@ -26,10 +26,11 @@ import json
 import math
 import os
 import tempfile
+import dataclasses
 from dataclasses import asdict, dataclass, field
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
@@ -51,8 +52,11 @@ class ExperimentConfig:
     seed: int = 1                     # seeds the test targets (stream 'targets')
     run_dir: str = ''                 # where results, plots (and the map) are written
     map_file: str = ''                # the map file sofm_controller saves to (for the plot)
+    # 'all': every phase in one run; 'map': untrained, babble, basic (results.json gets the
+    # workspace extent in pixels the corrector needs); 'practice': the cerebellar stage on the
+    # targets of the results.json in run_dir (same seed), merged into it.
+    stage: Literal['all', 'map', 'practice'] = 'all'
     score_untrained: bool = True      # reach the targets once before babbling (baseline)
-    practice: bool = True             # run the cerebellar stage after the basic reaches
     settle_velocity: float = 0.02     # rad/s: settled when every joint is slower ...
     settle_hold_s: float = 0.2        # ... for this long, in message (sim) time
     reach_timeout_s: float = 10.0     # sim s a basic reach may take before it is scored anyway
@@ -154,10 +158,32 @@ class SettleDetector:
 # --- workspace -------------------------------------------------------------------------------
 
 class WorkspaceTracker:
-    """Ground-truth hand positions seen while babbling."""
+    """Hand positions reached while babbling: ground truth (world, m) for scoring, and the
+    detector's pixels (all cameras side by side) for the corrector's delta-hat reference."""
 
     def __init__(self) -> None:
         self._points: list[np.ndarray] = []
+        self._pixels: list[np.ndarray] = []
+
+    def add_pixels(self, uv: np.ndarray) -> None:
+        """uv (2 * n_cameras,): the hand in every camera, pixels, camera order."""
+        row = np.asarray(uv, dtype=np.float64).ravel()
+        if np.isfinite(row).all() and (not self._pixels or row.size == self._pixels[0].size):
+            self._pixels.append(row)
+
+    @property
+    def pixels(self) -> np.ndarray:
+        """(n, 2 * n_cameras) pixels."""
+        return np.array(self._pixels)
+
+    @property
+    def extent_px(self) -> float | None:
+        """Largest side of the box of the hand pixels (None with fewer than 2 samples): the
+        workspace extent in the controller's observation space, as the corrector defines it."""
+        if len(self._pixels) < 2:
+            return None
+        px = self.pixels
+        return float((px.max(axis=0) - px.min(axis=0)).max())
 
     def add(self, hand_xyz: np.ndarray) -> None:
         p = np.asarray(hand_xyz, dtype=np.float64).reshape(3)
@@ -226,7 +252,37 @@ class ExperimentResults:
     phase_wall_s: dict[str, float] = field(default_factory=dict)
     phase_sim_s: dict[str, float] = field(default_factory=dict)
     babble_steps_seen: int = 0
+    workspace_extent_px: float | None = None
     notes: list[str] = field(default_factory=list)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ExperimentResults:
+        """Inverse of `to_dict` (reads back a results.json)."""
+        try:
+            fields = {f.name for f in dataclasses.fields(TargetResult)}
+            targets = [TargetResult(**{k: v for k, v in t.items() if k in fields})
+                       for t in data['targets']]
+            for t in targets:
+                t.curve_m = [(int(i), float(d)) for i, d in t.curve_m]
+            return cls(data['arm'], int(data['steps']), int(data['seed']), data['mode'],
+                       float(data['workspace_extent_m']), targets,
+                       phase_wall_s=dict(data['phase_wall_s']),
+                       phase_sim_s=dict(data['phase_sim_s']),
+                       babble_steps_seen=int(data['babble_steps_seen']),
+                       workspace_extent_px=data.get('workspace_extent_px'),
+                       notes=list(data['notes']))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f'not a results file of this experiment ({exc!r})') from None
+
+    @classmethod
+    def read(cls, run_dir: str | Path) -> ExperimentResults:
+        path = Path(run_dir) / RESULTS_JSON
+        try:
+            return cls.from_dict(json.loads(path.read_text()))
+        except FileNotFoundError:
+            raise ValueError(f'{path}: no results to continue from (run stage map first)') from None
+        except json.JSONDecodeError as exc:
+            raise ValueError(f'{path}: not valid JSON ({exc})') from None
 
     def errors_pct(self, stage: str) -> list[float | None]:
         """Per target, the error of `stage` ('untrained', 'basic', 'cerebellar') in %."""
@@ -259,6 +315,7 @@ class ExperimentResults:
                 'seed': self.seed, 'mode': self.mode,
                 'workspace_extent_m': self.workspace_extent_m,
                 'babble_steps_seen': self.babble_steps_seen,
+                'workspace_extent_px': self.workspace_extent_px,
                 'phase_wall_s': self.phase_wall_s, 'phase_sim_s': self.phase_sim_s,
                 'notes': self.notes,
                 'targets': [{**asdict(t), **{f'{stage}_error_pct': t.error_pct(
@@ -395,9 +452,12 @@ class GraphPort(Protocol):
 
     def set_cerebellar(self, on: bool) -> None: ...
 
+    def prime_map(self) -> None:
+        """Have the controller create its (untrained) map, for the baseline."""
+
     def babble(self, steps: int, workspace: WorkspaceTracker) -> int:
-        """Let the map babble `steps` movements, feeding ground-truth hands reached into
-        `workspace`; returns the number of babbling commands seen."""
+        """Let the map babble `steps` movements, feeding the hands reached into `workspace`;
+        returns the number of babbling steps completed."""
 
     def save_map(self) -> str: ...
 
@@ -407,12 +467,25 @@ class GraphPort(Protocol):
 
 
 def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
-                   wall_clock: Callable[[], float], say: Callable[[str], None]) -> ExperimentResults:
-    """Untrained baseline (optional), babbling, basic reaches, cerebellar practice (optional),
-    in that order, over `port`. targets (n, 3) world, m. Returns the scored results."""
+                   wall_clock: Callable[[], float], say: Callable[[str], None],
+                   previous: ExperimentResults | None = None) -> ExperimentResults:
+    """The phases of `cfg.stage` over `port`: untrained baseline (optional), babbling, basic
+    reaches (stages all, map); cerebellar practice (stages all, practice: continuing
+    `previous`, which must be of the same targets). targets (n, 3) world, m."""
     clock = PhaseClock(wall_clock(), port.sim_time_ns())
-    records = [TargetResult(i, [float(x) for x in t]) for i, t in enumerate(targets)]
-    notes: list[str] = []
+    if cfg.stage == 'practice':
+        if previous is None:
+            raise ValueError('stage practice continues a stage map run: no previous results')
+        known = np.array([t.target for t in previous.targets])
+        if known.shape != np.shape(targets) or not np.allclose(known, targets, atol=1e-9):
+            raise ValueError('the previous results are of other targets (another seed or arm?)')
+        results = previous
+        clock.phase = Phase.BASIC        # continue where stage map ended
+    else:
+        results = ExperimentResults(cfg.arm, cfg.steps, cfg.seed, 'graph', float('nan'),
+                                    [TargetResult(i, [float(x) for x in t])
+                                     for i, t in enumerate(targets)])
+    records = results.targets
 
     def enter(phase: Phase) -> None:
         clock.enter(phase, wall_clock(), port.sim_time_ns())
@@ -423,25 +496,29 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
             out = port.reach(target)
             setattr(rec, f'{stage}_m', distance_m(out.hand, out.target))
             if not out.settled:
-                notes.append(f'{stage} reach of target {rec.index} scored before the arm '
-                             f'settled ({cfg.reach_timeout_s:g} s sim timeout)')
+                results.notes.append(f'{stage} reach of target {rec.index} scored before the '
+                                     f'arm settled ({cfg.reach_timeout_s:g} s sim timeout)')
             say(f'{stage} target {rec.index + 1}/{len(records)}: '
                 f'{1000 * getattr(rec, f"{stage}_m"):.1f} mm')
 
-    port.set_cerebellar(False)
-    port.set_babble(False)
-    if cfg.score_untrained:
-        enter(Phase.UNTRAINED)
-        reach_all('untrained')
-    enter(Phase.BABBLE)
-    workspace = WorkspaceTracker()
-    port.set_babble(True)
-    seen = port.babble(cfg.steps, workspace)
-    port.set_babble(False)
-    say(f'babbling done: {seen} steps; ' + port.save_map())
-    enter(Phase.BASIC)
-    reach_all('basic')
-    if cfg.practice:
+    if cfg.stage != 'practice':
+        port.set_cerebellar(False)
+        if cfg.score_untrained:
+            enter(Phase.UNTRAINED)
+            port.prime_map()
+            reach_all('untrained')
+        enter(Phase.BABBLE)
+        workspace = WorkspaceTracker()
+        port.set_babble(True)
+        results.babble_steps_seen = port.babble(cfg.steps, workspace)
+        port.set_babble(False)
+        results.workspace_extent_m = workspace.extent_m
+        results.workspace_extent_px = workspace.extent_px
+        say(f'babbling done: {results.babble_steps_seen} steps, workspace '
+            f'{results.workspace_extent_m:.3f} m; ' + port.save_map())
+        enter(Phase.BASIC)
+        reach_all('basic')
+    if cfg.stage != 'map':
         enter(Phase.PRACTICE)
         port.set_cerebellar(True)
         for rec, target in zip(records, targets):
@@ -454,9 +531,11 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
                 f'{"reached" if rep.success else "not reached"}, {1000 * rec.cerebellar_m:.1f} mm')
         port.set_cerebellar(False)
     enter(Phase.DONE)
-    return ExperimentResults(cfg.arm, cfg.steps, cfg.seed, 'graph', workspace.extent_m, records,
-                             phase_wall_s=clock.wall_s, phase_sim_s=clock.sim_s,
-                             babble_steps_seen=seen, notes=notes)
+    # A continued run re-entered from 'basic' without running it: keep stage map's figure.
+    ran = [p for p in clock.wall_s if not (cfg.stage == 'practice' and p == Phase.BASIC.value)]
+    results.phase_wall_s.update({p: clock.wall_s[p] for p in ran})
+    results.phase_sim_s.update({p: clock.sim_s[p] for p in ran})
+    return results
 
 
 # --- fallback: the in-process experiment's summaries -----------------------------------------

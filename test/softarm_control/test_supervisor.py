@@ -136,10 +136,15 @@ class FakePort:
     def set_cerebellar(self, on):
         self.calls.append(('cerebellar', on))
 
+    def prime_map(self):
+        self.calls.append(('prime',))
+
     def babble(self, steps, workspace):
         rng = np.random.default_rng(0)
         for _ in range(steps):
-            workspace.add(np.append(rng.uniform(-0.5, 0.5, 2), 0.0))
+            p = rng.uniform(-0.5, 0.5, 2)
+            workspace.add(np.append(p, 0.0))
+            workspace.add_pixels(100 * p + 200)
         self.trained = steps
         self.calls.append(('steps', steps))
         return steps
@@ -169,7 +174,7 @@ def test_procedure_runs_the_phases_in_order_and_scores_them():
     wall = iter(range(100))
     res = run_experiment(cfg, port, np.array([[0.1, 0, 0], [0.2, 0, 0]]),
                          lambda: float(next(wall)), said.append)
-    assert port.calls == [('cerebellar', False), ('babble', False), ('reach',), ('reach',),
+    assert port.calls == [('cerebellar', False), ('prime',), ('reach',), ('reach',),
                           ('babble', True), ('steps', 90), ('babble', False), ('save',),
                           ('reach',), ('reach',), ('cerebellar', True), ('practice',),
                           ('practice',), ('cerebellar', False)]
@@ -183,12 +188,41 @@ def test_procedure_runs_the_phases_in_order_and_scores_them():
     assert list(res.phase_wall_s) == ['untrained', 'babble', 'basic', 'practice']
     assert res.curve_pct(res.targets[0])[0] == (1, pytest.approx(100 * 0.01 / extent))
     assert 'phase babble' in said
+    assert 80 < res.workspace_extent_px <= 100
 
 
 def test_procedure_without_baseline_and_practice():
     cfg = ExperimentConfig(steps=10, targets=1, run_dir='/unused', score_untrained=False,
-                           practice=False)
+                           stage='map')
     port = FakePort()
     res = run_experiment(cfg, port, np.zeros((1, 3)), lambda: 0.0, lambda s: None)
-    assert ('practice',) not in port.calls and port.calls.count(('reach',)) == 1
+    assert ('practice',) not in port.calls and ('prime',) not in port.calls
+    assert port.calls.count(('reach',)) == 1
     assert set(res.summary()) >= {'basic'} and 'cerebellar' not in res.summary()
+
+
+def test_stage_practice_continues_the_results_of_stage_map(tmp_path):
+    targets = np.array([[0.1, 0, 0], [0.2, 0, 0]])
+    port = FakePort()
+    first = run_experiment(ExperimentConfig(steps=30, targets=2, run_dir=str(tmp_path),
+                                            stage='map'), port, targets, lambda: 1.0,
+                           lambda s: None)
+    first.write(tmp_path)
+    again = ExperimentResults.read(tmp_path)
+    assert again.to_dict() == first.to_dict()
+    port.calls.clear()
+    cfg = ExperimentConfig(steps=30, targets=2, run_dir=str(tmp_path), stage='practice')
+    wall = iter(range(100))
+    res = run_experiment(cfg, port, targets, lambda: float(next(wall)), lambda s: None,
+                         previous=again)
+    assert port.calls == [('cerebellar', True), ('practice',), ('practice',),
+                          ('cerebellar', False)]
+    s = res.summary()
+    assert s['basic']['mean_error_pct'] == pytest.approx(first.summary()['basic']['mean_error_pct'])
+    assert s['cerebellar']['mean_error_pct'] < s['basic']['mean_error_pct']
+    assert list(res.phase_wall_s) == ['untrained', 'babble', 'basic', 'practice']
+    assert res.phase_wall_s['basic'] == first.phase_wall_s['basic']
+    with pytest.raises(ValueError, match='other targets'):
+        run_experiment(cfg, port, targets + 1, lambda: 2.0, lambda s: None, previous=again)
+    with pytest.raises(ValueError, match='no results'):
+        ExperimentResults.read(tmp_path / 'nothing')

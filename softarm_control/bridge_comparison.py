@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
 
     ctx = experiment_cli.make_context(args)     # fresh streams: the same seeds again
     hw = arm_config('hardware')
-    bridge_cfg = from_params(BridgeConfig, load_node_params(hw, 'servo_bridge'), strict=False)
+    bridge_cfg = from_params(BridgeConfig, load_node_params(hw, 'servo_bridge'))
     cal = load_calibration(resolve_calibration_path(bridge_cfg.calibration_file))
     arm = BridgedArm(ctx.arm, cal, bridge_cfg, BridgedArmConfig(speed_factor=ours.speed_factor))
     try:

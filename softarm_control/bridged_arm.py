@@ -71,6 +71,7 @@ class BridgedArm:
         self._reading: JointReading | None = None
         self._n_readings = 0
         self._command: np.ndarray | None = None
+        self._commanded_at: int | None = None     # drive time (us) of the last command
         self._stop = threading.Event()
         self.emulator.open()
         self._threads = [threading.Thread(target=self.emulator.run, args=(self._stop,),
@@ -155,7 +156,7 @@ class BridgedArm:
         arm_cfg = self._sim.config
         threshold = arm_cfg.settle_velocity if vel_threshold is None else vel_threshold
         timeout = arm_cfg.settle_timeout_s if timeout_s is None else timeout_s
-        prev = getattr(self, '_commanded_at', None)
+        prev = self._commanded_at
         elapsed = still = 0.0
         while elapsed < timeout:
             r = self._wait_readings(1)

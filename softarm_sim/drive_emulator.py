@@ -301,7 +301,8 @@ class DriveEmulator:
             self._send_encoders()
 
     def _refuse(self, frame: dp.Frame, reason: int) -> None:
-        self.stats.frames_rejected += reason == dp.NACK_BAD_PAYLOAD
+        if reason == dp.NACK_BAD_PAYLOAD:
+            self.stats.frames_rejected += 1
         self._send(dp.Nack(frame.msg_type, frame.seq, reason))
 
     def _apply(self, kind: str, kpa_drive_order: np.ndarray) -> bool:

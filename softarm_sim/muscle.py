@@ -126,10 +126,12 @@ def step_pressure(pressure_kpa: np.ndarray, command_kpa: np.ndarray, dt: float,
 
 
 def dahl_step(z: np.ndarray, dtheta: np.ndarray, sigma: float) -> np.ndarray:
-    """Exact rate-independent Dahl update for an angle increment dtheta (rad). Shapes (J,)."""
+    """Exact rate-independent Dahl update for an angle increment dtheta (rad). Shapes (J,).
+
+    (With dtheta = 0 the state stays: sign 0 and exp(0) = 1.)
+    """
     direction = np.sign(dtheta)
-    relaxed = direction + (z - direction) * np.exp(-sigma * np.abs(dtheta))
-    return np.where(direction == 0, z, relaxed)
+    return direction + (z - direction) * np.exp(-sigma * np.abs(dtheta))
 
 
 class MusclePairs:
@@ -137,17 +139,25 @@ class MusclePairs:
 
     `command(p)` sets the chamber set points (J, 2) kPa; `torque(theta, dt)` advances the
     pressures and the friction state by dt and returns the joint torques (J,) N m.
+    `torque` runs every physics step, so it evaluates the same laws as `McKibben` and
+    `step_pressure` with their constants precomputed (tests check they agree).
     """
 
     def __init__(self, geometry: PairGeometry, cfg: PneumaticsConfig) -> None:
         self.geometry = geometry
         self.cfg = cfg
         self.muscle = McKibben(geometry.muscle_radius_m, cfg.braid_angle_deg, cfg.end_correction)
-        # the same law broadcast over (J, 2) chambers
-        self._pair = McKibben(np.asarray(geometry.muscle_radius_m)[:, None],
-                              cfg.braid_angle_deg, cfg.end_correction)
         self.n = len(geometry.muscle_radius_m)
-        self._gain = geometry.pulley_radius_m / geometry.muscle_length_m  # deps/dtheta, 1/rad
+        gain = geometry.pulley_radius_m / geometry.muscle_length_m  # deps/dtheta, 1/rad
+        self._gain = gain
+        self._signed_gain = gain[:, None] * np.array([1.0, -1.0])  # (J, 2): ago +, ant -
+        self._eps0 = np.asarray(geometry.pre_contraction, dtype=np.float64)[:, None]
+        self._a, self._b = self.muscle.a, self.muscle.b
+        self._k, self._eps_max = cfg.end_correction, self.muscle.max_contraction
+        self._newton_per_kpa = (np.pi * np.asarray(geometry.muscle_radius_m) ** 2 * 1e3)[:, None]
+        self._friction_gain = (geometry.pulley_radius_m * cfg.braid_friction
+                               * self._newton_per_kpa[:, 0])          # N m per kPa of total
+        self._alpha: dict[float, float] = {}
         self.pressure_kpa = np.zeros((self.n, 2))
         self.command_kpa = np.zeros((self.n, 2))
         self.friction_state = np.zeros(self.n)
@@ -165,33 +175,44 @@ class MusclePairs:
 
     def contractions(self, theta: np.ndarray) -> np.ndarray:
         """(J, 2) contraction of (agonist, antagonist) at angles theta (J,)."""
-        d = self._gain * (theta - self.geometry.centre_rad)
-        eps0 = self.geometry.pre_contraction
-        return np.stack([eps0 + d, eps0 - d], axis=1)
+        return self._eps0 + self._signed_gain * (theta - self.geometry.centre_rad)[:, None]
+
+    def forces(self, pressure_kpa: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """(J, 2) N: the Tondu-Lopez force of every muscle (as `McKibben.force`)."""
+        eps = self.contractions(theta)
+        shape = self._a * (1.0 - self._k * eps) ** 2 - self._b
+        shape = np.where(eps < self._eps_max, np.maximum(shape, 0.0), 0.0)
+        return self._newton_per_kpa * np.maximum(pressure_kpa, 0.0) * shape
 
     def static_torque(self, pressure_kpa: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """(J,) N m of the pairs without friction: R (F_ago - F_ant)."""
-        f = self._pair.force(pressure_kpa, self.contractions(theta))
+        f = self.forces(pressure_kpa, theta)
         return self.geometry.pulley_radius_m * (f[:, 0] - f[:, 1])
 
     def stiffness(self, pressure_kpa: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """(J,) N m / rad: -d(static torque)/dtheta, grows with the total pressure."""
-        s = self._pair.force_slope(pressure_kpa, self.contractions(theta))
+        r0 = np.asarray(self.geometry.muscle_radius_m)[:, None]
+        pair = McKibben(r0, self.cfg.braid_angle_deg, self.cfg.end_correction)
+        s = pair.force_slope(pressure_kpa, self.contractions(theta))
         return -self.geometry.pulley_radius_m * self._gain * (s[:, 0] + s[:, 1])
 
     def friction_torque(self, pressure_kpa: np.ndarray) -> np.ndarray:
         """(J,) N m of the braid friction (Dahl) at the current friction state."""
-        scale = self.geometry.pulley_radius_m * self.cfg.braid_friction \
-            * self.muscle.area_m2 * 1e3 * pressure_kpa.sum(axis=1)
-        return -scale * self.friction_state
+        return -self._friction_gain * pressure_kpa.sum(axis=1) * self.friction_state
 
     def torque(self, theta: np.ndarray, dt: float) -> np.ndarray:
         """Advance the chambers and the friction state by dt to angles theta; (J,) N m."""
-        self.pressure_kpa = step_pressure(self.pressure_kpa, self.command_kpa, dt, self.cfg)
+        alpha = self._alpha.get(dt)
+        if alpha is None:
+            alpha = self._alpha.setdefault(dt, 1.0 - np.exp(-dt / self.cfg.time_constant_s))
+        # step_pressure, inlined: first order, rate limit, supply range
+        limit = self.cfg.max_rate_kpa_s * dt
+        p = self.pressure_kpa + np.clip((self.command_kpa - self.pressure_kpa) * alpha,
+                                        -limit, limit)
+        self.pressure_kpa = p = np.clip(p, 0.0, self.cfg.max_kpa)
         self.friction_state = dahl_step(self.friction_state, theta - self._theta,
                                         self.cfg.dahl_sigma)
-        self._theta = np.array(theta, dtype=np.float64)
-        p = self.pressure_kpa
+        self._theta = theta.copy()
         return self.static_torque(p, theta) + self.friction_torque(p)
 
     def pressures_settled(self, tol_kpa: float = 1.0) -> bool:

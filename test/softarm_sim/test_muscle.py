@@ -122,3 +122,22 @@ def test_friction_torque_opposes_motion_and_scales_with_pressure():
     f_low = pairs.friction_torque(np.array([[100.0, 100.0]]))
     f_high = pairs.friction_torque(np.array([[300.0, 300.0]]))
     assert f_high[0] == pytest.approx(3 * f_low[0]) and f_low[0] < 0
+
+
+def test_the_per_step_path_agrees_with_the_documented_laws():
+    cfg = PneumaticsConfig()
+    pairs = _pair(cfg)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        p = rng.uniform(0, 500, (1, 2))
+        theta = rng.uniform(-1.5, 1.5, 1)
+        eps = pairs.contractions(theta)
+        np.testing.assert_allclose(pairs.forces(p, theta), McKibben(0.015).force(p, eps),
+                                   rtol=1e-12)
+    pairs.reset(np.array([[100.0, 300.0]]), np.zeros(1))
+    pairs.command(np.array([[450.0, 0.0]]))
+    expected = np.array([[100.0, 300.0]])
+    for _ in range(50):
+        pairs.torque(np.zeros(1), 0.002)
+        expected = step_pressure(expected, np.array([[450.0, 0.0]]), 0.002, cfg)
+    np.testing.assert_allclose(pairs.pressure_kpa, expected, rtol=1e-12)

@@ -234,3 +234,25 @@ def test_refuses_to_overwrite(ros_graph: RosGraph, tmp_path: Path):
     proc = ros_graph.start('bag_record', '-o', str(tmp_path / 'exists'), name='record')
     assert proc.wait(timeout=20) != 0
     assert 'exists already, not overwriting' in ros_graph.log('record')
+
+
+def test_replay_clock_follows_the_bag(ros_graph: RosGraph):
+    from rosgraph_msgs.msg import Clock
+
+    from bad_bags import FIXTURE
+    from softarm_msgs.qos import CLOCK
+    got: list[int] = []
+    node = ros_graph.probe.node
+    sub = node.create_subscription(Clock, names.CLOCK,
+                                   lambda m: got.append(stamp_to_ns(m.clock)), qos_profile(CLOCK))
+    ros_graph.start('bag_replay', str(FIXTURE), '--clock', '50', '--rate', '20', '--topics',
+                    names.JOINT_STATES, '--wait-for-subscribers', '10', name='replay')
+    assert _wait_exit(ros_graph, 'replay') == 0, ros_graph.logs()
+    node.destroy_subscription(sub)
+    with BagReader(FIXTURE) as reader:
+        start, end = reader.start_ns, reader.end_ns
+        duration_s = (end - start) / 1e9
+    assert got == sorted(got), 'sim time never goes back'
+    assert start <= got[0] and got[-1] < end
+    # 50 Hz of wall time over duration / 20, plus one per message: most of them arrive.
+    assert len(got) > 0.5 * 50 * duration_s / 20, len(got)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime
+import os
 import shlex
 import sys
 import time
@@ -41,9 +42,9 @@ VISIONS = ('projected', 'rendered')
 class VisionSizes:
     """Sizes of the accuracy runs of one vision mode."""
 
-    record_steps: int              # babbling recorded once; every map replays a prefix
+    record_steps: dict[str, int]   # per arm, babbling recorded once; maps replay a prefix
     accuracy_steps: int            # the map of the accuracy table (the paper's ~3000)
-    curve_steps: list[int]
+    curve_steps: list[int]         # those <= the arm's record_steps
     targets: int                   # map rows
     curve_targets: int
     corrections: int               # llm + K visually guided corrections
@@ -82,19 +83,22 @@ def default_sizes(seed: int = 1) -> Sizes:
     return Sizes(
         mode='default', seed=seed,
         projected=VisionSizes(
-            record_steps=10000, accuracy_steps=3000,
+            # the SoftArm's muscles settle ~15x slower than the servo arms: its curve stops at
+            # 3000 steps to fit 30 minutes (`--arms softarm` alone has room for more)
+            record_steps={'planar': 10000, 'limb3d': 10000, 'softarm': 3000},
+            accuracy_steps=3000,
             curve_steps=[100, 300, 1000, 3000, 10000], targets=100, curve_targets=50,
-            corrections=3, cerebellar_targets={'planar': 40, 'limb3d': 20, 'softarm': 12},
-            max_iterations={'planar': 100, 'limb3d': 100, 'softarm': 50},
+            corrections=3, cerebellar_targets={'planar': 40, 'limb3d': 20, 'softarm': 8},
+            max_iterations={'planar': 100, 'limb3d': 100, 'softarm': 40},
             final_delta_hat={'planar': 0.003, 'limb3d': 0.0, 'softarm': 0.0},
             final_iterations=50, all_variants=True, check_interval_s=None),
         # rendering is the cost: fewer steps and targets; practice movements checked at the
         # cameras' 10 Hz (what the graph sees), not at every 10 ms
         rendered=VisionSizes(
-            record_steps=1000, accuracy_steps=1000, curve_steps=[100, 300, 1000],
-            targets=40, curve_targets=20, corrections=3,
-            cerebellar_targets={'planar': 8, 'limb3d': 6, 'softarm': 6},
-            max_iterations={'planar': 20, 'limb3d': 20, 'softarm': 20},
+            record_steps={'planar': 1000, 'limb3d': 500, 'softarm': 500}, accuracy_steps=1000,
+            curve_steps=[100, 300, 500, 1000], targets=30, curve_targets=20, corrections=3,
+            cerebellar_targets={'planar': 5, 'limb3d': 4, 'softarm': 4},
+            max_iterations={'planar': 15, 'limb3d': 15, 'softarm': 15},
             final_delta_hat={'planar': 0.0, 'limb3d': 0.0, 'softarm': 0.0},
             final_iterations=0, all_variants=False, check_interval_s=0.1),
         neurons=[100, 400, 1024, 2500, 10000], throughput_steps=2000, repeats=2,
@@ -108,14 +112,16 @@ def quick_sizes(seed: int = 1) -> Sizes:
     return Sizes(
         mode='quick', seed=seed,
         projected=VisionSizes(
-            record_steps=300, accuracy_steps=300, curve_steps=[100, 300], targets=10,
-            curve_targets=5, corrections=1,
+            record_steps={'planar': 300, 'limb3d': 300, 'softarm': 150}, accuracy_steps=300,
+            curve_steps=[50, 150, 300], targets=8,
+            curve_targets=4, corrections=1,
             cerebellar_targets={'planar': 3, 'limb3d': 2, 'softarm': 2},
             max_iterations={'planar': 5, 'limb3d': 3, 'softarm': 3},
             final_delta_hat={'planar': 0.003, 'limb3d': 0.0, 'softarm': 0.0},
             final_iterations=3, all_variants=True, check_interval_s=None),
         rendered=VisionSizes(
-            record_steps=60, accuracy_steps=60, curve_steps=[30, 60], targets=3,
+            record_steps={'planar': 50, 'limb3d': 40, 'softarm': 40}, accuracy_steps=50,
+            curve_steps=[20, 40, 50], targets=3,
             curve_targets=2, corrections=1,
             cerebellar_targets={'planar': 1, 'limb3d': 1, 'softarm': 1},
             max_iterations={'planar': 2, 'limb3d': 2, 'softarm': 2},
@@ -124,7 +130,15 @@ def quick_sizes(seed: int = 1) -> Sizes:
         neurons=[100, 400, 1024], throughput_steps=200, repeats=1, winner_queries=200,
         input_dims=[4, 8, 16], input_dim_neurons=100, input_dim_steps=100, detector_frames=3,
         render_seconds=0.3, camera_counts=[1, 2], camera_observations=2,
-        latency_arm='planar', latency_moves=3, latency_babble_steps=200)
+        latency_arm='planar', latency_moves=2, latency_babble_steps=200)
+
+
+def cpu_seconds() -> float:
+    """CPU time of this process and its waited-for children (user + system), s."""
+    import resource
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 class Log:
@@ -150,6 +164,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='sections not to run')
     parser.add_argument('--seed', type=int, default=1)
     parser.add_argument('--quiet', action='store_true', help='no progress on stderr')
+    parser.add_argument('--from-json', type=Path, default=None, metavar='RESULTS_JSON',
+                        help='measure nothing: write report.md, plots (and latest.md) again '
+                             'from a results.json, next to it unless --out is given')
 
 
 # --- accuracy and learning curves ------------------------------------------------------------
@@ -162,19 +179,22 @@ def run_accuracy(arm: str, vision: str, vs: VisionSizes, seed: int, best_variant
     from softarm_control.cerebellum import VARIANT_NAMES
     from softarm_control.evaluation import make_test_targets
 
-    args = ba.experiment_args(arm, vision, seed, vs.accuracy_steps, vs.targets)
+    record_steps = vs.record_steps[arm]
+    accuracy_steps = min(vs.accuracy_steps, record_steps)
+    curve_steps = [n for n in vs.curve_steps if n <= record_steps]
+    args = ba.experiment_args(arm, vision, seed, accuracy_steps, vs.targets)
     ctx = experiment_context(args)
     n_targets = max(vs.targets, vs.curve_targets, max(vs.cerebellar_targets.values()))
     targets = make_test_targets(ctx.scratch_arm, n_targets, ctx.rngs['targets'])
-    log(f'{arm}/{vision}: babbling {vs.record_steps} steps (recorded once)')
+    log(f'{arm}/{vision}: babbling {record_steps} steps (recorded once)')
     t0 = time.monotonic()
-    rec = ba.record_babbling(ctx, vs.record_steps, progress)
+    rec = ba.record_babbling(ctx, record_steps, progress)
     babble_s = time.monotonic() - t0
     delta_hat = load_corrector_config(arm).cerebellum.delta_hat
 
     curve = {'steps': [], 'basic_mean_pct': [], 'llm_mean_pct': [], 'basic_median_pct': [],
              'llm_median_pct': [], 'targets': vs.curve_targets}
-    for steps in vs.curve_steps:
+    for steps in curve_steps:
         smap, extent_m, _ = ba.train_on_prefix(ctx, rec, steps)
         log(f'{arm}/{vision}: learning curve at {steps} steps')
         for name, m in (('basic', ba.basic_view(smap)), ('llm', smap)):
@@ -185,7 +205,7 @@ def run_accuracy(arm: str, vision: str, vs: VisionSizes, seed: int, best_variant
             curve[f'{name}_median_pct'].append(row['median_pct'])
         curve['steps'].append(steps)
 
-    smap, extent_m, extent_px = ba.train_on_prefix(ctx, rec, vs.accuracy_steps)
+    smap, extent_m, extent_px = ba.train_on_prefix(ctx, rec, accuracy_steps)
     rows: dict[str, dict[str, Any]] = {}
     for name, m, k in (('basic', ba.basic_view(smap), 0), ('llm', smap, 0),
                        (f'llm+{vs.corrections}', smap, vs.corrections)):
@@ -206,11 +226,11 @@ def run_accuracy(arm: str, vision: str, vs: VisionSizes, seed: int, best_variant
     for variant, row in ba.cerebellar_rows(ctx, smap, targets, extent_m, extent_px, csizes,
                                            seed, progress).items():
         rows[f'cerebellar/{variant}'] = row
-    entry = {'steps': vs.accuracy_steps, 'recorded_steps': vs.record_steps,
-             'updates': int(np.searchsorted(np.asarray(rec.samples.step), vs.accuracy_steps)),
+    entry = {'steps': accuracy_steps, 'recorded_steps': record_steps,
+             'updates': int(np.searchsorted(np.asarray(rec.samples.step), accuracy_steps)),
              'neurons': smap.n_neurons, 'lattice': list(smap.shape),
              'workspace_extent_m': extent_m, 'workspace_extent_px': extent_px,
-             'babble_s': babble_s, 'babble_ms_per_step': 1e3 * babble_s / vs.record_steps,
+             'babble_s': babble_s, 'babble_ms_per_step': 1e3 * babble_s / record_steps,
              'cerebellar_s': time.monotonic() - t1,
              'check_interval_s': vs.check_interval_s, 'rows': rows}
     return entry, curve
@@ -284,16 +304,46 @@ def scaling_fits(compute: dict[str, Any]) -> list[dict[str, Any]]:
 
 def _check(sizes: Sizes, args: argparse.Namespace) -> None:
     for vs in (sizes.projected, sizes.rendered):
-        if vs.accuracy_steps > vs.record_steps or max(vs.curve_steps) > vs.record_steps:
-            raise ConfigError('sizes: map steps exceed the recorded babbling')
+        for arm in args.arms:
+            if len([n for n in vs.curve_steps if n <= vs.record_steps[arm]]) < 2:
+                raise ConfigError(f'sizes: fewer than 2 learning-curve points for {arm}')
+
+
+def write_all(results: dict[str, Any], out_dir: Path, latest: Path | None, log: Log) -> None:
+    """results.json, report.md, plots; and `latest` (the main table) if given."""
+    from softarm_control import bench_report as br
+    files = br.write_outputs(out_dir, results)
+    if latest is not None:
+        rel = os.path.relpath(out_dir, latest.parent)
+        br.write_atomic(latest, br.main_table(results) +
+                        f'\n![reach error against babbling steps]({rel}/learning_curves.png)\n'
+                        f'\n![training throughput, ours vs MiniSom]({rel}/throughput.png)\n'
+                        f'\nFull report: [{rel}/report.md]({rel}/report.md)\n')
+        files.append(latest)
+    log('wrote ' + ', '.join(str(f) for f in files))
+
+
+def rewrite_from_json(args: argparse.Namespace, root: Path, log: Log) -> int:
+    import json
+    try:
+        results = json.loads(args.from_json.read_text())
+    except (OSError, ValueError) as exc:
+        print(f'softarm bench: error: --from-json {args.from_json}: {exc}', file=sys.stderr)
+        return 2
+    out_dir = args.out if args.out is not None else args.from_json.resolve().parent
+    latest = root / 'latest.md' if out_dir.resolve().parent == root.resolve() else None
+    write_all(results, out_dir, latest, log)
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
+    root = Path(__file__).resolve().parent.parent / 'bench' / 'results'
+    if args.from_json is not None:
+        return rewrite_from_json(args, root, Log(not args.quiet))
     sizes = quick_sizes(args.seed) if args.quick else default_sizes(args.seed)
     _check(sizes, args)
     from softarm_control import bench_report as br
     today = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d')
-    root = Path(__file__).resolve().parent.parent / 'bench' / 'results'
     out_dir = args.out if args.out is not None else root / today
     log = Log(not args.quiet)
     progress = not args.quiet
@@ -302,9 +352,10 @@ def run(args: argparse.Namespace) -> int:
         'command': 'softarm bench ' + ' '.join(shlex.quote(a) for a in sys.argv[2:])
         if sys.argv[1:2] == ['bench'] else 'softarm bench' + (' --quick' if args.quick else ''),
         'machine': br.machine_info(), 'sizes': dataclasses.asdict(sizes),
-        'accuracy': {}, 'learning_curves': {}, 'compute': {}, 'scaling': [], 'wall_s': {}}
+        'accuracy': {}, 'learning_curves': {}, 'compute': {}, 'scaling': [], 'wall_s': {},
+        'cpu_s': {}}
     log(f'{sizes.mode} sizes; machine: {br.machine_line(results["machine"])}')
-    start = time.monotonic()
+    start, cpu_start = time.monotonic(), cpu_seconds()
     try:
         if 'accuracy' not in args.skip:
             for arm in args.arms:
@@ -312,36 +363,39 @@ def run(args: argparse.Namespace) -> int:
                 for vision in VISIONS:
                     if vision not in args.vision:
                         continue
-                    t0 = time.monotonic()
+                    t0, c0 = time.monotonic(), cpu_seconds()
                     entry, curve = run_accuracy(arm, vision, getattr(sizes, vision), sizes.seed,
                                                 best, log, progress)
                     results['accuracy'][f'{arm}/{vision}'] = entry
                     results['learning_curves'][f'{arm}/{vision}'] = curve
                     results['wall_s'][f'accuracy {arm}/{vision}'] = time.monotonic() - t0
+                    results['cpu_s'][f'accuracy {arm}/{vision}'] = cpu_seconds() - c0
                     best = best or best_variant_of(entry)
         if 'compute' not in args.skip:
-            t0 = time.monotonic()
+            t0, c0 = time.monotonic(), cpu_seconds()
             results['compute'] = run_compute(sizes, list(args.arms), log, progress)
             results['scaling'] = scaling_fits(results['compute'])
             results['wall_s']['compute'] = time.monotonic() - t0
+            results['cpu_s']['compute'] = cpu_seconds() - c0
         if 'latency' not in args.skip:
             from softarm_control.bench_latency import measure_latency
-            t0 = time.monotonic()
+            t0, c0 = time.monotonic(), cpu_seconds()
             log(f'latency: the node graph on {sizes.latency_arm} over DDS')
             results['compute']['latency'] = measure_latency(
                 sizes.latency_arm, sizes.latency_moves, sizes.latency_babble_steps,
                 sizes.seed, log)
             results['wall_s']['latency'] = time.monotonic() - t0
+            # the graph's nodes run under the launch script; only this process is counted
+            results['cpu_s']['latency (probe and map only)'] = cpu_seconds() - c0
     except ConfigError as exc:
         print(f'softarm bench: error: {exc}', file=sys.stderr)
         return 2
     results['wall_s']['total'] = time.monotonic() - start
-    files = br.write_outputs(out_dir, results)
-    if args.out is None:
-        br.write_atomic(root / 'latest.md', br.main_table(results) +
-                        f'\n![throughput]({today}/throughput.png)\n\n'
-                        f'Full report: [{today}/report.md]({today}/report.md)\n')
-        files.append(root / 'latest.md')
+    results['cpu_s']['total'] = cpu_seconds() - cpu_start
+    try:
+        results['machine']['load_average_at_end'] = list(os.getloadavg())
+    except OSError:
+        pass
+    write_all(results, out_dir, root / 'latest.md' if args.out is None else None, log)
     print(br.report_markdown(results, []).split('## Plots')[0])
-    log('wrote ' + ', '.join(str(f) for f in files))
     return 0

@@ -167,6 +167,7 @@ def _probe(proc, log_path: Path, domain: int, arm: str, nodes: list[str], final_
            log: Callable[[str], None]) -> dict[str, Any]:
     from geometry_msgs.msg import PointStamped
     from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Image
     from std_msgs.msg import Float64MultiArray
     from std_srvs.srv import Trigger
 
@@ -183,6 +184,7 @@ def _probe(proc, log_path: Path, domain: int, arm: str, nodes: list[str], final_
     pixels: list[tuple[float, int]] = []
     motors: list[float] = []
     finals: list[float] = []
+    images: list[tuple[float, int]] = []
     lock = threading.Lock()
     with GraphProbe(domain, name='bench_latency_probe') as probe:
         deadline = time.monotonic() + startup_timeout_s
@@ -205,6 +207,9 @@ def _probe(proc, log_path: Path, domain: int, arm: str, nodes: list[str], final_
                 lock, motors, time.monotonic()), qos_profile(qos.COMMAND)),
             node.create_subscription(Float64MultiArray, final_topic, lambda m: _add(
                 lock, finals, time.monotonic()), qos_profile(qos.COMMAND))]
+        subs.append(node.create_subscription(Image, names.image_raw(cams[0]), lambda m: _add(
+            lock, images, (time.monotonic(), stamp_to_ns(m.header.stamp))),
+            qos_profile(qos.IMAGE)))
         for topic in pixel_topics:
             subs.append(node.create_subscription(PointStamped, topic, lambda m: _add(
                 lock, pixels, (time.monotonic(), stamp_to_ns(m.header.stamp))),
@@ -222,18 +227,23 @@ def _probe(proc, log_path: Path, domain: int, arm: str, nodes: list[str], final_
             node.destroy_subscription(sub)
     with lock:
         lat = pair_latencies(clock, pixels, motors, finals)
-        counts = {'clock': len(clock), 'target_px': len(pixels), 'motor_command': len(motors),
+        counts = {'clock': len(clock), f'{cams[0]} image_raw': len(images),
+                  'target_px': len(pixels), 'motor_command': len(motors),
                   final_topic: len(finals)}
+        image_lat = pair_latencies(clock, images, [], [])['target_px']
     sim_rtf = float('nan')
     if len(clock) > 1:
         c = np.array(sorted(clock))
         sim_rtf = float((c[-1, 1] - c[0, 1]) * 1e-9 / (c[-1, 0] - c[0, 0]))
-    stages = {'target_px (detector)': percentiles_ms(lat['target_px']),
+    stages = {f'{cams[0]} image_raw (simulator)': percentiles_ms(image_lat),
+              'target_px (detector)': percentiles_ms(lat['target_px']),
               'motor_command (sofm_controller)': percentiles_ms(lat['motor_command']),
               f'{final_topic} ({"sofm direct_output" if direct else "cerebellar_corrector"})':
                   percentiles_ms(lat['final_command'])}
-    note = (f'{arm}, nodes: {", ".join(nodes)}; {measured_s:.0f} s measured, messages '
-            f'received {counts}; simulator real-time factor {sim_rtf:.2f}. Latency from the '
+    rates = ', '.join(f'{k} {v / measured_s:.1f} Hz' for k, v in counts.items())
+    note = (f'{arm}, nodes: {", ".join(nodes)}; {measured_s:.0f} s measured; received by the '
+            f'probe: {rates} (images best-effort: a probe may drop some); simulator real-time '
+            f'factor {sim_rtf:.2f}. Latency from the '
             'image stamp (scene instant, so it includes rendering) to the probe receiving the '
             'message; commands paired by order (no stamps on Float64MultiArray).')
     if direct:

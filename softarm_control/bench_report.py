@@ -254,6 +254,21 @@ def main_table(results: dict[str, Any]) -> str:
             f"Machine: {machine_line(results['machine'])}.\n")
 
 
+def wall_table(results: dict[str, Any]) -> str:
+    wall, cpu = results.get('wall_s', {}), results.get('cpu_s', {})
+    cpu_by_section = {k.split(' (')[0]: v for k, v in cpu.items()}
+    rows = [[k, v, cpu_by_section.get(k)] for k, v in wall.items()]
+    m = results['machine']
+    load = f"load average {m.get('load_average_at_start', ['?'])[0]:.1f} at start"
+    if m.get('load_average_at_end'):
+        load += f", {m['load_average_at_end'][0]:.1f} at end"
+    return (md_table(['section', 'wall s', 'CPU s (this process)'], rows) +
+            f'\n\nThe machine was shared ({load}, {m["cores"]} cores; the run was niced). The '
+            'work is single-threaded, so its CPU time is close to the wall time it would take '
+            'on an idle machine; the latency section waits on a real-time graph, so its wall '
+            'time is fixed by the measurement.')
+
+
 def report_markdown(results: dict[str, Any], plots: list[str]) -> str:
     wall = results.get('wall_s', {})
     parts = [f"# softarm_control benchmark, {results['date']} ({results['mode']} sizes)",
@@ -267,7 +282,7 @@ def report_markdown(results: dict[str, Any], plots: list[str]) -> str:
              compute_tables(results),
              '## Scaling', scaling_table(results),
              '## Wall time per section',
-             md_table(['section', 's'], [[k, v] for k, v in wall.items()]),
+             wall_table(results),
              '## Plots', '\n'.join(f'![{p}]({p})' for p in plots),
              '## Sizes', '```json\n' + json.dumps(finite_or_none(results['sizes']), indent=1)
              + '\n```']
@@ -284,6 +299,23 @@ def _figure(title: str, machine: dict[str, Any], ncols: int):
     fig.suptitle(title)
     fig.text(0.5, 0.01, machine_line(machine), ha='center', fontsize=7, color='0.3')
     return plt, fig, axes[0]
+
+
+def _loglog(ax, xlabel: str, ylabel: str, logy: bool = True) -> None:
+    """Log axes with plain numbers on the ticks (not 10^k notation), grid, legend."""
+    from matplotlib.ticker import FuncFormatter
+    plain = FuncFormatter(lambda v, _pos: f'{v:g}')
+    ax.set_xscale('log')
+    ax.xaxis.set_major_formatter(plain)
+    ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _pos: ''))
+    if logy:
+        ax.set_yscale('log')
+        ax.yaxis.set_major_formatter(plain)
+        ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _pos: ''))
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=7)
+    ax.grid(True, which='both', alpha=0.3)
 
 
 def _save(plt, fig, path: Path) -> None:
@@ -314,13 +346,8 @@ def plot_learning_curves(results: dict[str, Any], path: Path) -> None:
             ax.axhline(12.0, color='0.5', ls=':', label='paper: 12 % real SoftArm')
         ax.axhline(4.0, color='C3', ls=':', lw=0.8, label='Kuperstein 1988: 4 %')
         ax.axvline(3000, color='0.7', lw=0.8)
-        ax.set_xscale('log')
-        ax.set_yscale('log')
         ax.set_title(arm)
-        ax.set_xlabel('babbling steps')
-        ax.set_ylabel('mean error, % of workspace')
-        ax.legend(fontsize=7)
-        ax.grid(True, which='both', alpha=0.3)
+        _loglog(ax, 'babbling steps', 'mean reach error, % of workspace')
     _save(plt, fig, path)
 
 
@@ -332,19 +359,13 @@ def plot_throughput(results: dict[str, Any], path: Path) -> None:
     n = [r['neurons'] for r in t]
     axes[0].plot(n, [r['ours_updates_per_s'] for r in t], 'o-', label='ours (w and V, eq. 4)')
     axes[0].plot(n, [r['minisom_updates_per_s'] for r in t], 's-', label='MiniSom (w only)')
-    axes[0].set_ylabel('training updates / s')
     w = c.get('winner') or []
     axes[1].plot([r['neurons'] for r in w], [r['ours_us'] for r in w], 'o-', label='ours, U')
     axes[1].plot([r['neurons'] for r in w], [r['ours_reach_us'] for r in w], '^-',
                  label='ours, reach (r only)')
     axes[1].plot([r['neurons'] for r in w], [r['minisom_us'] for r in w], 's-', label='MiniSom')
-    axes[1].set_ylabel('µs per winner query')
-    for ax in axes:
-        ax.set_xscale('log')
-        ax.set_yscale('log')
-        ax.set_xlabel('neurons')
-        ax.legend(fontsize=8)
-        ax.grid(True, which='both', alpha=0.3)
+    _loglog(axes[0], 'neurons', 'training updates / s')
+    _loglog(axes[1], 'neurons', 'µs per winner query')
     _save(plt, fig, path)
 
 
@@ -366,7 +387,7 @@ def plot_scaling(results: dict[str, Any], path: Path) -> None:
     w = c.get('winner') or []
     axes[0].plot([r['neurons'] for r in w], [r['ours_us'] for r in w], '^--',
                  label=lbl('ours winner', 'ours winner µs', 'neurons'))
-    axes[0].set_xlabel('neurons')
+    _loglog(axes[0], 'neurons', 'µs')
     d = c.get('input_dim') or []
     axes[1].plot([r['input_dim'] for r in d], [r['ours_us_per_update'] for r in d], 'o-',
                  label=lbl('ours train', 'ours training µs/update', 'input dimension'))
@@ -374,17 +395,11 @@ def plot_scaling(results: dict[str, Any], path: Path) -> None:
                  label=lbl('MiniSom train', 'minisom training µs/update', 'input dimension'))
     axes[1].plot([r['input_dim'] for r in d], [r['ours_winner_us'] for r in d], '^--',
                  label=lbl('ours winner', 'ours winner µs', 'input dimension'))
-    axes[1].set_xlabel('input dimension n_u')
+    _loglog(axes[1], 'input dimension n_u', 'µs')
     cams = c.get('cameras') or []
-    axes[2].plot([r['camera_frames'] for r in cams], [1e3 * r['ms_per_observation'] for r in cams],
+    axes[2].plot([r['camera_frames'] for r in cams], [r['ms_per_observation'] for r in cams],
                  'o-', label=lbl('render + detect', 'rendered observation ms', 'camera frames'))
-    axes[2].set_xlabel('camera frames per observation')
-    for ax in axes:
-        ax.set_xscale('log')
-        ax.set_yscale('log')
-        ax.set_ylabel('µs')
-        ax.legend(fontsize=7)
-        ax.grid(True, which='both', alpha=0.3)
+    _loglog(axes[2], 'camera frames per observation', 'ms per observation')
     _save(plt, fig, path)
 
 

@@ -47,6 +47,7 @@ STORAGES: dict[str, StoragePlugin] = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': 
 STORAGE_SUFFIX = {'sqlite3': '.db3', 'mcap': '.mcap'}
 BAG_VERSION = 9
 METADATA = 'metadata.yaml'
+REPLAY_MIN_DEPTH = 100
 _OPEN_DIR = '.open'  # where the segment being written lives, inside the bag folder
 
 
@@ -105,6 +106,11 @@ def replay_qos(offered: Sequence[Qos], default: QosSpec = QosSpec(depth=10)) -> 
     reliable = all(q.reliability == QosReliability.RELIABLE for q in offered)
     latched = all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offered)
     depth = max([q.depth for q in offered if q.depth > 0] or [default.depth])
+    if reliable and not latched:
+        # A player publishes in bursts (rate 0, or after being preempted): a deeper history
+        # lets a momentarily slow reliable subscriber catch up instead of losing samples.
+        # (A latched topic keeps its depth: that is how many late joiners get.)
+        depth = max(depth, REPLAY_MIN_DEPTH)
     return QosSpec(depth=depth, reliable=reliable, latched=latched)
 
 

@@ -181,7 +181,10 @@ def test_record_then_replay_round_trip(ros_graph: RosGraph, tmp_path: Path, stor
     time.sleep(0.3)
     got = replayed.close()
 
-    assert len(got) == len(recorded), (len(got), len(recorded), ros_graph.log('replay'))
+    def per_topic(items) -> dict[str, int]:
+        return {t: sum(1 for x in items if x == t) for t in TOPICS}
+    assert per_topic(t for _, t, _ in got) == per_topic(m.topic for m in recorded), \
+        ros_graph.log('replay')
     for topic in TOPICS:
         want = [m.data for m in recorded if m.topic == topic]
         assert [d for _, t, d in got if t == topic] == want, f'{topic}: bytes or order differ'

@@ -52,6 +52,37 @@ def test_detect_equals_the_detector_on_each_frame(tmp_path: Path):
     assert counts[names.pixel_point(CAM, 'hand')] == 4, 'the hand is in every fixture frame'
 
 
+def test_detect_on_a_bag_of_live_frames_equals_the_detector_live(tmp_path: Path):
+    """Frames rendered by the simulator: detected live, and detected from a bag of them."""
+    import numpy as np
+
+    from softarm_control.bag_io import BagWriter, to_cdr
+    from softarm_sim.arms import load_arm_config, make_arm
+    arm_cfg = load_arm_config('planar')
+    arm_cfg.camera_width, arm_cfg.camera_height = 320, 240
+    arm = make_arm('planar', arm_cfg)
+    cfg = load_detector_config('planar')
+    detector = MarkerDetector(cfg.detector)
+    live = set()
+    topic = names.image_raw(CAM)
+    with BagWriter(tmp_path / 'frames') as writer:
+        writer.add_topic(topic, 'sensor_msgs/msg/Image')
+        for u in ([0.2, 0.5, 0.5], [0.7, 0.3, 0.6], [0.5, 0.8, 0.2]):
+            arm.apply_motor(np.array(u))
+            arm.settle()
+            rgb = arm.render(CAM)
+            stamp = arm.time_ns
+            for obj, d in detector.detect(rgb).items():
+                if d is not None:
+                    live.add((names.pixel_point(CAM, obj), stamp, float(d.uv[0]), float(d.uv[1])))
+            writer.write(topic, stamp, to_cdr(convert.image_to_msg(rgb, stamp,
+                                                                   names.optical_frame(CAM))))
+    arm.close()
+    detect_bag(tmp_path / 'frames', tmp_path / 'det', [CAM], cfg.detector, progress=False)
+    assert len(live) >= 6
+    assert detections_of(tmp_path / 'det') == live
+
+
 @pytest.mark.integration
 def test_detect_on_the_bag_equals_the_node_on_replayed_frames(ros_graph: RosGraph,
                                                                tmp_path: Path):

@@ -70,6 +70,7 @@ class Sizes:
     input_dim_neurons: int
     input_dim_steps: int
     detector_frames: int
+    detector_repeat: int
     render_seconds: float
     camera_counts: list[int]
     camera_observations: int
@@ -103,7 +104,7 @@ def default_sizes(seed: int = 1) -> Sizes:
             final_iterations=0, all_variants=False, check_interval_s=0.1),
         neurons=[100, 400, 1024, 2500, 10000], throughput_steps=2000, repeats=2,
         winner_queries=2000, input_dims=[4, 8, 16, 32, 64], input_dim_neurons=1024,
-        input_dim_steps=1000, detector_frames=20, render_seconds=2.0,
+        input_dim_steps=1000, detector_frames=12, detector_repeat=5, render_seconds=2.0,
         camera_counts=[1, 2, 3, 4], camera_observations=10, latency_arm='planar',
         latency_moves=15, latency_babble_steps=1500)
 
@@ -128,8 +129,8 @@ def quick_sizes(seed: int = 1) -> Sizes:
             final_delta_hat={'planar': 0.0, 'limb3d': 0.0, 'softarm': 0.0},
             final_iterations=0, all_variants=False, check_interval_s=0.1),
         neurons=[100, 400, 1024], throughput_steps=200, repeats=1, winner_queries=200,
-        input_dims=[4, 8, 16], input_dim_neurons=100, input_dim_steps=100, detector_frames=3,
-        render_seconds=0.3, camera_counts=[1, 2], camera_observations=2,
+        input_dims=[4, 8, 16], input_dim_neurons=100, input_dim_steps=100, detector_frames=2,
+        detector_repeat=1, render_seconds=0.3, camera_counts=[1, 2], camera_observations=2,
         latency_arm='planar', latency_moves=2, latency_babble_steps=200)
 
 
@@ -266,7 +267,7 @@ def run_compute(sizes: Sizes, arms: list[str], log: Log, progress: bool) -> dict
                                           progress)
     log('compute: detector per frame')
     out['detector'] = bc.detector_costs(arms, sizes.detector_frames, sizes.render_seconds,
-                                        progress)
+                                        progress, repeat=sizes.detector_repeat)
     cam_arm = 'softarm' if 'softarm' in arms else arms[0]
     log(f'compute: rendered observation against cameras ({cam_arm})')
     out['cameras'] = bc.observation_vs_cameras(cam_arm, sizes.camera_counts,
@@ -301,6 +302,41 @@ def scaling_fits(compute: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 # --- the command -----------------------------------------------------------------------------
+
+def _compute_section(results, sizes: Sizes, args, log: Log, progress: bool) -> None:
+    latency = results['compute'].get('latency')
+    results['compute'] = run_compute(sizes, list(args.arms), log, progress)
+    if latency is not None:
+        results['compute']['latency'] = latency
+    results['scaling'] = scaling_fits(results['compute'])
+
+
+def _latency_section(results, sizes: Sizes, log: Log) -> None:
+    from softarm_control.bench_latency import measure_latency
+    log(f'latency: the node graph on {sizes.latency_arm} over DDS')
+    results['compute']['latency'] = measure_latency(
+        sizes.latency_arm, sizes.latency_moves, sizes.latency_babble_steps, sizes.seed, log)
+
+
+def _accuracy_section(results, sizes: Sizes, arm: str, vision: str, log: Log,
+                      progress: bool) -> None:
+    projected = results['accuracy'].get(f'{arm}/projected')
+    best = best_variant_of(projected) if projected and vision != 'projected' else None
+    entry, curve = run_accuracy(arm, vision, getattr(sizes, vision), sizes.seed, best, log,
+                                progress)
+    results['accuracy'][f'{arm}/{vision}'] = entry
+    results['learning_curves'][f'{arm}/{vision}'] = curve
+
+
+def _finish(results, start: float, cpu_start: float) -> None:
+    results['wall_s']['total'] = time.monotonic() - start
+    results['cpu_s']['total'] = cpu_seconds() - cpu_start
+    results['complete'] = results['sections_done'] == results['sections_planned']
+    try:
+        results['machine']['load_average_at_end'] = list(os.getloadavg())
+    except OSError:
+        pass
+
 
 def _check(sizes: Sizes, args: argparse.Namespace) -> None:
     for vs in (sizes.projected, sizes.rendered):
@@ -356,46 +392,34 @@ def run(args: argparse.Namespace) -> int:
         'cpu_s': {}}
     log(f'{sizes.mode} sizes; machine: {br.machine_line(results["machine"])}')
     start, cpu_start = time.monotonic(), cpu_seconds()
-    try:
-        if 'accuracy' not in args.skip:
+    latest = root / 'latest.md' if args.out is None else None
+    plan = []            # (section label, function); compute first: it is the cheapest
+    if 'compute' not in args.skip:
+        plan.append(('compute', lambda: _compute_section(results, sizes, args, log, progress)))
+    if 'latency' not in args.skip:
+        plan.append(('latency', lambda: _latency_section(results, sizes, log)))
+    if 'accuracy' not in args.skip:
+        # every arm's projected run first (the paper's comparisons), then the rendered ones,
+        # which reuse the best cerebellar variant found with projected vision
+        for vision in (v for v in VISIONS if v in args.vision):
             for arm in args.arms:
-                best = None
-                for vision in VISIONS:
-                    if vision not in args.vision:
-                        continue
-                    t0, c0 = time.monotonic(), cpu_seconds()
-                    entry, curve = run_accuracy(arm, vision, getattr(sizes, vision), sizes.seed,
-                                                best, log, progress)
-                    results['accuracy'][f'{arm}/{vision}'] = entry
-                    results['learning_curves'][f'{arm}/{vision}'] = curve
-                    results['wall_s'][f'accuracy {arm}/{vision}'] = time.monotonic() - t0
-                    results['cpu_s'][f'accuracy {arm}/{vision}'] = cpu_seconds() - c0
-                    best = best or best_variant_of(entry)
-        if 'compute' not in args.skip:
+                plan.append((f'accuracy {arm}/{vision}', lambda arm=arm, vision=vision:
+                             _accuracy_section(results, sizes, arm, vision, log, progress)))
+    results['sections_planned'] = [label for label, _ in plan]
+    results['sections_done'] = []
+    try:
+        for label, section in plan:
             t0, c0 = time.monotonic(), cpu_seconds()
-            results['compute'] = run_compute(sizes, list(args.arms), log, progress)
-            results['scaling'] = scaling_fits(results['compute'])
-            results['wall_s']['compute'] = time.monotonic() - t0
-            results['cpu_s']['compute'] = cpu_seconds() - c0
-        if 'latency' not in args.skip:
-            from softarm_control.bench_latency import measure_latency
-            t0, c0 = time.monotonic(), cpu_seconds()
-            log(f'latency: the node graph on {sizes.latency_arm} over DDS')
-            results['compute']['latency'] = measure_latency(
-                sizes.latency_arm, sizes.latency_moves, sizes.latency_babble_steps,
-                sizes.seed, log)
-            results['wall_s']['latency'] = time.monotonic() - t0
-            # the graph's nodes run under the launch script; only this process is counted
-            results['cpu_s']['latency (probe and map only)'] = cpu_seconds() - c0
+            section()
+            results['wall_s'][label] = time.monotonic() - t0
+            # the latency graph's nodes are not children of this process: not counted
+            results['cpu_s'][label] = cpu_seconds() - c0
+            results['sections_done'].append(label)
+            _finish(results, start, cpu_start)
+            # a partial report after every section: an interrupted run keeps what it measured
+            write_all(results, out_dir, latest, log)
     except ConfigError as exc:
         print(f'softarm bench: error: {exc}', file=sys.stderr)
         return 2
-    results['wall_s']['total'] = time.monotonic() - start
-    results['cpu_s']['total'] = cpu_seconds() - cpu_start
-    try:
-        results['machine']['load_average_at_end'] = list(os.getloadavg())
-    except OSError:
-        pass
-    write_all(results, out_dir, root / 'latest.md' if args.out is None else None, log)
     print(br.report_markdown(results, []).split('## Plots')[0])
     return 0

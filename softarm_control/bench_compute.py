@@ -185,14 +185,17 @@ class CameraSubset:
         return getattr(self._arm, name)
 
 
-def detector_costs(arms: list[str], frames: int, render_seconds: float,
-                   progress: bool) -> list[dict[str, Any]]:
-    """Per arm: detector ms per frame (all three objects) on rendered frames of random
-    postures, and render ms per frame measured in the same run (bench_sim.camera_rtf)."""
-    from softarm_control.detector import MarkerDetector
+def detector_costs(arms: list[str], frames: int, render_seconds: float, progress: bool,
+                   repeat: int = 5) -> list[dict[str, Any]]:
+    """Per arm: detector ms per frame (wall and CPU, all three objects) on rendered frames of
+    random settled postures, timed by `bench_detector.time_detection` (the configured centroid
+    and downscale, one OpenCV thread), and render ms per frame in the same run
+    (`bench_sim.camera_rtf`)."""
+    from softarm_control import bench_detector
+    from softarm_control.detector import DetectorConfig
     from softarm_sim import bench_sim
     from softarm_sim.arms import make_arm
-    detector = MarkerDetector()
+    cfg = DetectorConfig()
     rows = []
     bar = Progress(len(arms), 'detector', enabled=progress)
     for k, name in enumerate(arms):
@@ -203,21 +206,19 @@ def detector_costs(arms: list[str], frames: int, render_seconds: float,
             arm.apply_motor(rng.uniform(0, 1, arm.n_motors))
             arm.settle()
             images += [arm.render(cam) for cam in arm.camera_names]
+        cameras = len(arm.camera_names)
         arm.close()
-        detector.detect(images[0])                     # warm-up, not timed
-        times = []
-        for img in images:
-            t0 = time.perf_counter()
-            detector.detect(img)
-            times.append(time.perf_counter() - t0)
+        timed = bench_detector.time_detection(images, repeat)
+        row = next(r for r in timed if r['centroid'] == cfg.centroid
+                   and r['downscale'] == cfg.downscale and r['opencv_threads'] == 1)
         _rtf, render_ms = bench_sim.camera_rtf(name, render_seconds)
-        t = 1e3 * np.array(times)
-        rows.append({'arm': name, 'cameras': len(arm.camera_names),
+        rows.append({'arm': name, 'cameras': cameras, 'centroid': cfg.centroid,
                      'width': int(images[0].shape[1]), 'height': int(images[0].shape[0]),
-                     'frames': len(images), 'detect_ms_median': float(np.median(t)),
-                     'detect_ms_p95': float(np.percentile(t, 95)),
+                     'frames': len(images) * repeat, 'detect_ms_median': row['median_ms'],
+                     'detect_ms_p95': row['p95_ms'], 'detect_cpu_ms_median': row['cpu_median_ms'],
+                     'markers_per_frame': row['markers_per_frame'],
                      'render_ms_per_frame': float(render_ms),
-                     'detect_over_render': float(np.median(t)) / float(render_ms)})
+                     'detect_over_render': row['median_ms'] / float(render_ms)})
         bar.update(k + 1, name)
     bar.close()
     return rows

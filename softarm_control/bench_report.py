@@ -211,11 +211,16 @@ def compute_tables(results: dict[str, Any]) -> str:
     if c.get('detector'):
         parts.append('### Detector per frame (frames rendered by the simulator)\n\n' +
                      md_table(['arm', 'cameras', 'frame', 'detect ms (median)', 'detect ms p95',
-                               'render ms/frame', 'detect / render'],
+                               'detect CPU ms', 'markers/frame', 'render ms/frame',
+                               'detect / render'],
                               [[r['arm'], r['cameras'], f"{r['width']}x{r['height']}",
                                 r['detect_ms_median'], r['detect_ms_p95'],
+                                r.get('detect_cpu_ms_median'), r.get('markers_per_frame'),
                                 r['render_ms_per_frame'], f"{r['detect_over_render']:.2f}"]
-                               for r in c['detector']]))
+                               for r in c['detector']]) +
+                     '\n\nTimed by `bench_detector.time_detection` (configured centroid, one '
+                     'OpenCV thread); `python -m softarm_control.bench_detector` compares every '
+                     'variant and the detector node over DDS.')
     if c.get('cameras'):
         parts.append('### Rendered observation (render + detect) against camera frames\n\n' +
                      md_table(['arm', 'camera frames', 'ms per observation'],
@@ -249,15 +254,17 @@ def literature_table() -> str:
 
 def main_table(results: dict[str, Any]) -> str:
     """The README's table: accuracy with the machine and the date."""
+    missing = [x for x in results.get('sections_planned', [])
+               if x.startswith('accuracy') and x not in results.get('sections_done', [])]
+    partial = f"\n\nNot measured in this run: {', '.join(missing)}." if missing else ''
     return (f"## Reach accuracy ({results['mode']} sizes, seed {results['seed']}, "
-            f"{results['date']})\n\n{accuracy_table(results)}\n\n"
+            f"{results['date']})\n\n{accuracy_table(results)}{partial}\n\n"
             f"Machine: {machine_line(results['machine'])}.\n")
 
 
 def wall_table(results: dict[str, Any]) -> str:
     wall, cpu = results.get('wall_s', {}), results.get('cpu_s', {})
-    cpu_by_section = {k.split(' (')[0]: v for k, v in cpu.items()}
-    rows = [[k, v, cpu_by_section.get(k)] for k, v in wall.items()]
+    rows = [[k, v, cpu.get(k)] for k, v in wall.items()]
     m = results['machine']
     load = f"load average {m.get('load_average_at_start', ['?'])[0]:.1f} at start"
     if m.get('load_average_at_end'):
@@ -265,13 +272,18 @@ def wall_table(results: dict[str, Any]) -> str:
     return (md_table(['section', 'wall s', 'CPU s (this process)'], rows) +
             f'\n\nThe machine was shared ({load}, {m["cores"]} cores; the run was niced). The '
             'work is single-threaded, so its CPU time is close to the wall time it would take '
-            'on an idle machine; the latency section waits on a real-time graph, so its wall '
-            'time is fixed by the measurement.')
+            'on an idle machine; the latency section waits on a real-time graph (its nodes\' '
+            'CPU is not counted), so its wall time is fixed by the measurement.')
 
 
 def report_markdown(results: dict[str, Any], plots: list[str]) -> str:
     wall = results.get('wall_s', {})
+    missing = [x for x in results.get('sections_planned', [])
+               if x not in results.get('sections_done', [])]
+    partial = (f"**Partial run: not measured (yet): {', '.join(missing)}.**"
+               if missing else '')
     parts = [f"# softarm_control benchmark, {results['date']} ({results['mode']} sizes)",
+             partial,
              f"Machine: {machine_line(results['machine'])}. Total wall time "
              f"{wall.get('total', float('nan')):.0f} s. Command: `{results['command']}`.",
              main_table(results).split('\n', 2)[2],
@@ -286,7 +298,7 @@ def report_markdown(results: dict[str, Any], plots: list[str]) -> str:
              '## Plots', '\n'.join(f'![{p}]({p})' for p in plots),
              '## Sizes', '```json\n' + json.dumps(finite_or_none(results['sizes']), indent=1)
              + '\n```']
-    return '\n\n'.join(parts) + '\n'
+    return '\n\n'.join(p for p in parts if p) + '\n'
 
 
 # --- plots -----------------------------------------------------------------------------------
@@ -407,10 +419,12 @@ def write_outputs(out_dir: Path, results: dict[str, Any]) -> list[Path]:
     """results.json, report.md and the plots in out_dir; returns the files written."""
     out_dir.mkdir(parents=True, exist_ok=True)
     plots = []
-    for name, fn, needs in (('learning_curves.png', plot_learning_curves, 'learning_curves'),
-                            ('throughput.png', plot_throughput, 'compute'),
-                            ('scaling.png', plot_scaling, 'compute')):
-        if results.get(needs):
+    has_compute = bool(results.get('compute', {}).get('throughput'))
+    for name, fn, ok in (('learning_curves.png', plot_learning_curves,
+                          bool(results.get('learning_curves'))),
+                         ('throughput.png', plot_throughput, has_compute),
+                         ('scaling.png', plot_scaling, has_compute)):
+        if ok:
             fn(results, out_dir / name)
             plots.append(name)
     write_json(out_dir / 'results.json', results)

@@ -264,7 +264,10 @@ def main_table(results: dict[str, Any]) -> str:
 
 def wall_table(results: dict[str, Any]) -> str:
     wall, cpu = results.get('wall_s', {}), results.get('cpu_s', {})
-    rows = [[k, v, cpu.get(k)] for k, v in wall.items()]
+    sections = [k for k in wall if k != 'total']
+    rows = [[k, wall[k], cpu.get(k)] for k in sections + (['total'] if 'total' in wall else [])]
+    # idle-machine estimate: CPU time of the compute-bound sections, wall of the real-time one
+    estimate = sum(wall[k] if k == 'latency' else cpu.get(k, wall[k]) for k in sections)
     m = results['machine']
     load = f"load average {m.get('load_average_at_start', ['?'])[0]:.1f} at start"
     if m.get('load_average_at_end'):
@@ -273,7 +276,8 @@ def wall_table(results: dict[str, Any]) -> str:
             f'\n\nThe machine was shared ({load}, {m["cores"]} cores; the run was niced). The '
             'work is single-threaded, so its CPU time is close to the wall time it would take '
             'on an idle machine; the latency section waits on a real-time graph (its nodes\' '
-            'CPU is not counted), so its wall time is fixed by the measurement.')
+            'CPU is not counted), so its wall time is fixed by the measurement. Estimated wall '
+            f'time on an idle machine: {estimate:.0f} s ({estimate / 60:.1f} min).')
 
 
 def report_markdown(results: dict[str, Any], plots: list[str]) -> str:

@@ -84,6 +84,12 @@ class BridgeConfig:
         if self.min_kpa < cal.min_kpa or self.max_kpa > cal.max_kpa:
             raise ConfigError(f'min_kpa/max_kpa [{self.min_kpa}, {self.max_kpa}] exceed what the '
                               f'calibration can express [{cal.min_kpa:.1f}, {cal.max_kpa:.1f}] kPa')
+        vent = cal.kpa_to_units(np.full((cal.n_joints, 2), self.safe_vent_kpa))
+        if (vent != vent[0, 0]).any():
+            # VENT carries one level for every chamber: it must mean the same pressure in all.
+            raise ConfigError(f'safe_vent_kpa: {self.safe_vent_kpa} kPa is a different drive '
+                              f'level per joint with this calibration ({vent[:, 0].tolist()}); '
+                              'use 0 or a calibration with equal scales')
 
 
 class LinkState(Enum):

@@ -194,3 +194,13 @@ def test_nack_and_faults_are_reported():
 def test_bad_config(cfg, match):
     with pytest.raises(ConfigError, match=match):
         ServoBridge(BridgeConfig(**cfg), CAL)
+
+
+def test_safe_vent_must_mean_one_pressure_on_every_joint():
+    from softarm_control.drive_calibration import parse_calibration
+    joint = dict(counts_per_rev=4096, zero_count=0, direction=1, offset_units=0)
+    cal = parse_calibration({'version': 1, 'joints': [
+        {**joint, 'name': 'a', 'units_per_kpa': 100.0}, {**joint, 'name': 'b', 'units_per_kpa': 50.0}]})
+    with pytest.raises(ConfigError, match='different drive level per joint'):
+        ServoBridge(BridgeConfig(safe_vent_kpa=10.0), cal)
+    ServoBridge(BridgeConfig(safe_vent_kpa=0.0), cal)

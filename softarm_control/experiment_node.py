@@ -52,6 +52,8 @@ class Stopped(Exception):
     """The node is shutting down (Ctrl-C)."""
 
 
+#: How often a waiting worker looks again (the high-rate callbacks do not wake it).
+POLL_S = 0.02
 #: The corrector reports practice only in its log (DESIGN.md names no topic for it), so the
 #: experiment reads it where every ROS node's log goes, /rosout, as rqt_console would.
 ROSOUT = '/rosout'
@@ -86,6 +88,7 @@ class ExperimentNode(Node):
         self._babble_workspace: WorkspaceTracker | None = None
         self.babble_hand_px: dict[str, list[np.ndarray]] = {}
         self._corrector_log: list[tuple[str, np.ndarray | None]] = []  # (line, hand then)
+        self._enabled_at_line = 0
 
         state, command = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
         self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state)
@@ -130,19 +133,17 @@ class ExperimentNode(Node):
                 # the hold time: a command ramp (interpolated movement) is not a rest.
                 still = self._settle.update(stamp, vel)
                 self._settled = still and stamp - self._command_ns >= self._settle.hold_ns
-            self._cv.notify_all()
+            # No notify at this rate (hundreds per second): the worker polls, see _wait.
 
     def _on_hand(self, msg: PointStamped) -> None:
         xyz, stamp = point_from_msg(msg)
         with self._cv:
             self._hand = (xyz, stamp)
-            self._cv.notify_all()
 
     def _on_target(self, msg: PointStamped) -> None:
         xyz, stamp = point_from_msg(msg)
         with self._cv:
             self._target = (xyz, stamp)
-            self._cv.notify_all()
 
     def _on_target_px(self, cam: str, msg: PointStamped) -> None:
         _uv, stamp = pixel_from_msg(msg)
@@ -213,7 +214,7 @@ class ExperimentNode(Node):
                 if watch_motor and wall - self._last_motor_wall > stall:
                     raise GraphError(f'{what}: no motor_command for {stall:.0f} s '
                                      '(has sofm_controller stopped?)')
-                self._cv.wait(0.1)
+                self._cv.wait(POLL_S)
             return True
 
     def _call(self, client, request, what: str):
@@ -243,6 +244,8 @@ class ExperimentNode(Node):
         self._call(self._babble_srv, SetBool.Request(data=on), f'babble {on}')
 
     def set_cerebellar(self, on: bool) -> None:
+        with self._cv:
+            self._enabled_at_line = len(self._corrector_log)
         self._call(self._enable_srv, SetBool.Request(data=on), f'cerebellar stage {on}')
 
     def save_map(self) -> str:
@@ -326,9 +329,13 @@ class ExperimentNode(Node):
         """Place the target and follow the corrector's report of the task: 'new task', then
         'practice iteration N' lines (the ground-truth hand at each is the learning curve),
         then 'task reached' or 'task failed'; score once the arm has settled."""
+        target = np.asarray(target, dtype=np.float64)
         with self._cv:
             first = len(self._corrector_log)
-        target = np.asarray(target, dtype=np.float64)
+            # A target already in place became a task when the stage was enabled.
+            if self._target is not None and float(np.linalg.norm(
+                    self._target[0] - target)) <= self.cfg.target_tolerance_m:
+                first = self._enabled_at_line
         self._place_target(target)
         begun: list[int] = []
 
@@ -341,8 +348,20 @@ class ExperimentNode(Node):
                 begun.append(first + i)
             return any(_OUTCOME.match(line) for line, _ in self._corrector_log[begun[0]:])
 
-        done = self._wait(outcome, 'practice (cerebellar_corrector log on /rosout)',
-                          sim_timeout_s=self.cfg.practice_timeout_s)
+        # The timeout is on silence: every line the corrector logs shows it is practising.
+        done = False
+        while True:
+            with self._cv:
+                heard = len(self._corrector_log)
+            if self._wait(lambda: outcome() or len(self._corrector_log) > heard,
+                          'practice (cerebellar_corrector log on /rosout)',
+                          sim_timeout_s=self.cfg.practice_timeout_s):
+                with self._cv:
+                    done = outcome()
+                if done:
+                    break
+            else:
+                break
         with self._cv:
             lines = self._corrector_log[begun[0]:] if begun else []
         curve, success = [], False
@@ -355,8 +374,9 @@ class ExperimentNode(Node):
                 success = m.group(1) == 'reached'
                 break
         if not done:
-            self._notes.append(f'practice of target {target.tolist()}: no outcome from the '
-                               f'corrector within {self.cfg.practice_timeout_s:g} s sim')
+            self._notes.append(f'practice of target {target.tolist()}: the corrector fell '
+                               f'silent for {self.cfg.practice_timeout_s:g} s sim without an '
+                               'outcome; scored where the arm was')
         out = self._settled_outcome()
         return PracticeReport(out.hand, out.target, curve[-1][0] if curve else 0, success,
                               curve)
@@ -464,7 +484,7 @@ def main(args: list[str] | None = None) -> int:
         holder.append(node)
         return node
 
-    code = run(make, args, threads=2)
+    code = run(make, args)
     if code == 0 and holder:
         code = holder[0].exit_code
     return code

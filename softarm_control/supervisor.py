@@ -60,7 +60,7 @@ class ExperimentConfig:
     settle_velocity: float = 0.02     # rad/s: settled when every joint is slower ...
     settle_hold_s: float = 0.2        # ... for this long, in message (sim) time
     reach_timeout_s: float = 10.0     # sim s a basic reach may take before it is scored anyway
-    practice_timeout_s: float = 120.0  # sim s of practice per target before giving up
+    practice_timeout_s: float = 30.0  # sim s without a word from the corrector: give up
     target_tolerance_m: float = 1e-3  # sim/target must be this close to where we placed it
     service_timeout_s: float = 60.0   # wall s to wait for a service or the graph to come up
     stall_timeout_s: float = 60.0     # wall s without progress (no message) before failing

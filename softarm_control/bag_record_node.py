@@ -12,13 +12,17 @@ open segment. DIR must not exist.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
+import time
 from typing import Any
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from softarm_control.bag_io import (STORAGES, BagError, SegmentedBagWriter, message_class,
                                     offered_qos, type_hash)
@@ -124,14 +128,25 @@ def main(argv: list[str] | None = None) -> int:
     except BagError as exc:
         print(f'[bag_record] error: {exc}', file=sys.stderr)
         return 1
-    rclpy.init(args=ros_args)
+    # Camera frames (0.9 MB at 640x480) need the simulator's large shared-memory segment
+    # (config/fastdds.xml); set before rclpy creates the participant.
+    from softarm_sim.sim_node import use_large_frame_transport
+    use_large_frame_transport()
+    # Our own SIGINT / SIGTERM handling: rclpy's would shut the context down at once, and
+    # what the middleware has already received but the executor not yet taken would be lost.
+    rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     node = None
     code = 0
+    executor = SingleThreadedExecutor()
     try:
         node = BagRecorder(bag, args.topics or None, args.cameras)
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        drain(executor, bag)
     except BagError as exc:
         print(f'[bag_record] error: {exc}', file=sys.stderr)
         code = 1
@@ -139,11 +154,24 @@ def main(argv: list[str] | None = None) -> int:
         bag.close()
         print(f'[bag_record] {bag.message_count} messages on {len(node.subs) if node else 0} '
               f'topic(s) in {bag.segments} segment(s) -> {bag.path}', file=sys.stderr, flush=True)
+        executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
 
+
+def drain(executor: SingleThreadedExecutor, bag: SegmentedBagWriter, quiet_s: float = 0.2,
+          limit_s: float = 5.0) -> None:
+    """Take what is still queued: until no message came for `quiet_s` (at most `limit_s`)."""
+    deadline = time.monotonic() + limit_s
+    last_count, quiet_since = bag.message_count, time.monotonic()
+    while rclpy.ok() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        if bag.message_count != last_count:
+            last_count, quiet_since = bag.message_count, time.monotonic()
+        elif time.monotonic() - quiet_since >= quiet_s:
+            return
 
 if __name__ == '__main__':
     sys.exit(main())

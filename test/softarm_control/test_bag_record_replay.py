@@ -26,13 +26,13 @@ from softarm_control.bag_io import BagReader, message_class, typestore
 from softarm_control.base_node import qos_profile
 from softarm_msgs import names
 from softarm_msgs.convert import stamp_to_ns
-from softarm_msgs.qos import IMAGE, LATCHED, STATE
+from softarm_msgs.qos import LATCHED, QosSpec
 
 pytestmark = pytest.mark.integration
 
 N_JOINT = 150        # 100 Hz
 N_MOTOR = 15         # 10 Hz
-N_IMAGE = 5          # ~3 Hz, best effort like the contract's images
+N_IMAGE = 5          # ~3 Hz 640x480, best effort like the contract's images
 CAM = 'cam0'
 TOLERANCE_S = 0.005
 
@@ -47,6 +47,8 @@ TALKER = textwrap.dedent('''
     from softarm_msgs import convert, names, qos
 
     n_joint, forever, n_subs = int(sys.argv[1]), sys.argv[2] == 'forever', int(sys.argv[3])
+    from softarm_sim.sim_node import use_large_frame_transport
+    use_large_frame_transport()   # full-size frames, as the simulator publishes them
     rclpy.init()
     node = rclpy.create_node('talker')
     js = node.create_publisher(JointState, names.JOINT_STATES, qos_profile(qos.STATE))
@@ -73,7 +75,7 @@ TALKER = textwrap.dedent('''
         if i % 10 == 5:
             mc.publish(convert.motor_to_msg(np.array([(i % 100) / 100.0, 0.25])))
         if i % 30 == 15:
-            rgb = np.full((24, 32, 3), i % 256, dtype=np.uint8)
+            rgb = np.full((480, 640, 3), i % 256, dtype=np.uint8)
             im.publish(convert.image_to_msg(rgb, now, 'cam0_optical'))
         i += 1
     print('done', i, flush=True)
@@ -113,8 +115,10 @@ def _record(graph: RosGraph, bag: Path, storage: str, n_joint: int, forever: boo
 class RawListener:
     """Raw subscriptions of the probe to TOPICS: (middleware receive time s, topic, bytes)."""
 
-    SPECS = {names.JOINT_STATES: STATE, names.MOTOR_COMMAND: STATE,
-             names.image_raw(CAM): IMAGE, names.camera_pose(CAM): LATCHED}
+    # Deep histories: the probe shares a loaded machine, it must not be what drops.
+    SPECS = {names.JOINT_STATES: QosSpec(depth=1000), names.MOTOR_COMMAND: QosSpec(depth=1000),
+             names.image_raw(CAM): QosSpec(depth=100, reliable=False),
+             names.camera_pose(CAM): LATCHED}
 
     def __init__(self, graph: RosGraph, types: dict[str, str]) -> None:
         self.node = graph.probe.node
@@ -154,8 +158,8 @@ def test_record_then_replay_round_trip(ros_graph: RosGraph, tmp_path: Path, stor
     live = RawListener(ros_graph, types)  # what the graph saw live
     _record(ros_graph, bag, storage, N_JOINT, n_subs=2)
     _wait_log(ros_graph, 'talker', 'done')
+    assert ros_graph.stop('record') == 0, ros_graph.logs()   # it drains its queues first
     ros_graph.stop('talker')
-    assert ros_graph.stop('record') == 0, ros_graph.logs()
     live_got = live.close()
 
     with BagReader(bag) as reader:
@@ -182,7 +186,8 @@ def test_record_then_replay_round_trip(ros_graph: RosGraph, tmp_path: Path, stor
     got = replayed.close()
 
     def per_topic(items) -> dict[str, int]:
-        return {t: sum(1 for x in items if x == t) for t in TOPICS}
+        items = list(items)
+        return {t: items.count(t) for t in TOPICS}
     assert per_topic(t for _, t, _ in got) == per_topic(m.topic for m in recorded), \
         ros_graph.log('replay')
     for topic in TOPICS:

@@ -116,7 +116,8 @@ class RecordingObserver:
 
 def record_babbling(arm: Arm, smap: SensoryMotorMap, observer: Observer, steps: int,
                     rng: np.random.Generator, bag: str | Path, *, storage: str = 'sqlite3',
-                    frame_every: int = 0, progress: bool = True) -> tuple[BabbleResult, dict[str, int]]:
+                    frame_every: int = 0,
+                    progress: bool = True) -> tuple[BabbleResult, dict[str, int]]:
     """Babble `steps` movements (training `smap` online) and write the bag `bag`.
 
     Returns babble's result and the message count per topic. The bag appears only when

@@ -33,18 +33,18 @@ from io import StringIO
 from pathlib import Path
 from typing import Any
 
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import Reader, ReaderError, Writer, WriterError
+import numpy as np
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
+from rosbags.rosbag2 import Reader, Writer
 from rosbags.rosbag2.enums import StoragePlugin
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
-import numpy as np
 from ruamel.yaml import YAML
 
 from softarm_msgs.qos import QosSpec
 
 STORAGES: dict[str, StoragePlugin] = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
-STORAGE_SUFFIX = {'sqlite3': '.db3', 'mcap': '.mcap'}
 BAG_VERSION = 9
 METADATA = 'metadata.yaml'
 REPLAY_MIN_DEPTH = 100

@@ -93,7 +93,8 @@ def replay_process(bag: Path, env: dict[str, str], subscriber: bool) -> tuple[st
         received = count[0]
         probe.close()
     match = _SUMMARY.search(proc.stderr)
-    return (match.group(0) if match else f'bag_replay failed: {proc.stderr.strip()[-300:]}'), received
+    line = match.group(0) if match else f'bag_replay failed: {proc.stderr.strip()[-300:]}'
+    return line, received
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -42,7 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='rad/s, settled below (default: the config\'s settle_velocity)')
     parser.add_argument('--unsettled', choices=('use', 'skip'), default='use',
                         help='steps that never settled: learn from them anyway, or skip')
-    parser.add_argument('--seed', type=int, help='initial weights (default: the config\'s map.seed)')
+    parser.add_argument('--seed', type=int,
+                        help='initial weights (default: the config\'s map.seed)')
 
 
 def bag_events(reader: BagReader, cameras: Sequence[str]) -> Iterator[Event]:

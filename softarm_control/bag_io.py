@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import array
 import functools
+import heapq
 import importlib
 import shutil
 import time
@@ -215,19 +216,69 @@ class BagReader:
 
     def messages(self, topics: Iterable[str] | None = None,
                  start_ns: int | None = None) -> Iterator[BagMessage]:
-        """Messages in bag order (timestamp within each segment), optionally filtered."""
+        """Messages in timestamp order (across split files too), optionally filtered."""
         wanted = None if topics is None else set(topics)
         if wanted is not None:
             self.require(sorted(wanted))
-        conns = [c for c in self._reader.connections if wanted is None or c.topic in wanted]
-        topic = '?'
+        files = self._split_files()
+        last = [None]
         try:
-            for conn, stamp, data in self._reader.messages(connections=conns, start=start_ns):
-                topic = conn.topic
-                yield BagMessage(conn.topic, conn.msgtype, int(stamp), bytes(data))
+            source = self._merged(files, wanted, start_ns) if len(files) > 1 else \
+                _file_messages(self._reader, wanted, start_ns)
+            for msg in source:
+                last[0] = msg.topic
+                yield msg
         except _READ_ERRORS as exc:
             raise BagError(f'{self.path}: corrupt or truncated data (after a message on '
-                           f'{topic!r}): {_why(exc)}') from None
+                           f'{last[0] or "?"!r}): {_why(exc)}') from None
+
+    def _split_files(self) -> list[tuple[int, Path]]:
+        """(start ns, path) of each storage file of a split bag, from metadata.yaml."""
+        if not self.path.is_dir():
+            return []
+        info = _load_yaml(self.path / METADATA)['rosbag2_bagfile_information']
+        files = info.get('files') or []
+        if len(files) != len(info.get('relative_file_paths', [])):
+            return []  # no per-file times: read the files one after the other
+        return sorted((int(f['starting_time']['nanoseconds_since_epoch']),
+                       self.path / Path(f['path']).name) for f in files)
+
+    @staticmethod
+    def _merged(files: list[tuple[int, Path]], wanted: set[str] | None,
+                start_ns: int | None) -> Iterator[BagMessage]:
+        """k-way merge by timestamp of the split files (a busy recorder's segments overlap in
+        time: it writes in the order it takes messages, the stamps are receive times). Files
+        are opened only once the merge reaches their start time, and closed when done."""
+        heap: list[tuple[int, int, int, BagMessage, Iterator[BagMessage]]] = []
+        readers: list[Reader] = []
+        seq = 0
+        following = 0
+        try:
+            while True:
+                while following < len(files) and (not heap or files[following][0] <= heap[0][0]):
+                    reader = Reader(files[following][1])
+                    reader.open()
+                    readers.append(reader)
+                    it = _file_messages(reader, wanted, start_ns)
+                    first = next(it, None)
+                    if first is not None:
+                        heapq.heappush(heap, (first.timestamp_ns, following, seq, first, it))
+                        seq += 1
+                    following += 1
+                if not heap:
+                    return
+                _, index, _, msg, it = heapq.heappop(heap)
+                yield msg
+                following_msg = next(it, None)
+                if following_msg is not None:
+                    heapq.heappush(heap, (following_msg.timestamp_ns, index, seq, following_msg, it))
+                    seq += 1
+        finally:
+            for reader in readers:
+                try:
+                    reader.close()
+                except Exception:  # noqa: BLE001 - already failing or done
+                    pass
 
     def decode(self, msg: BagMessage) -> Any:
         """CDR -> rosbags message object (attributes as in rclpy; arrays are numpy)."""
@@ -240,6 +291,15 @@ class BagReader:
         except Exception as exc:  # noqa: BLE001 - any decoder failure is a corrupt message
             raise BagError(f'{self.path}: corrupt {msg.msgtype} message on {msg.topic!r} '
                            f'at t={msg.timestamp_ns} ns: {_why(exc)}') from None
+
+
+def _file_messages(reader: Reader, wanted: set[str] | None,
+                   start_ns: int | None) -> Iterator[BagMessage]:
+    conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+    if not conns:
+        return
+    for conn, stamp, data in reader.messages(connections=conns, start=start_ns):
+        yield BagMessage(conn.topic, conn.msgtype, int(stamp), bytes(data))
 
 
 def _why(exc: BaseException) -> str:

@@ -141,3 +141,22 @@ def test_corrupt_message_payload_names_topic(tmp_path: Path):
     with BagReader(tmp_path / 'b') as reader:
         with pytest.raises(BagError, match="corrupt sensor_msgs/msg/JointState message on 'joint_states'"):
             reader.decode(next(reader.messages()))
+
+
+@pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
+def test_overlapping_segments_are_merged_in_time_order(tmp_path: Path, storage: str):
+    """A busy recorder writes in the order it takes messages: segments overlap in time."""
+    bag = SegmentedBagWriter(tmp_path / 'rec', storage)
+    bag.add_topic(names.JOINT_STATES, JS)
+    bag.add_topic('other', JS)
+    order = [(names.JOINT_STATES, 10), (names.JOINT_STATES, 30), ('other', 20),   # segment 0
+             ('other', 25), (names.JOINT_STATES, 40), ('other', 35)]              # segment 1
+    for i, (topic, stamp) in enumerate(order):
+        bag.write(topic, stamp, joint_cdr(stamp))
+        if i == 2:
+            bag.tick(now=time.monotonic() + 5.0)
+    bag.close()
+    assert bag.segments == 2
+    with BagReader(tmp_path / 'rec') as reader:
+        assert [m.timestamp_ns for m in reader.messages()] == [10, 20, 25, 30, 35, 40]
+        assert [m.timestamp_ns for m in reader.messages(['other'], start_ns=22)] == [25, 35]

@@ -14,8 +14,12 @@
 # map.npz, lattice.png, errors.png, learning_curve.png and every node's log.
 #   --steps N    babbling steps (default 3000)     --targets N  test targets (default 20)
 #   --seed S     seed of the test targets (default 1)
-#   --speed F    simulated seconds per wall second (default 0: as fast as the machine goes;
-#                the graph follows sim time, so nothing waits on the wall clock)
+#   --speed F    simulated seconds per wall second (default 3; 0 = as fast as possible).
+#                Everything follows sim time, but the cameras render at their own wall-clock
+#                pace (~10 frames/s here), so beyond a few x the frames only fall further
+#                behind: the demo sets joint_states to 100 Hz (the contract's minimum, fewer
+#                messages per wall second) and lets sofm_controller wait 2 x speed sim
+#                seconds (at least 1) for a hand frame after the arm settles.
 # If a node of the graph is not there yet, it says which and runs the most complete
 # in-process experiment (`softarm experiment`, same classes, no ROS) instead.
 set -euo pipefail
@@ -25,7 +29,7 @@ usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d; s/^# \{0,1\}//'
 is_int() { [[ "$1" =~ ^[0-9]+$ ]] || sa_die "$2 needs a non-negative integer, got '$1'"; }
 
 sa_parse_common "$@"
-arm=planar steps=3000 targets=20 seed=1 speed=0
+arm=planar steps=3000 targets=20 seed=1 speed=3
 set -- ${SA_REST[@]+"${SA_REST[@]}"}
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -54,10 +58,12 @@ for n in "${GRAPH[@]}" experiment; do
 done
 
 if [ ${#missing[@]} -eq 0 ]; then
-  sa_say "arm $arm, $steps babbling steps, $targets targets, seed $seed, sim speed ${speed} (0 = max)"
-  sa_start_node softarm_sim "$arm" "speed_factor=$speed"
+  sa_say "arm $arm, $steps babbling steps, $targets targets, seed $seed, sim speed ${speed}x (0 = max)"
+  observe_s="$(awk -v s="$speed" 'BEGIN { t = 2 * s; if (s == 0 || t < 1) t = (s == 0 ? 60 : 1); print t }')"
+  sa_start_node softarm_sim "$arm" "speed_factor=$speed" "joint_state_rate_hz=100.0"
   sa_start_node target_detector "$arm"
-  sa_start_node sofm_controller "$arm" "map_file='$SA_RUN_DIR/map.npz'"
+  sa_start_node sofm_controller "$arm" "map_file='$SA_RUN_DIR/map.npz'" \
+    "observe_timeout_s=$observe_s"
   sa_start_node cerebellar_corrector "$arm"
   for n in "${GRAPH[@]}"; do sa_wait_node "$n" "$arm" || exit 1; done
   exp=("run_dir='$SA_RUN_DIR'" "map_file='$SA_RUN_DIR/map.npz'" "steps=$steps"

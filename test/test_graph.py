@@ -1,6 +1,7 @@
 """The whole graph as users run it: launch/sim.sh and launch/demo.sh, real processes over DDS.
 
-- demo.sh on `planar` and `softarm` with small sizes and the cameras in the loop: every topic
+- demo.sh on `planar` and `softarm` with small sizes (150 babbling steps, 3 targets, at most
+  30 practice movements each, 320x240 frames) and the cameras in the loop: every topic
   of the contract flows (watched by a probe in the script's ROS domain), reach error with the
   trained map beats the untrained map and the cerebellar stage lowers it further, and when
   the script ends no process it started is left.
@@ -33,14 +34,19 @@ pytestmark = pytest.mark.integration
 
 ROOT = Path(__file__).resolve().parent.parent
 CAMERAS = {'planar': ['overhead'], 'softarm': ['left', 'right']}
-# Small cameras keep rendering (the cost of the camera loop) affordable on 2 cores.
+# Small sizes for 2 cores: smaller frames (rendering and shipping them is the cost of the
+# camera loop) and at most 30 practice movements per target.
 SMALL = """
 softarm_sim:
   ros__parameters:
     model:
       camera_width: 320
       camera_height: 240
+cerebellar_corrector:
+  ros__parameters:
+    max_iterations: 30
 """
+STEPS, TARGETS = 150, 3
 
 
 class Script:
@@ -130,15 +136,15 @@ def script_cleanup():
         s.kill()
 
 
-@pytest.mark.parametrize('arm, steps', [('planar', 300), ('softarm', 300)])
-def test_demo_over_the_graph_learns_and_leaves_nothing(arm, steps, tmp_path, script_cleanup):
+@pytest.mark.parametrize('arm', ['planar', 'softarm'])
+def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cleanup):
     small = tmp_path / 'small.yaml'
     small.write_text(SMALL)
     domain = next_domain_id()
     run_dir = tmp_path / 'run'
-    demo = Script(['launch/demo.sh', '--arm', arm, '--steps', str(steps), '--targets', '5',
-                   '--seed', '3', '--params', str(small), '--run-dir', str(run_dir)],
-                  _env(domain))
+    demo = Script(['launch/demo.sh', '--arm', arm, '--steps', str(STEPS), '--targets',
+                   str(TARGETS), '--seed', '3', '--speed', '4', '--params', str(small),
+                   '--run-dir', str(run_dir)], _env(domain))
     script_cleanup.append(demo)
     demo.wait_for_line(r'started experiment', timeout=120)
     assert 'NOT THERE YET' not in demo.text
@@ -156,7 +162,7 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, steps, tmp_path, scr
 
     results = json.loads((run_dir / 'results.json').read_text())
     s = results['summary']
-    assert s['untrained']['scored_targets'] == s['basic']['scored_targets'] == 5
+    assert s['untrained']['scored_targets'] == s['basic']['scored_targets'] == TARGETS
     assert s['basic']['mean_error_pct'] < s['untrained']['mean_error_pct'], s
     assert s['cerebellar']['mean_error_pct'] < s['basic']['mean_error_pct'], s
     for name in ('results.md', 'map.npz', 'lattice.png', 'errors.png', 'learning_curve.png'):

@@ -270,6 +270,7 @@ class ExperimentNode(Node):
             self._last_motor_wall = time.monotonic()
             self._babble_workspace = workspace
         bar = Progress(steps, 'babbling')
+        self.set_babble(True)       # after `start`: its first command must be counted
         try:
             while True:
                 with self._cv:
@@ -281,16 +282,16 @@ class ExperimentNode(Node):
                 self._wait(lambda: self._motor_count - start > done, 'babbling', watch_motor=True)
         finally:
             with self._cv:
-                if self._hand is not None:
-                    workspace.add(self._hand[0])
                 self._babble_workspace = None
             bar.close()
+            self.set_babble(False)
         return done - 1
 
     def _place_target(self, target: np.ndarray) -> int:
         """Move the simulator's target; returns the stamp of the first sim/target there."""
         tol = self.cfg.target_tolerance_m
         sent_wall = -np.inf
+        begun = time.monotonic()
         while True:
             now = time.monotonic()
             if now - sent_wall > 1.0:       # resend: a sample may be lost before matching
@@ -303,7 +304,7 @@ class ExperimentNode(Node):
             if ok:
                 with self._cv:
                     return self._target[1]
-            if now - sent_wall > self.cfg.service_timeout_s:
+            if time.monotonic() - begun > self.cfg.service_timeout_s:
                 raise GraphError(f'sim/target never reached {target.tolist()} '
                                  '(does the simulator subscribe sim/set_target?)')
 

@@ -456,8 +456,8 @@ class GraphPort(Protocol):
         """Have the controller create its (untrained) map, for the baseline."""
 
     def babble(self, steps: int, workspace: WorkspaceTracker) -> int:
-        """Let the map babble `steps` movements, feeding the hands reached into `workspace`;
-        returns the number of babbling steps completed."""
+        """Switch the map to babbling for `steps` movements and back to reaching, feeding
+        the hands reached into `workspace`; returns the number of steps completed."""
 
     def save_map(self) -> str: ...
 
@@ -509,9 +509,7 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
             reach_all('untrained')
         enter(Phase.BABBLE)
         workspace = WorkspaceTracker()
-        port.set_babble(True)
         results.babble_steps_seen = port.babble(cfg.steps, workspace)
-        port.set_babble(False)
         results.workspace_extent_m = workspace.extent_m
         results.workspace_extent_px = workspace.extent_px
         say(f'babbling done: {results.babble_steps_seen} steps, workspace '

@@ -140,13 +140,14 @@ class FakePort:
         self.calls.append(('prime',))
 
     def babble(self, steps, workspace):
+        self.calls.append(('babble', True))
         rng = np.random.default_rng(0)
         for _ in range(steps):
             p = rng.uniform(-0.5, 0.5, 2)
             workspace.add(np.append(p, 0.0))
             workspace.add_pixels(100 * p + 200)
         self.trained = steps
-        self.calls.append(('steps', steps))
+        self.calls += [('steps', steps), ('babble', False)]
         return steps
 
     def save_map(self):

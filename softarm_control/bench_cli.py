@@ -165,9 +165,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='sections not to run')
     parser.add_argument('--seed', type=int, default=1)
     parser.add_argument('--quiet', action='store_true', help='no progress on stderr')
-    parser.add_argument('--from-json', type=Path, default=None, metavar='RESULTS_JSON',
+    parser.add_argument('--from-json', type=Path, nargs='+', default=None,
+                        metavar='RESULTS_JSON',
                         help='measure nothing: write report.md, plots (and latest.md) again '
-                             'from a results.json, next to it unless --out is given')
+                             'from a results.json, next to it unless --out is given; more '
+                             'files add the accuracy sections the first one lacks (runs of '
+                             'other sections with the same sizes, e.g. in parallel)')
 
 
 # --- accuracy and learning curves ------------------------------------------------------------
@@ -359,14 +362,40 @@ def write_all(results: dict[str, Any], out_dir: Path, latest: Path | None, log: 
     log('wrote ' + ', '.join(str(f) for f in files))
 
 
+def merge_results(base: dict[str, Any], other: dict[str, Any]) -> None:
+    """Add to `base` the accuracy sections of `other` that `base` did not measure."""
+    if other.get('mode') != base.get('mode') or other.get('seed') != base.get('seed'):
+        raise ConfigError(f"cannot merge a {other.get('mode')} run (seed {other.get('seed')}) "
+                          f"into a {base.get('mode')} run (seed {base.get('seed')})")
+    added = []
+    for key, entry in other.get('accuracy', {}).items():
+        label = f'accuracy {key}'
+        if key in base['accuracy'] or label not in other.get('sections_done', []):
+            continue
+        base['accuracy'][key] = entry
+        base['learning_curves'][key] = other['learning_curves'][key]
+        base['wall_s'][label] = other['wall_s'][label]
+        base['cpu_s'][label] = other['cpu_s'][label]
+        base['sections_done'].append(label)
+        added.append(label)
+    base.setdefault('merged_runs', []).append(
+        {'command': other.get('command'), 'sections': added,
+         'wall_total_s': other['wall_s'].get('total'), 'cpu_total_s': other['cpu_s'].get('total'),
+         'load_average_at_start': other['machine'].get('load_average_at_start')})
+    base['complete'] = all(x in base['sections_done'] for x in base['sections_planned'])
+
+
 def rewrite_from_json(args: argparse.Namespace, root: Path, log: Log) -> int:
     import json
     try:
-        results = json.loads(args.from_json.read_text())
-    except (OSError, ValueError) as exc:
-        print(f'softarm bench: error: --from-json {args.from_json}: {exc}', file=sys.stderr)
+        runs = [json.loads(p.read_text()) for p in args.from_json]
+        results = runs[0]
+        for other in runs[1:]:
+            merge_results(results, other)
+    except (OSError, ValueError, KeyError, ConfigError) as exc:
+        print(f'softarm bench: error: --from-json: {exc}', file=sys.stderr)
         return 2
-    out_dir = args.out if args.out is not None else args.from_json.resolve().parent
+    out_dir = args.out if args.out is not None else args.from_json[0].resolve().parent
     latest = root / 'latest.md' if out_dir.resolve().parent == root.resolve() else None
     write_all(results, out_dir, latest, log)
     return 0

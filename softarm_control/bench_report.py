@@ -272,7 +272,11 @@ def wall_table(results: dict[str, Any]) -> str:
     load = f"load average {m.get('load_average_at_start', ['?'])[0]:.1f} at start"
     if m.get('load_average_at_end'):
         load += f", {m['load_average_at_end'][0]:.1f} at end"
-    return (md_table(['section', 'wall s', 'CPU s (this process)'], rows) +
+    merged = ''.join(
+        f"\n\nMerged from a concurrent run (`{r['command']}`, {r['wall_total_s']:.0f} s wall, "
+        f"{r['cpu_total_s']:.0f} s CPU): {', '.join(r['sections']) or 'nothing'}."
+        for r in results.get('merged_runs', []))
+    return (md_table(['section', 'wall s', 'CPU s (this process)'], rows) + merged +
             f'\n\nThe machine was shared ({load}, {m["cores"]} cores; the run was niced). The '
             'work is single-threaded, so its CPU time is close to the wall time it would take '
             'on an idle machine; the latency section waits on a real-time graph (its nodes\' '

@@ -116,3 +116,24 @@ def score_reaches(arm: Arm, observer: Observer, targets: np.ndarray, extent_m: f
     bar.close()
     errors = error_pct(hands, targets, extent_m)
     return ReachScores(targets, hands, errors, unseen)
+
+
+def prototype_consistency_px(arm: Arm, smap, observer: Observer,
+                             sizes: list[tuple[int, int]]) -> np.ndarray:
+    """(N,) for each neuron j: pixels between where V_j puts the hand and w_j^r.
+
+    The redundancy diagnostic: a neuron whose V_j averages postures of different branches
+    puts the hand away from the place it stands for. NaN where the hand is not visible.
+    sizes: (width, height) per camera, in the order of r.
+    """
+    from softarm_control.observation import denormalize_pixels
+    out = np.full(smap.n_neurons, np.nan)
+    nr = smap.dims.n_visual
+    for j in range(smap.n_neurons):     # one arm movement per neuron: inherently serial
+        arm.apply_motor(np.clip(smap.motors[j], 0.0, 1.0))
+        arm.settle()
+        r = observer.observe(arm, 'hand')
+        if r is not None:
+            diff = denormalize_pixels(r - smap.weights[j, :nr], sizes)
+            out[j] = float(np.linalg.norm(diff, axis=1).mean())
+    return out

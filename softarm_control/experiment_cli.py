@@ -26,8 +26,8 @@ import numpy as np
 
 from softarm_control.babbling import BabbleResult, babble
 from softarm_control.config import ConfigError
-from softarm_control.evaluation import (ReachScores, make_test_targets, score_reaches,
-                                        seed_streams, workspace_extent)
+from softarm_control.evaluation import (make_test_targets, prototype_consistency_px,
+                                        score_reaches, seed_streams, workspace_extent)
 from softarm_control.observation import VISION_MODES, Observer, make_observer, visual_dims
 from softarm_control.reaching import reach_with_map
 from softarm_control.sofm import MapDims, MapFileError, SensoryMotorMap
@@ -72,8 +72,14 @@ def stage_basic(args: argparse.Namespace, ctx: Context) -> dict[str, Any]:
         ctx.arm, ctx.observer, targets, extent,
         lambda r: reach_with_map(ctx.arm, smap, ctx.observer, r, args.corrections),
         progress=ctx.progress, label=f'reaching {ctx.arm.name}')
-    return {**scores.summary.as_dict(), **_babble_fields(babbled, extent, smap),
-            'unseen_targets': scores.unseen_targets}
+    result = {**scores.summary.as_dict(), **_babble_fields(babbled, extent, smap),
+              'unseen_targets': scores.unseen_targets}
+    if args.consistency:
+        sizes = [(cam.width, cam.height) for cam in map(ctx.arm.camera, ctx.arm.camera_names)]
+        px = prototype_consistency_px(ctx.arm, smap, ctx.observer, sizes)
+        result['prototype_consistency_px_mean'] = float(np.nanmean(px))
+        result['prototype_consistency_px_median'] = float(np.nanmedian(px))
+    return result
 
 
 def _babble_fields(babbled: BabbleResult, extent: float, smap: SensoryMotorMap) -> dict[str, Any]:
@@ -127,6 +133,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='parameter file (default: config/<arm>.yaml)')
     parser.add_argument('--json', type=Path, default=None, help='write the results here')
     parser.add_argument('--save-map', type=Path, default=None, help='save the trained map')
+    parser.add_argument('--consistency', action='store_true',
+                        help='also drive the arm to every V_j and report the pixel distance '
+                             'of the hand to w_j^r (the redundancy diagnostic)')
     parser.add_argument('--quiet', action='store_true', help='no progress bars')
 
 

@@ -162,9 +162,13 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
 
     results = json.loads((run_dir / 'results.json').read_text())
     s = results['summary']
-    assert s['untrained']['scored_targets'] == s['basic']['scored_targets'] == TARGETS
-    assert s['basic']['mean_error_pct'] < s['untrained']['mean_error_pct'], s
-    assert s['cerebellar']['mean_error_pct'] < s['basic']['mean_error_pct'], s
+    table = (run_dir / 'results.md').read_text()
+    practice = '\n'.join(line for line in (run_dir / 'cerebellar_corrector.log').read_text()
+                         .splitlines() if 'task' in line)
+    assert s['untrained']['scored_targets'] == s['basic']['scored_targets'] == TARGETS, table
+    assert s['basic']['mean_error_pct'] < s['untrained']['mean_error_pct'], table
+    assert s['cerebellar']['mean_error_pct'] < s['basic']['mean_error_pct'], \
+        f'{table}\ncorrector:\n{practice}'
     for name in ('results.md', 'map.npz', 'lattice.png', 'errors.png', 'learning_curve.png'):
         assert (run_dir / name).is_file(), name
 

@@ -74,12 +74,26 @@ def stage_basic(args: argparse.Namespace, ctx: Context) -> dict[str, Any]:
         progress=ctx.progress, label=f'reaching {ctx.arm.name}')
     result = {**scores.summary.as_dict(), **_babble_fields(babbled, extent, smap),
               'unseen_targets': scores.unseen_targets}
+    if args.plot:
+        result['plot'] = str(plot_map(args.plot, ctx.arm, smap, babbled.hand_positions, targets))
     if args.consistency:
         sizes = [(cam.width, cam.height) for cam in map(ctx.arm.camera, ctx.arm.camera_names)]
         px = prototype_consistency_px(ctx.arm, smap, ctx.observer, sizes)
         result['prototype_consistency_px_mean'] = float(np.nanmean(px))
         result['prototype_consistency_px_median'] = float(np.nanmedian(px))
     return result
+
+
+def plot_map(path: Path, arm: Arm, smap: SensoryMotorMap, hands: np.ndarray,
+             targets: np.ndarray) -> Path:
+    """PNG of the trained lattice in the first camera (neurons' w^r), babbling hands, targets."""
+    from softarm_control.plots import plot_lattice
+    cam = arm.camera(arm.camera_names[0])
+    size = np.array([cam.width, cam.height], dtype=np.float64)
+    return plot_lattice(Path(path), smap.weights[:, :2] * size, smap.shape,
+                        hands_px=cam.project(hands)[0], targets_px=cam.project(targets)[0],
+                        image_size=(cam.width, cam.height),
+                        title=f'{arm.name}: {smap.n_neurons}-neuron map, camera {cam.name}')
 
 
 def _babble_fields(babbled: BabbleResult, extent: float, smap: SensoryMotorMap) -> dict[str, Any]:
@@ -133,6 +147,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='parameter file (default: config/<arm>.yaml)')
     parser.add_argument('--json', type=Path, default=None, help='write the results here')
     parser.add_argument('--save-map', type=Path, default=None, help='save the trained map')
+    parser.add_argument('--plot', type=Path, default=None,
+                        help='PNG of the trained lattice in the first camera')
     parser.add_argument('--consistency', action='store_true',
                         help='also drive the arm to every V_j and report the pixel distance '
                              'of the hand to w_j^r (the redundancy diagnostic)')

@@ -37,7 +37,8 @@ def normalize_pixels(uv: np.ndarray, sizes: Sequence[tuple[int, int]]) -> np.nda
 
 def denormalize_pixels(r: np.ndarray, sizes: Sequence[tuple[int, int]]) -> np.ndarray:
     """Inverse of `normalize_pixels`: (n_cameras, 2) pixels."""
-    return np.asarray(r, dtype=np.float64).reshape(len(sizes), 2) * np.asarray(sizes, dtype=np.float64)
+    sizes_arr = np.asarray(sizes, dtype=np.float64)
+    return np.asarray(r, dtype=np.float64).reshape(len(sizes), 2) * sizes_arr
 
 
 def visual_dims(arm: Arm) -> int:

@@ -22,6 +22,13 @@ posture branch, and V_j converges to the mean command of that piece, a consisten
 Reaching picks the winner on the visual part only (the target has no posture), optionally
 plus `reach_posture_weight` times the distance to the current posture (prefer a branch near
 where the arm is). `theta_weight = 0` gives the classic visual-only map, for comparison.
+Measured on the planar arm (3000 steps, `softarm experiment --consistency`, seeds 1/2/3): the
+hand lands 18.5/20.3/20.9 px (mean over neurons) from w_j^r when the motor vector V_j is
+commanded with theta_weight 0, 11.6/11.9/12.4 px with 0.1, 11.1 px (seed 1) with 0.3; mean
+reach error 3.2/3.3/3.5 % vs 2.6/2.8/2.5 % (0.3, the default).
+
+Reach output saturates at the motor range [0, 1] (the local linear term can point outside).
+A training step only touches the lattice window where h_js > 1e-20 (see H_CUTOFF_SIGMAS).
 
 Array shapes: N neurons, n_r visual dims, n_theta joint angles, m motors, n_u = n_r + n_theta.
 """
@@ -35,7 +42,6 @@ import os
 import tempfile
 import zipfile
 from dataclasses import dataclass, field
-from functools import reduce
 from pathlib import Path
 
 import numpy as np

@@ -63,7 +63,7 @@ cerebellar_corrector:
     cerebellum:                # softarm_control.cerebellum.CerebellumConfig
       variant: bipolar_best    # literal | signed | signed_accumulating | signed_best | bipolar_best
       neurons: 100             # D
-      kappa: [0.03]            # one value or one per joint (motor units)
+      kappa: [0.3]             # one value or one per joint (motor units); limb3d's (untuned here)
       delta_hat: 0.01          # fraction of the workspace extent
       task_tolerance: 0.005    # same task within this fraction of the extent
       adaptive_kappa: false

@@ -17,12 +17,15 @@ Pieces (paper -> code)
   delta <= delta-hat; the movement stops there and the task's correction is stored
   (`Practice.finish`).
 
-Units. Targets and hands are points in the controller's observation space (the same normalized
-pixel coordinates the map is trained on). delta-hat and the task tolerance are fractions of the
-workspace extent *in that space* (the largest side of the box of hands observed while
-babbling), so that "1 % of the workspace" means the same thing as in the scoring, which uses
-the simulator's world extent. For several cameras, delta is the root mean square over the
-cameras of the per-camera pixel distance (so one camera or two give comparable numbers).
+Units. Targets and hands are points r in the controller's observation space (the normalized
+pixel coordinates the map is trained on); distances are taken after `scale` (pixels per
+normalized unit, so u and v count alike). delta-hat and the task tolerance are fractions of
+the workspace extent *in that space* (the largest side of the box of hands observed while
+babbling), the observed counterpart of the scoring's world extent. For several cameras,
+delta is the root mean square over the cameras of the per-camera pixel distance (one camera
+or two give comparable numbers). Task tolerance: targets whose delta to a stored task's
+target is <= `task_tolerance` (default 0.5 % of the workspace, half of delta-hat: a target
+that close is reached by the same correction to within delta-hat) are the same task.
 
 Variants (the paper is ambiguous; DESIGN.md). All share eq. 5-7, 9, 11, 12; they differ in
 eq. 8's factor and in where a practice movement starts:
@@ -47,7 +50,9 @@ eq. 8's factor and in where a practice movement starts:
 What is stored on success (eq. 9) is the cerebellar output that led to the accurate point:
 the correction `v = u_q - V_s` at the stopping point q (and, for the record, the neuron c and
 the e that produced it, scaled by how far along the movement q was). Replaying a stored task
-commands V_s + v, so it is reached on the first try whatever the variant.
+commands V_s + v (the arm rests where psi was confirmed), so it is reached on the first try
+whatever the variant, up to the observation noise at the delta-hat boundary (the stored
+point lies just inside it); a replay that misses resumes practice from the stored command.
 
 Beyond the paper: `adaptive_kappa`. The paper's discussion names the open problem of one
 fixed kappa serving the whole workspace. With `adaptive_kappa` the step scales with the
@@ -68,8 +73,6 @@ import numpy as np
 from softarm_control.config import ConfigError
 
 log = logging.getLogger(__name__)
-
-_EPS = 1e-12
 
 
 class Variant(str, enum.Enum):

@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 from softarm_control import experiment_cli
@@ -64,8 +66,12 @@ def main(argv: list[str] | None = None) -> int:
         arm.close()
     diag = arm.bridge.diagnostic(time.monotonic()).values
     link = {k: diag[k] for k in ('commands_sent', 'commands_rejected', 'watchdog_trips',
-                                 'encoder_frames', 'parser_crc_errors', 'disconnects')}
+                                 'encoder_frames', 'parser_crc_errors', 'stalls', 'disconnects')}
     link['emulator'] = arm.emulator.stats_dict()
+    # What went wrong on the link, by kind (numbers stripped so that repeats group).
+    kinds = Counter(f'{e.level}: ' + re.sub(r'[0-9.]+', '#', e.text)[:90]
+                    for e in arm.events if e.level != 'info')
+    link['events'] = dict(kinds.most_common())
 
     print(f'SoftArm, {ours.steps} babbling steps, {ours.targets} targets, seed {ours.seed}, '
           f'bridge at speed factor {ours.speed_factor:g}')
@@ -74,7 +80,11 @@ def main(argv: list[str] | None = None) -> int:
         d, b = results['direct'].get(key), results['bridge'].get(key)
         fmt = (lambda v: f'{v:12.4g}') if isinstance(d, float) else (lambda v: f'{v!s:>12}')
         print(f'{key:<20}{fmt(d)}{fmt(b)}')
-    print('link:', json.dumps({k: v for k, v in link.items() if k != 'emulator'}))
+    print('link:', json.dumps({k: v for k, v in link.items() if k not in ('emulator', 'events')}))
+    print('emulator physics overruns (fell > 0.1 s behind real time):',
+          link['emulator']['physics_overruns'])
+    for text, n in link['events'].items():
+        print(f'  {n:5d} x {text}')
     if ours.json:
         experiment_cli._write_json(ours.json, {  # noqa: SLF001 - the same atomic writer
             'steps': ours.steps, 'targets': ours.targets, 'seed': ours.seed,

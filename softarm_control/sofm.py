@@ -168,6 +168,7 @@ class SensoryMotorMap:
         self._coords = [tuple(int(i) for i in c) for c in
                         zip(*np.unravel_index(np.arange(n), self.shape))]
         self._grid = self._proto.reshape(self.shape + (self._proto.shape[1],))
+        self._w = self._proto[:, :self._nu]          # views; _proto is only written in place
 
     # Neurons farther than H_CUTOFF_SIGMAS * sigma along a lattice axis have h < 1e-20: their
     # update is below the rounding of a double, so a step touches only the lattice window
@@ -176,7 +177,7 @@ class SensoryMotorMap:
 
     def _refresh(self) -> None:
         w = self._proto[:, :self._nu]
-        self._sqnorm = np.einsum('ij,ij->i', w, w)   # |w_j|^2 (N,), for the winner search
+        self._half_sqnorm = 0.5 * np.einsum('ij,ij->i', w, w)   # |w_j|^2 / 2 (N,), winner search
 
     @property
     def weights(self) -> np.ndarray:
@@ -217,11 +218,9 @@ class SensoryMotorMap:
 
     def neighbourhood(self, winner: int, sigma: float) -> np.ndarray:
         """h_js, shape (N,): Gaussian of the lattice distance to neuron `winner`."""
-        centre = np.unravel_index(int(winner), self.shape)
-        h = np.ones(())
-        for axis, c in zip(self._axes, centre):
-            h = np.multiply.outer(h, np.exp(-((axis - c) ** 2) / (2.0 * sigma * sigma)))
-        return h.ravel()
+        pos = self.lattice_positions()
+        d2 = ((pos - pos[int(winner)]) ** 2).sum(axis=1)
+        return np.exp(-d2 / (2.0 * sigma * sigma))
 
     # --- inputs ------------------------------------------------------------------------------
 
@@ -250,8 +249,8 @@ class SensoryMotorMap:
     def winner(self, x: np.ndarray) -> int:
         """Index of the neuron whose weights are nearest the full input x (n_u,).
 
-        |w - x|^2 = |w|^2 - 2 w.x + |x|^2, with |w|^2 cached: one matrix-vector product."""
-        return int(np.argmin(self._sqnorm - self.weights @ (2.0 * np.asarray(x))))
+        |w - x|^2 / 2 = |w|^2 / 2 - w.x + |x|^2 / 2, |w|^2 cached: one matrix-vector product."""
+        return int(np.argmin(self._half_sqnorm - self.weights @ np.asarray(x)))
 
     def visual_winner(self, r: np.ndarray, theta: np.ndarray | None = None) -> int:
         """Winner on the visual part, plus reach_posture_weight * posture distance if given."""
@@ -280,7 +279,7 @@ class SensoryMotorMap:
         if not math.isfinite(z.dot(z)):         # one cheap test; name the culprit if it fails
             self._check_all(r, theta, u)
         t = min(self.t, len(self._eps_table) - 1)
-        s = int((self._sqnorm - self._proto[:, :nu] @ (2.0 * z[:nu])).argmin())
+        s = int((self._half_sqnorm - self._w @ z[:nu]).argmin())
         window, h = self._window(s, self._sigma_table[t])
         rows = self._grid[window]                                # a view of the window
         if self.jacobians is not None:
@@ -289,7 +288,9 @@ class SensoryMotorMap:
         h *= self._eps_table[t]
         rows += h[..., None] * (z - rows)
         w = rows[..., :nu]
-        np.einsum('...i,...i->...', w, w, out=self._sqnorm.reshape(self.shape)[window])
+        half = self._half_sqnorm.reshape(self.shape)[window]
+        np.einsum('...i,...i->...', w, w, out=half)
+        half *= 0.5
         self.t += 1
         return s
 
@@ -301,14 +302,13 @@ class SensoryMotorMap:
     def _window(self, winner: int, sigma: float) -> tuple[tuple[slice, ...], np.ndarray]:
         """The lattice window around `winner` where h matters, and h on it (window shape)."""
         radius = int(self.H_CUTOFF_SIGMAS * sigma) + 1
-        inv = -0.5 / (sigma * sigma)
-        slices, h = [], None
-        for d2, c in zip(self._axis_d2, self._coords[winner]):
-            lo, hi = max(0, c - radius), min(len(d2), c + radius + 1)
+        slices, d2 = [], None
+        for axis_d2, c in zip(self._axis_d2, self._coords[winner]):
+            lo, hi = max(0, c - radius), min(len(axis_d2), c + radius + 1)
             slices.append(slice(lo, hi))
-            g = np.exp(d2[c, lo:hi] * inv)
-            h = g if h is None else h[..., None] * g
-        return tuple(slices), h
+            row = axis_d2[c, lo:hi]
+            d2 = row if d2 is None else d2[..., None] + row     # squared lattice distance
+        return tuple(slices), np.exp(d2 * (-0.5 / (sigma * sigma)))
 
     def _train_jacobians(self, jac: np.ndarray, w: np.ndarray, v: np.ndarray, r: np.ndarray,
                          u: np.ndarray, h: np.ndarray) -> None:

@@ -276,6 +276,7 @@ def format_results(results: dict[str, dict[str, Any]], delta_hat: float) -> str:
         cells = []
         for key, _, fmt in cols:
             v = r[key]
-            cells.append(f'{"nan" if isinstance(v, float) and not np.isfinite(v) else fmt.format(v):>12}')
+            text = 'nan' if isinstance(v, float) and not np.isfinite(v) else fmt.format(v)
+            cells.append(f'{text:>12}')
         lines.append(f'{label:<{width}}  ' + '  '.join(cells))
     return '\n'.join(lines)

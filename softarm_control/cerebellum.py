@@ -276,7 +276,8 @@ class TaskMemory:
         corrections = np.asarray(arrays['corrections'], dtype=np.float64)
         if targets.ndim != 2 or neurons.shape != (k,) or e.shape != (k, n_motors) \
                 or corrections.shape != (k, n_motors):
-            raise ValueError(f'task memory arrays have inconsistent shapes: targets {targets.shape}, '
+            raise ValueError(f'task memory arrays have inconsistent shapes: targets '
+                             f'{targets.shape}, '
                              f'neurons {neurons.shape}, e {e.shape}, corrections '
                              f'{corrections.shape} (expected {n_motors} motors)')
         mem.targets, mem.neurons, mem.e, mem.corrections = targets, neurons, e, corrections

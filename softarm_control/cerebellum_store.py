@@ -112,7 +112,8 @@ def load_memory(path: str | Path, arm: str, cfg: CerebellumConfig | None = None,
         raise MemoryFileError(f'{path}: task memory version {meta.get("version")!r}, this code '
                               f'reads version {MEMORY_VERSION}')
     if meta.get('arm') != arm:
-        raise MemoryFileError(f'{path}: the task memory is for arm {meta.get("arm")!r}, not {arm!r}')
+        raise MemoryFileError(f'{path}: the task memory is for arm {meta.get("arm")!r}, '
+                              f'not {arm!r}')
     if n_motors is not None and meta.get('n_motors') != n_motors:
         raise MemoryFileError(f'{path}: the task memory has {meta.get("n_motors")} motors, '
                               f'expected {n_motors}')

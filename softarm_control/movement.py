@@ -89,7 +89,8 @@ class ServoPostureCommand:
         self.lo, self.hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
 
     @classmethod
-    def for_model(cls, model_file: str | Path, joint_names: Sequence[str]) -> ServoPostureCommand | None:
+    def for_model(cls, model_file: str | Path,
+                  joint_names: Sequence[str]) -> ServoPostureCommand | None:
         import mujoco
         model = mujoco.MjModel.from_xml_path(str(model_file))
         lo, hi = [], []

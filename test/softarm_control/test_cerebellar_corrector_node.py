@@ -70,7 +70,8 @@ class FakeArmAndCamera:
             self.pubs['joints'].publish(convert.joint_state_to_msg(
                 JOINTS, np.array([0.1, 0.5, 0.2]), np.zeros(3), stamp))
             for obj, uv in self.pixels.items():
-                self.pubs[obj].publish(convert.point_to_msg(np.array(uv), stamp, 'overhead_optical'))
+                self.pubs[obj].publish(
+                    convert.point_to_msg(np.array(uv), stamp, 'overhead_optical'))
             time.sleep(0.05)
 
     def close(self) -> None:

@@ -41,7 +41,8 @@ def test_gamma_ties_and_degenerate_cases_are_defined():
     assert signed_wrist_angle(np.array([-1.0, -0.0]), W, hand) == pytest.approx(np.pi)
     assert signed_wrist_angle(W, W, hand) == 0.0                          # target on the wrist
     assert signed_wrist_angle(hand, W, W) == 0.0                          # hand on the wrist
-    assert signed_wrist_angle(np.zeros(3), np.zeros(3), np.ones(3), axis=np.array([0, 0, 1.])) == 0.0
+    z = np.array([0, 0, 1.0])
+    assert signed_wrist_angle(np.zeros(3), np.zeros(3), np.ones(3), axis=z) == 0.0
 
 
 def test_gamma_3d_sign_by_the_wrist_axis():

@@ -22,7 +22,10 @@ def test_gamma_sign_is_the_wrist_rotation_direction(name):
         u = rng.uniform(0.2, 0.8, arm.n_motors)
         move_to(arm, u)
         hand = arm.marker_positions()['hand']
-        arm.place_target(hand + rng.normal(0, 0.08, 3) * (np.array([1, 1, 0]) if name == 'planar' else 1))
+        offset = rng.normal(0, 0.08, 3)
+        if name == 'planar':
+            offset[2] = 0.0                 # targets in the arm's plane
+        arm.place_target(hand + offset)
         r = {o: observer.observe(arm, o) for o in ('target', 'wrist', 'hand')}
         if any(v is None for v in r.values()):
             continue
@@ -40,7 +43,8 @@ def test_gamma_sign_is_the_wrist_rotation_direction(name):
 
 def test_wrist_joint_default_and_servo_hold():
     assert default_wrist_joint(['shoulder', 'elbow', 'wrist']) == 'wrist'
-    assert default_wrist_joint(['shoulder_yaw', 'elbow', 'wrist_pitch', 'wrist_roll']) == 'wrist_pitch'
+    softarm = ['shoulder_yaw', 'elbow', 'wrist_pitch', 'wrist_roll']
+    assert default_wrist_joint(softarm) == 'wrist_pitch'
     with pytest.raises(ValueError, match='wrist'):
         default_wrist_joint(['a', 'b'])
     arm = make_arm('planar')

@@ -69,6 +69,7 @@ def test_planar_node_topics_rates_services_and_bad_commands(ros_graph):
     }
     got = _collect_many(probe, topics, 2.0)
     js = got[names.JOINT_STATES]
+    assert len(js) > 10, f'{len(js)} joint_states in 2 s'
     rate = (len(js) - 1) / (js[-1][0] - js[0][0])
     assert rate >= 100.0, f'joint_states at {rate:.0f} Hz'
     assert list(js[0][1].name) == ['shoulder', 'elbow', 'wrist']
@@ -168,3 +169,13 @@ def test_softarm_node_takes_pressures_and_rejects_bad_layouts(ros_graph):
     cmd.publish(convert.pressures_to_msg(good))
     _wait_positions(probe, lambda q: q[0] > 0.3)
     ros_graph.assert_alive()
+
+
+def test_ctrl_c_stops_the_node_cleanly_while_it_runs_flat_out(ros_graph):
+    # speed_factor 0: the physics thread publishes continuously while rclpy shuts down
+    _start(ros_graph, 'planar', 'speed_factor:=0.0')
+    ros_graph.probe.wait_for_message(names.JOINT_STATES, JointState)
+    t0 = time.monotonic()
+    code = ros_graph.stop('softarm_sim', timeout=8.0)     # SIGINT, SIGKILL after 8 s
+    assert code == 0, ros_graph.log('softarm_sim')
+    assert time.monotonic() - t0 < 5.0

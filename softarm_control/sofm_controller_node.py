@@ -7,8 +7,8 @@ Modes (service `sofm_controller/set_babble`, std_srvs/SetBool: true = babble, fa
 - babble: publish a random command on `motor_command` (one message per babbling step), wait
   until the arm has settled on `joint_states` (every joint slower than `settle_velocity` for
   `settle_hold_s`, after it was seen moving, all in the node's clock: sim time with
-  use_sim_time), then take `camera/<cam>/hand_px` of every camera with an image stamp at or
-  after the settle point, and learn (`SensoryMotorMap.train_step`). A settle that takes longer
+  use_sim_time), then take `camera/<cam>/hand_px` of every camera with an image stamp newer
+  than the settle point, and learn (`SensoryMotorMap.train_step`). A settle that takes longer
   than `settle_timeout_s` is taken as settled (counted in the log); a hand not seen in every
   camera within `observe_timeout_s` skips the update (counted).
 - reach: answer the newest complete set of `camera/<cam>/target_px` (every camera, the same
@@ -231,7 +231,7 @@ class SofmControllerNode(Node):
         step, cfg = self._step, self.cfg
         if step is None or step.settled_ns is None:
             return
-        fresh = all(cam in self._hand and self._hand[cam][1] >= step.settled_ns
+        fresh = all(cam in self._hand and self._hand[cam][1] > step.settled_ns
                     for cam in cfg.cameras)
         now = self._now_ns()
         if fresh:

@@ -50,7 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     results = {}
     ctx = experiment_cli.make_context(args)
     start = time.monotonic()
-    results['direct'] = {**experiment_cli.stage_basic(args, ctx), 'wall_s': time.monotonic() - start}
+    results['direct'] = {**experiment_cli.stage_basic(args, ctx),
+                         'wall_s': time.monotonic() - start}
 
     ctx = experiment_cli.make_context(args)     # fresh streams: the same seeds again
     hw = arm_config('hardware')

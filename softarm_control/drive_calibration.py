@@ -130,7 +130,8 @@ def parse_calibration(tree: object, source: str = '<calibration>') -> DriveCalib
             raise CalibrationError(f'{where}.counts_per_rev: must be > 0')
         _number(where, 'zero_count', joint['zero_count'], integer=True)
         if joint['direction'] not in (1, -1) or isinstance(joint['direction'], bool):
-            raise CalibrationError(f'{where}.direction: must be 1 or -1, got {joint["direction"]!r}')
+            raise CalibrationError(f'{where}.direction: must be 1 or -1, '
+                                   f'got {joint["direction"]!r}')
         if _number(where, 'units_per_kpa', joint['units_per_kpa']) <= 0:
             raise CalibrationError(f'{where}.units_per_kpa: must be > 0')
         offset = _number(where, 'offset_units', joint['offset_units'], integer=True)

@@ -27,9 +27,11 @@ def test_shipped_file_loads_and_names_the_softarm_joints():
 def test_conversions():
     cal = parse_calibration(tree())
     # +1000 counts from zero = a quarter turn, sign from `direction`.
-    np.testing.assert_allclose(cal.counts_to_rad(np.array([1100, 1100])), [-math.pi / 2, math.pi / 2])
+    np.testing.assert_allclose(cal.counts_to_rad(np.array([1100, 1100])),
+                               [-math.pi / 2, math.pi / 2])
     rad = np.array([0.3, -1.2])
-    np.testing.assert_allclose(cal.counts_to_rad(cal.rad_to_counts(rad)), rad, atol=2 * math.pi / 4000)
+    np.testing.assert_allclose(cal.counts_to_rad(cal.rad_to_counts(rad)), rad,
+                               atol=2 * math.pi / 4000)
     kpa = np.array([[0.0, 100.0], [12.34, 1.0]])
     units = cal.kpa_to_units(kpa)
     np.testing.assert_array_equal(units, [[1000, 6000], [1617, 1050]])

@@ -41,7 +41,7 @@ def test_no_pressure_command_before_encoders_were_read():
     assert not b.command(np.full((J, 2), 50.0), 0.0)  # disconnected: dropped
     b.connected(0.0)
     msgs = sent(b)
-    assert of(msgs, dp.ReadEncoders) and of(msgs, dp.Vent)  # sync request, and vent (no command yet)
+    assert of(msgs, dp.ReadEncoders) and of(msgs, dp.Vent)  # sync request, and vent first
     assert not b.command(np.full((J, 2), 50.0), 0.01)
     b.tick(0.02)
     assert not of(sent(b), dp.SetPressures)
@@ -200,7 +200,8 @@ def test_safe_vent_must_mean_one_pressure_on_every_joint():
     from softarm_control.drive_calibration import parse_calibration
     joint = dict(counts_per_rev=4096, zero_count=0, direction=1, offset_units=0)
     cal = parse_calibration({'version': 1, 'joints': [
-        {**joint, 'name': 'a', 'units_per_kpa': 100.0}, {**joint, 'name': 'b', 'units_per_kpa': 50.0}]})
+        {**joint, 'name': 'a', 'units_per_kpa': 100.0},
+        {**joint, 'name': 'b', 'units_per_kpa': 50.0}]})
     with pytest.raises(ConfigError, match='different drive level per joint'):
         ServoBridge(BridgeConfig(safe_vent_kpa=10.0), cal)
     ServoBridge(BridgeConfig(safe_vent_kpa=0.0), cal)

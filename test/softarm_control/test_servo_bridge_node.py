@@ -92,7 +92,7 @@ def test_limits_never_reach_the_wire_and_the_watchdog_vents_in_time(ros_graph, t
     time.sleep(1.0)
     log = received(record)
     commands = [e for e in log if e['kind'] == 'set_pressures']
-    assert len(commands) >= sent_good // 2, f'only {len(commands)} of {sent_good} good commands arrived'
+    assert len(commands) >= sent_good // 2, f'{len(commands)} of {sent_good} good commands arrived'
     for e in commands:
         np.testing.assert_allclose(e['kpa'], good, atol=0.01)   # only the good ones, exactly
     assert not [e for e in log if e['kind'] == 'refused'], 'the drive saw an out-of-range command'
@@ -101,13 +101,14 @@ def test_limits_never_reach_the_wire_and_the_watchdog_vents_in_time(ros_graph, t
     print(f'watchdog vent {1e3 * vents[0]:.0f} ms after the last command')
     assert vents[0] <= 0.25
     assert np.allclose(next(e for e in log if e['kind'] == 'vent' and e['t'] > t_last)['kpa'], 0.0)
-    values = diag_values(ros_graph, lambda v: int(v['commands_rejected']) >= 30 - sent_good % 1)
+    values = diag_values(ros_graph, lambda v: int(v['commands_rejected']) >= 30)
     assert int(values['commands_rejected']) == 30 and values['state'] == 'active'
     # joint_states at the drive's rate (the emulator reports at 100 Hz).
     msgs = ros_graph.probe.collect(names.JOINT_STATES, JointState, 2.0)
     print(f'joint_states: {len(msgs) / 2.0:.0f} Hz')
     assert len(msgs) >= 100, f'{len(msgs)} joint_states in 2 s'
-    assert msgs[-1][1].name == ['shoulder_yaw', 'shoulder_pitch', 'elbow', 'wrist_pitch', 'wrist_roll']
+    assert msgs[-1][1].name == ['shoulder_yaw', 'shoulder_pitch', 'elbow', 'wrist_pitch',
+                                'wrist_roll']
 
 
 def test_bridge_survives_hang_up_and_stall_and_vents_on_shutdown(ros_graph, tmp_path):
@@ -139,7 +140,8 @@ def test_bridge_survives_hang_up_and_stall_and_vents_on_shutdown(ros_graph, tmp_
         resumed = stamps[np.argmax(gaps) + 1]
         assert (stamps > resumed).sum() >= 50, 'joint_states did not come back after the hang-up'
         print(f'reconnected {resumed - t_hang:.2f} s after a 1.0 s hang-up')
-        values = diag_values(ros_graph, lambda v: v['state'] == 'active' and int(v['connects']) >= 2)
+        values = diag_values(ros_graph,
+                             lambda v: v['state'] == 'active' and int(v['connects']) >= 2)
         assert int(values['disconnects']) >= 1
         # A stalled drive (port open, silent): detected, then the link is active again.
         os.kill(emu.pid, signal.SIGUSR2)

@@ -13,6 +13,7 @@ Timings are wall clock on this machine; run it on an otherwise idle machine.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import threading
 import time
@@ -23,18 +24,20 @@ from softarm_sim.arms import ARMS, load_arm_config, make_arm
 from softarm_sim.sim_runner import SimRunner
 
 
-def physics_rtf(name: str, sim_seconds: float, seed: int = 0) -> float:
+def physics_rtf(name: str, sim_seconds: float, seed: int = 0) -> tuple[float, float]:
+    """(real-time factor by wall clock, by this process's CPU time: the idle-machine figure)."""
     arm = make_arm(name, load_arm_config(name))
     rng = np.random.default_rng(seed)
     dt = arm.model.opt.timestep
     chunk = int(round(0.5 / dt))
     n_chunks = max(1, int(round(sim_seconds / 0.5)))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(n_chunks):
         arm.apply_motor(rng.uniform(size=arm.n_motors))
         arm.step(chunk)
-    wall = time.perf_counter() - t0
-    return n_chunks * chunk * dt / wall
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    sim = n_chunks * chunk * dt
+    return sim / wall, sim / max(cpu, 1e-9)
 
 
 def camera_rtf(name: str, sim_seconds: float, rate_hz: float = 10.0,
@@ -101,22 +104,24 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for name in args.arms:
         print(f'[bench_sim] {name}: physics ...', file=sys.stderr, flush=True)
-        rtf = physics_rtf(name, args.seconds)
+        rtf, rtf_cpu = physics_rtf(name, args.seconds)
         print(f'[bench_sim] {name}: cameras ...', file=sys.stderr, flush=True)
         rtf_cam, ms_frame = camera_rtf(name, args.camera_seconds)
         print(f'[bench_sim] {name}: real-time run ...', file=sys.stderr, flush=True)
         held = runner_held(name, args.camera_seconds)
-        rows.append((name, rtf, rtf_cam, ms_frame, held))
+        rows.append((name, rtf, rtf_cpu, rtf_cam, ms_frame, held))
     n_cams = {name: len(make_arm(name).camera_names) for name in args.arms}
     print('\nsoftarm_sim benchmark (640x480 frames, cameras at 10 Hz of simulated time)')
-    print(f'{"arm":8} {"cams":>4} {"RTF no cam":>10} {"RTF cams":>9} {"ms/frame":>8} | '
+    print(f'{"arm":8} {"cams":>4} {"RTF no cam":>10} {"(CPU)":>6} {"RTF cams":>9} {"ms/frame":>8} | '
           f'{"real time: js Hz":>16} {"p99 gap ms":>10} {"max gap ms":>10} {"RTF":>5} '
           f'{"frames":>6} {"dropped":>7} {"ms/frame":>8}')
-    for name, rtf, rtf_cam, ms_frame, h in rows:
-        print(f'{name:8} {n_cams[name]:>4} {rtf:>10.1f} {rtf_cam:>9.1f} {ms_frame:>8.1f} | '
+    for name, rtf, rtf_cpu, rtf_cam, ms_frame, h in rows:
+        print(f'{name:8} {n_cams[name]:>4} {rtf:>10.1f} {rtf_cpu:>6.0f} {rtf_cam:>9.1f} {ms_frame:>8.1f} | '
               f'{h["state_hz"]:>16.1f} {h["p99_gap_ms"]:>10.1f} {h["max_gap_ms"]:>10.1f} '
               f'{h["rtf"]:>5.2f} {h["frames"]:>6} {h["dropped"]:>7} {h["ms_per_frame"]:>8.1f}')
     print('goal: RTF without cameras >= 20; joint_states >= 100 Hz held while rendering')
+    print('(CPU): simulated s per CPU s of this process, what an idle machine would give; '
+          f'load average at the end: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores')
     return 0
 
 

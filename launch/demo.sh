@@ -12,7 +12,9 @@
 # truth. Prints progress, then the table: reach error in % of the workspace per target and
 # stage, practice iterations. Writes under runs/<timestamp>/: results.json, results.md,
 # map.npz, lattice.png, errors.png, learning_curve.png and every node's log.
-#   --steps N    babbling steps (default 3000)     --targets N  test targets (default 20)
+#   --steps N    babbling steps (default 3000)
+#   --targets N  test targets (default 10: each practised target costs up to the corrector's
+#                max_iterations movements, about half a second of wall time each here)
 #   --seed S     seed of the test targets (default 1)
 #   --speed F    simulated seconds per wall second (default 3; 0 = as fast as possible).
 #                Everything follows sim time, but the cameras render at their own wall-clock
@@ -29,7 +31,7 @@ usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d; s/^# \{0,1\}//'
 is_int() { [[ "$1" =~ ^[0-9]+$ ]] || sa_die "$2 needs a non-negative integer, got '$1'"; }
 
 sa_parse_common "$@"
-arm=planar steps=3000 targets=20 seed=1 speed=3
+arm=planar steps=3000 targets=10 seed=1 speed=3
 set -- ${SA_REST[@]+"${SA_REST[@]}"}
 while [ $# -gt 0 ]; do
   case "$1" in

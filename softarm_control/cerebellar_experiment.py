@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -241,6 +242,7 @@ def run_stage(args: argparse.Namespace, ctx) -> dict[str, Any]:
     hold = ServoPostureCommand.for_model(model_path(args.arm), ctx.arm.joint_names)
 
     results: dict[str, dict[str, Any]] = {}
+    curves: dict[str, np.ndarray] = {}
     for variant in variants:
         for adaptive in kappa_modes:
             cfg = dataclasses.replace(base, variant=variant, adaptive_kappa=adaptive)
@@ -249,7 +251,11 @@ def run_stage(args: argparse.Namespace, ctx) -> dict[str, Any]:
                               extent_px, scale, cfg, ccfg, max_it, args.final_delta_hat,
                               final_it, label, ctx.progress, hold)
             results[label] = _summary(run, max_it, args.final_delta_hat)
+            curves[label] = learning_curve(run.outcomes, max_it)
     print(format_results(results, base.delta_hat))
+    plot = getattr(args, 'plot', None)    # experiment_cli's --plot: the stage's PNG
+    if plot is not None:
+        plot_learning_curves(plot, curves, base.delta_hat, args.arm)
     best = max(results, key=lambda k: (results[k]['success_rate'],
                                        -np.nan_to_num(results[k]['median_iterations'], nan=1e9)))
     return {**results[best], 'best': best, 'delta_hat': base.delta_hat,
@@ -257,6 +263,42 @@ def run_stage(args: argparse.Namespace, ctx) -> dict[str, Any]:
             'workspace_extent_m': extent_m, 'workspace_extent_px': extent_px,
             'steps': len(babbled.motors), 'map_neurons': smap.n_neurons,
             'results': results}
+
+
+def learning_curve(outcomes: list[PracticeOutcome], max_iterations: int) -> np.ndarray:
+    """(n_targets, max_iterations + 1) best observed delta (% of workspace) after k practice
+    movements (column 0: the map alone); a finished practice keeps its last value."""
+    rows = []
+    for o in outcomes:
+        d = np.array([o.initial_delta, *o.deltas], dtype=np.float64)
+        d = np.minimum.accumulate(d)
+        pad = np.full(max_iterations + 1 - min(d.size, max_iterations + 1), d[-1])
+        rows.append(np.concatenate([d[:max_iterations + 1], pad]) * 100.0)
+    return np.array(rows)
+
+
+def plot_learning_curves(path: Path, curves: dict[str, np.ndarray], delta_hat: float,
+                         arm: str) -> None:
+    """Median and 90th percentile of the best error so far vs practice iteration."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for label, c in curves.items():
+        c = np.where(np.isfinite(c), c, np.nan)
+        k = np.arange(c.shape[1])
+        line, = ax.plot(k[1:], np.nanmedian(c, axis=0)[1:], label=f'{label} (median)')
+        ax.plot(k[1:], np.nanpercentile(c, 90, axis=0)[1:], ls=':', color=line.get_color())
+    ax.axhline(100 * delta_hat, color='k', lw=0.8, ls='--', label='delta-hat')
+    ax.set_yscale('log')
+    ax.set_xlabel('practice iteration')
+    ax.set_ylabel('best observed error, % of workspace (dotted: p90)')
+    ax.set_title(f'cerebellar practice on {arm}')
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def format_results(results: dict[str, dict[str, Any]], delta_hat: float) -> str:

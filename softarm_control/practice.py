@@ -33,6 +33,7 @@ class PracticeOutcome:
     final_delta: float             # observed |target - hand| / extent at the end (fraction)
     deltas: list[float] = field(default_factory=list)  # observed after each movement
     command: np.ndarray | None = None
+    initial_delta: float = float('inf')   # observed with the map's command V_s alone
 
 
 def practice_task(arm: Arm, observer: Observer, smap: SensoryMotorMap, cb: Cerebellum,
@@ -49,12 +50,13 @@ def practice_task(arm: Arm, observer: Observer, smap: SensoryMotorMap, cb: Cereb
     current = v_s
     hand = observe_at_rest(arm, observer, movement.rest_frames)
     delta = np.inf if hand is None else cb.delta(r_target, hand)
+    initial = delta
     deltas: list[float] = []
     if hand is not None and delta <= cb.cfg.delta_hat and not replayed:
         # the map's own movement met delta-hat: nothing to correct (v_c = 0 stored)
         session.next_goal(0.0, delta)
         session.finish(True, 0.0, v_s, delta)
-        return PracticeOutcome(True, 0, replayed, delta, deltas, v_s)
+        return PracticeOutcome(True, 0, replayed, delta, deltas, v_s, delta)
     for _ in range(max_iterations):
         start = session.start_command()
         if not np.array_equal(start, current):
@@ -74,7 +76,8 @@ def practice_task(arm: Arm, observer: Observer, smap: SensoryMotorMap, cb: Cereb
         session.finish(result.reached, result.fraction, result.command, end)
         deltas.append(end)
         if result.reached:
-            return PracticeOutcome(True, session.iterations, replayed, end, deltas, current)
+            return PracticeOutcome(True, session.iterations, replayed, end, deltas, current,
+                                   initial)
     final = deltas[-1] if deltas else delta
     if cb.variant.keeps_best and session.best_delta < final:
         # this reading keeps what worked: end on the best posture found
@@ -82,4 +85,5 @@ def practice_task(arm: Arm, observer: Observer, smap: SensoryMotorMap, cb: Cereb
         current = session.best_command
         hand = observe_at_rest(arm, observer, movement.rest_frames)
         final = np.inf if hand is None else cb.delta(r_target, hand)
-    return PracticeOutcome(False, session.iterations, replayed, final, deltas, current)
+    return PracticeOutcome(False, session.iterations, replayed, final, deltas, current,
+                           initial)

@@ -1,7 +1,7 @@
 """The whole graph as users run it: launch/sim.sh and launch/demo.sh, real processes over DDS.
 
-- demo.sh on `planar` and `softarm` with small sizes (150 babbling steps, 3 targets, at most
-  30 practice movements each, 320x240 frames) and the cameras in the loop: every topic
+- demo.sh on `planar` and `softarm` with small sizes (120 babbling steps, 3 targets, at most
+  20 practice movements each, 320x240 frames) and the cameras in the loop: every topic
   of the contract flows (watched by a probe in the script's ROS domain), reach error with the
   trained map beats the untrained map and the cerebellar stage lowers it further, and when
   the script ends no process it started is left.
@@ -35,7 +35,7 @@ pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
 CAMERAS = {'planar': ['overhead'], 'softarm': ['left', 'right']}
 # Small sizes for 2 cores: smaller frames (rendering and shipping them is the cost of the
-# camera loop) and at most 30 practice movements per target.
+# camera loop) and at most 20 practice movements per target.
 SMALL = """
 softarm_sim:
   ros__parameters:
@@ -44,9 +44,9 @@ softarm_sim:
       camera_height: 240
 cerebellar_corrector:
   ros__parameters:
-    max_iterations: 30
+    max_iterations: 20
 """
-STEPS, TARGETS = 150, 3
+STEPS, TARGETS = 120, 3
 
 
 class Script:

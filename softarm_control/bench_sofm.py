@@ -9,6 +9,8 @@ MiniSom as its decay callables). MiniSom learns only the input weights; our map 
 (eq. 4) in every update, so it does more work per update. Each size is timed `repeats` times,
 alternating the two, and the best time of each is reported (the machine is shared and noisy).
 The quantization error of both trained maps is printed as a check that they learned alike.
+Times are CPU time of this process (`time.process_time`, all threads), which other jobs on a
+shared machine disturb far less than wall time; the wall-time ratio is printed as well.
 """
 
 from __future__ import annotations
@@ -53,12 +55,17 @@ def exp_decay(end: float) -> Callable[[float, int, int], float]:
     return decay
 
 
-def time_ours(cfg: MapConfig, r, theta, u) -> tuple[float, SensoryMotorMap]:
+def _clocks() -> np.ndarray:
+    return np.array([time.process_time(), time.perf_counter()])
+
+
+def time_ours(cfg: MapConfig, r, theta, u) -> tuple[np.ndarray, SensoryMotorMap]:
+    """((cpu s, wall s), trained map)."""
     smap = SensoryMotorMap(cfg, MapDims('planar', r.shape[1], theta.shape[1], u.shape[1]))
-    start = time.perf_counter()
+    start = _clocks()
     for i in range(len(r)):
         smap.train_step(r[i], theta[i], u[i])
-    return time.perf_counter() - start, smap
+    return _clocks() - start, smap
 
 
 def time_minisom(cfg: MapConfig, data: np.ndarray):
@@ -71,9 +78,9 @@ def time_minisom(cfg: MapConfig, data: np.ndarray):
     # MiniSom 2.3.6 takes a callable for eps only; its sigma decay is looked up by name at
     # construction, so the same exponential schedule is set on the attribute it calls.
     som._sigma_decay_function = exp_decay(cfg.sigma_end)
-    start = time.perf_counter()
+    start = _clocks()
     som.train(data, len(data), random_order=False)
-    return time.perf_counter() - start, som
+    return _clocks() - start, som
 
 
 def quantization_error(weights: np.ndarray, data: np.ndarray) -> float:
@@ -93,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f'recording {args.steps} planar babbling samples ...', file=sys.stderr)
     r, theta, u = babbling_data(args.steps, args.seed)
     print(f'{"neurons":>8} {"lattice":>8} {"ours upd/s":>11} {"minisom upd/s":>14} '
-          f'{"speed-up":>9} {"QE ours":>8} {"QE minisom":>11}')
+          f'{"speed-up":>9} {"(wall)":>7} {"QE ours":>8} {"QE minisom":>11}')
     for lattice in sizes:
         cfg = MapConfig(lattice=lattice, steps=args.steps, sigma_start=max(lattice) / 4.0,
                         sigma_end=0.3, theta_weight=0.3, seed=args.seed)
@@ -105,10 +112,12 @@ def main(argv: list[str] | None = None) -> int:
             ours.append(t_ours)
             theirs.append(t_theirs)
         n = len(r)
+        best_ours, best_theirs = np.min(ours, axis=0), np.min(theirs, axis=0)  # (cpu, wall)
         qe_ours = quantization_error(smap.weights, data)
         qe_theirs = quantization_error(som.get_weights().reshape(-1, data.shape[1]), data)
-        print(f'{np.prod(lattice):>8} {"x".join(map(str, lattice)):>8} {n / min(ours):>11.0f} '
-              f'{n / min(theirs):>14.0f} {min(theirs) / min(ours):>8.2f}x '
+        print(f'{np.prod(lattice):>8} {"x".join(map(str, lattice)):>8} '
+              f'{n / best_ours[0]:>11.0f} {n / best_theirs[0]:>14.0f} '
+              f'{best_theirs[0] / best_ours[0]:>8.2f}x {best_theirs[1] / best_ours[1]:>6.2f}x '
               f'{qe_ours:>8.4f} {qe_theirs:>11.4f}', flush=True)
     return 0
 

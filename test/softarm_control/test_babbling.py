@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from softarm_control.babbling import babble
 from softarm_control.evaluation import (make_test_targets, score_reaches, seed_streams,
@@ -51,3 +52,16 @@ def test_babbling_is_reproducible_for_a_seed():
         babble(arm, smap, ProjectedObserver(seed=2), 20, np.random.default_rng(9), progress=False)
         runs.append(smap.motors.copy())
     np.testing.assert_array_equal(*runs)
+
+
+def test_reach_trace_and_corrections_need_jacobians():
+    arm = make_arm('planar')
+    observer = ProjectedObserver(pixel_noise_px=0.0)
+    smap = SensoryMotorMap(MapConfig(lattice=[3, 3], llm=True), MapDims('planar', 2, 3, 3))
+    r = observer.observe(arm, 'hand')
+    trace = reach_with_map(arm, smap, observer, r, corrections=2)
+    assert len(trace.motors) == 3 and len(trace.observed) == 3
+    assert trace.observed[-1] is None          # the last movement is not observed for a fix
+    basic = SensoryMotorMap(MapConfig(lattice=[3, 3]), MapDims('planar', 2, 3, 3))
+    with pytest.raises(ValueError, match='local linear maps'):
+        reach_with_map(arm, basic, observer, r, corrections=1)

@@ -81,7 +81,7 @@ def time_detection(frames: list[np.ndarray], repeat: int) -> list[dict]:
     return [{'centroid': v[0], 'downscale': v[1], 'opencv_threads': v[2],
              'median_ms': float(np.median(wall[v])), 'p95_ms': float(np.percentile(wall[v], 95)),
              'cpu_median_ms': float(np.median(cpu[v])),
-             'markers_per_frame': found[v] / len(frames)} for v in variants]
+             'markers_per_frame': found[v] / len(frames), '_cpu_ms': cpu[v]} for v in variants]
 
 
 # --- latency (a worker process per transport) ----------------------------------------------
@@ -149,7 +149,7 @@ def latency_worker(frames_file: str, n_frames: int, rate_hz: float, domain: int)
     wlat = np.array([(r - s) / 1e6 for r, s in world])
     out = {'frames_sent_per_camera': sent,
            'px_received': {c: len(received[c]) for c in cams}, 'world_received': len(world),
-           'node_log': log.name}
+           'node_log': log.name, 'px_latencies_ms': lat.round(3).tolist()}
     if lat.size:
         out.update(px_p50_ms=float(np.percentile(lat, 50)), px_p99_ms=float(np.percentile(lat, 99)))
     if wlat.size:
@@ -184,6 +184,29 @@ def run_latency(frames: list[np.ndarray], cams: dict, n_frames: int, rate_hz: fl
         return results
 
 
+def plot(path: Path, rows: list[dict], latency: dict) -> Path:
+    from softarm_control.plots import _save, plt
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
+    labels = [f'{r["centroid"]}\nds {r["downscale"]}, {r["opencv_threads"]} thr' for r in rows]
+    a.boxplot([r['_cpu_ms'] for r in rows], showfliers=False)
+    a.set_xticks(range(1, len(rows) + 1), labels, fontsize=8)
+    a.axhline(5.0, color='#d62728', ls='--', lw=1, label='goal 5 ms')
+    a.set_ylabel('CPU ms per 640x480 frame (3 markers)')
+    a.set_title('detection cost')
+    a.legend()
+    for label, r in latency.items():
+        lat = np.sort(np.asarray(r.get('px_latencies_ms', [])))
+        if lat.size:
+            b.plot(lat, np.arange(1, lat.size + 1) / r['frames_sent_per_camera'] / len(r['px_received']),
+                   label=f'{label} ({lat.size} px received)')
+    b.set_xscale('log')
+    b.set_xlabel('image stamp -> pixel point received, ms')
+    b.set_ylabel('share of frames sent')
+    b.set_title('target_detector over DDS')
+    b.legend(fontsize=8)
+    return _save(fig, path)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='python -m softarm_control.bench_detector', description=__doc__.splitlines()[0])
     parser.add_argument('--poses', type=int, default=12, help='rendered poses (x2 cameras)')
@@ -192,6 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--rate', type=float, default=10.0, help='frames per second per camera')
     parser.add_argument('--skip-latency', action='store_true')
     parser.add_argument('--json', help='write the figures here')
+    parser.add_argument('--plot', help='PNG: CPU ms per frame per variant, latency CDFs')
     parser.add_argument('--latency-worker', metavar='FRAMES_NPZ', help=argparse.SUPPRESS)
     parser.add_argument('--domain', type=int, default=150, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -210,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'{r["centroid"]:<10}{r["downscale"]:>10}{r["opencv_threads"]:>8}{r["median_ms"]:>16.2f}'
               f'{r["p95_ms"]:>13.2f}{r["cpu_median_ms"]:>15.2f}{r["markers_per_frame"]:>15.2f}')
     print(f'(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores during the run)')
-    result = {'detection': rows}
+    result = {'detection': [{k: v for k, v in r.items() if not k.startswith('_')} for r in rows]}
     if not args.skip_latency:
         lat = run_latency(frames, cams, args.latency_frames, args.rate)
         result['latency'] = lat
@@ -226,6 +250,10 @@ def main(argv: list[str] | None = None) -> int:
                 if 'world_p50_ms' in r else 'no visual'
             print(f'  {label:<20} {px}; {wd}; received hand_px {got}, visual {r["world_received"]} '
                   f'of {r["frames_sent_per_camera"]} frames')
+    if args.plot:
+        print(f'plot: {plot(Path(args.plot), rows, result.get("latency", {}))}')
+    for r in result.get('latency', {}).values():
+        r.pop('px_latencies_ms', None)
     if args.json:
         tmp = Path(args.json).with_suffix('.tmp')
         tmp.write_text(json.dumps(result, indent=2))

@@ -45,7 +45,6 @@ from softarm_control.wrist_geometry import WristAxisModel, WristGeometry
 from softarm_msgs import convert, names, qos
 from softarm_msgs.errors import MessageError
 
-SOFM_BABBLING = 'sofm_controller/babbling'
 PRESSURE_ARMS = ('softarm',)
 
 
@@ -73,7 +72,8 @@ class CerebellarCorrectorNode(Node):
         self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor,
                                  command_qos)
         self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state_qos)
-        self.create_subscription(Bool, SOFM_BABBLING, self._on_babbling, qos_profile(qos.LATCHED))
+        self.create_subscription(Bool, names.SOFM_BABBLING, self._on_babbling,
+                                 qos_profile(qos.LATCHED))
         for cam in cfg.cameras:
             self.create_subscription(CameraInfo, names.camera_info(cam),
                                      lambda m, c=cam: self._on_camera_info(c, m),

@@ -18,6 +18,9 @@ SOFM_SET_BABBLE = 'sofm_controller/set_babble'         # SetBool: true = babble,
 SOFM_SAVE = 'sofm_controller/save'                     # Trigger: save the map to its `map_file`
 SOFM_LOAD = 'sofm_controller/load'                     # Trigger: load the map from its `map_file`
 CEREBELLAR_ENABLE = 'cerebellar_corrector/enable'      # SetBool: cerebellar stage on / off
+# std_msgs/Bool, latched, optional: true while the sofm_controller babbles (the corrector
+# then passes V_s through); nobody publishes it yet, the enable service does the same.
+SOFM_BABBLING = 'sofm_controller/babbling'
 
 
 def _check_name(kind: str, value: str, allowed: tuple[str, ...] | None = None) -> str:

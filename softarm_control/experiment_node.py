@@ -465,6 +465,7 @@ class ExperimentNode(Node):
         paths = list(results.write(cfg.run_dir).values())
         paths += write_plots(results, Path(cfg.run_dir), cameras, map_file=cfg.map_file or None,
                              map_cameras=self._map_cameras(), babble_hand_px=hand_px,
+                             lattice=cfg.stage != 'practice',   # drawn after babbling
                              warn=log.warning)
         print(results.text_table(), flush=True)
         if results.workspace_extent_px is not None:

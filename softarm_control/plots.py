@@ -142,11 +142,12 @@ def plot_learning_curve(path: Path, results: ExperimentResults) -> Path | None:
 
 def write_plots(results: ExperimentResults, run_dir: Path, cameras: dict[str, CameraModel], *,
                 map_file: str | Path | None = None, map_cameras: Sequence[str] | None = None,
-                babble_hand_px: dict[str, np.ndarray] | None = None,
+                babble_hand_px: dict[str, np.ndarray] | None = None, lattice: bool = True,
                 warn: Callable[[str], None] = print) -> list[Path]:
-    """The experiment's PNGs in `run_dir`: lattice.png (if the map file exists),
-    errors.png, learning_curve.png (if practice ran). cameras: the models of the cameras
-    the map sees, in any order; map_cameras: their order in the map's r (default: sorted)."""
+    """The experiment's PNGs in `run_dir`: lattice.png (if `lattice` and the map file
+    exists), errors.png, learning_curve.png (if practice ran). cameras: the models of the
+    cameras the map sees, in any order; map_cameras: their order in the map's r (default:
+    sorted)."""
     run_dir = Path(run_dir)
     out = [plot_errors(run_dir / 'errors.png', results)]
     curve = plot_learning_curve(run_dir / 'learning_curve.png', results)
@@ -154,6 +155,8 @@ def write_plots(results: ExperimentResults, run_dir: Path, cameras: dict[str, Ca
         warn('no learning curve: the cerebellar stage did not run')
     else:
         out.append(curve)
+    if not lattice:
+        return out
     if map_file is None or not Path(map_file).is_file():
         warn(f'no lattice plot: no map file {map_file}')
         return out

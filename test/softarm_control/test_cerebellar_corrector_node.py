@@ -1,7 +1,8 @@
-"""The cerebellar_corrector node as a real process over DDS: the probe plays arm and cameras.
+"""The cerebellar_corrector node as a real process over DDS.
 
-Pass-through when disabled (V_s unchanged on joint_command), practice when enabled (the
-published commands leave V_s, and the log reports practice iterations).
+With the probe playing arm and cameras: pass-through when disabled (V_s unchanged on
+joint_command), practice when enabled (the published commands leave V_s, and the log reports
+practice iterations). With the simulator: V_s passes through to the arm's posture.
 """
 
 import threading
@@ -16,8 +17,10 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
 from ros_graph import RosGraph
+from softarm_control.movement import ServoPostureCommand
 from softarm_control.paths import arm_config
 from softarm_msgs import convert, names, qos
+from softarm_sim.arms import model_path
 
 pytestmark = pytest.mark.integration
 
@@ -132,3 +135,32 @@ def test_enabled_practises_and_the_service_switches_it_off(ros_graph: RosGraph):
     assert after, ros_graph.logs()
     for c in after:
         np.testing.assert_array_equal(c, V_S)
+
+
+def test_disabled_corrector_drives_the_simulated_arm_to_v_s(ros_graph: RosGraph):
+    """The whole pass-through path with the simulator: motor_command -> corrector ->
+    joint_command -> softarm_sim -> joint_states at V_s's posture."""
+    tree = yaml.safe_load(arm_config('planar').read_text())
+    tree['softarm_sim']['ros__parameters']['publish_cameras'] = False
+    tree['cerebellar_corrector']['ros__parameters']['enabled'] = False
+    path = ros_graph.log_dir / 'planar.yaml'
+    path.write_text(yaml.safe_dump(tree))
+    ros_graph.start('softarm_sim', '--ros-args', '--params-file', str(path), name='sim')
+    ros_graph.start('cerebellar_corrector', '--ros-args', '--params-file', str(path),
+                    name='corrector')
+    probe = ros_graph.probe
+    ros_graph.wait_for_topics([names.JOINT_STATES], timeout=60)
+    probe.wait_for_subscribers(names.MOTOR_COMMAND, timeout=30)
+    probe.wait_for_subscribers(names.JOINT_COMMAND, timeout=30)
+    stop = threading.Event()
+    _publish_v_s(probe, stop)
+    servo = ServoPostureCommand.for_model(model_path('planar'), JOINTS)
+    goal = servo.lo + V_S * (servo.hi - servo.lo)   # the posture V_s commands
+    try:
+        msg = probe.wait_for_message(
+            names.JOINT_STATES, JointState, timeout=30,
+            condition=lambda m: np.allclose(convert.joint_state_from_msg(m, JOINTS)[0], goal,
+                                            atol=0.03))
+    finally:
+        stop.set()
+    assert msg is not None, ros_graph.logs()

@@ -54,3 +54,6 @@ def test_write_plots_with_a_saved_map(tmp_path):
     paths = write_plots(res, tmp_path, {'overhead': cam}, map_file=tmp_path / 'nope.npz',
                         warn=warnings.append)
     assert [p.name for p in paths] == ['errors.png'] and 'no map file' in warnings[-1]
+    paths = write_plots(res, tmp_path / 'practice', {'overhead': cam}, map_file=map_file,
+                        lattice=False, warn=warnings.append)
+    assert [p.name for p in paths] == ['errors.png']

@@ -72,11 +72,15 @@ class CorrectorLoop:
     # --- inputs ---------------------------------------------------------------------------
 
     def on_motor_command(self, v_s: np.ndarray, now_ns: int) -> None:
+        """V_s from the map. The first one after a new target starts that target's task (the
+        map answers every target frame, so it is the answer to the new target)."""
         self.v_s = np.asarray(v_s, dtype=np.float64)
         if self.session is None and self.target is not None:
             self._begin(now_ns)
 
     def on_target(self, r: np.ndarray, now_ns: int) -> None:
+        """A target farther than the task tolerance from the current one is a new task,
+        started by the next V_s."""
         r = np.asarray(r, dtype=np.float64)
         same = self.target is not None and \
             self.cb.delta(self.target, r) <= self.cb.cfg.task_tolerance
@@ -85,8 +89,6 @@ class CorrectorLoop:
         self.target = r
         self.session = None
         self.phase = 'idle'
-        if self.v_s is not None:
-            self._begin(now_ns)
 
     def on_hand(self, r: np.ndarray, now_ns: int) -> None:
         self.hand = (np.asarray(r, dtype=np.float64), now_ns)

@@ -91,9 +91,10 @@ class ExperimentNode(Node):
         self._enabled_at_line = 0
 
         state, command = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
-        self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state)
+        # sim/hand carries the simulator's time (the stamp of every joint_states): it is the
+        # experiment's clock. joint_states (settling) and sim/target (placement) come at the
+        # same high rate and are only subscribed while needed, to spare the CPU the graph runs on.
         self.create_subscription(PointStamped, names.sim_point('hand'), self._on_hand, state)
-        self.create_subscription(PointStamped, names.sim_point('target'), self._on_target, state)
         self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor, command)
         final = names.PRESSURE_COMMAND if self.cfg.arm == 'softarm' else names.JOINT_COMMAND
         self.create_subscription(Float64MultiArray, final, self._on_final_command, command)
@@ -105,6 +106,8 @@ class ExperimentNode(Node):
         self.create_subscription(Log, ROSOUT, self._on_log, qos_profile(qos.DIAGNOSTICS))
         self._cameras: list[str] = []
         self._notes: list[str] = []
+        self._jobs: list[tuple[Callable[[], object], list, threading.Event]] = []
+        self.create_timer(0.01, self._run_jobs)
         self._worker = threading.Thread(target=self._main, name='experiment', daemon=True)
         self._worker.start()
 
@@ -139,6 +142,8 @@ class ExperimentNode(Node):
         xyz, stamp = point_from_msg(msg)
         with self._cv:
             self._hand = (xyz, stamp)
+            self._now_ns = max(self._now_ns, stamp)
+            self._last_state_wall = time.monotonic()
 
     def _on_target(self, msg: PointStamped) -> None:
         xyz, stamp = point_from_msg(msg)
@@ -189,6 +194,39 @@ class ExperimentNode(Node):
                 self._command_ns = self._now_ns
                 self._settled = False
             self._cv.notify_all()
+
+    # --- subscriptions made and destroyed in the executor's thread ---------------------------
+
+    def _in_executor(self, fn: Callable[[], object]) -> object:
+        """Run fn() in the executor's thread (between its waits) and return its result:
+        rclpy does not allow destroying a subscription the executor may be waiting on."""
+        done = threading.Event()
+        box: list[object] = []
+        with self._cv:
+            self._jobs.append((fn, box, done))
+        while not done.wait(0.05):
+            if self._stop.is_set() or not rclpy.ok(context=self.context):
+                raise Stopped()
+        if isinstance(box[0], BaseException):
+            raise box[0]
+        return box[0]
+
+    def _run_jobs(self) -> None:
+        with self._cv:
+            jobs, self._jobs = self._jobs, []
+        for fn, box, done in jobs:
+            try:
+                box.append(fn())
+            except Exception as exc:  # noqa: BLE001 - handed to the waiting worker
+                box.append(exc)
+            done.set()
+
+    def _subscribe(self, msg_type: type, topic: str, callback: Callable) -> object:
+        return self._in_executor(lambda: self.create_subscription(
+            msg_type, topic, callback, qos_profile(qos.STATE)))
+
+    def _unsubscribe(self, sub: object) -> None:
+        self._in_executor(lambda: self.destroy_subscription(sub))
 
     # --- waiting ---------------------------------------------------------------------------
 
@@ -289,6 +327,15 @@ class ExperimentNode(Node):
 
     def _place_target(self, target: np.ndarray) -> int:
         """Move the simulator's target; returns the stamp of the first sim/target there."""
+        with self._cv:
+            self._target = None           # only a sample from this subscription counts
+        sub = self._subscribe(PointStamped, names.sim_point('target'), self._on_target)
+        try:
+            return self._await_target(target)
+        finally:
+            self._unsubscribe(sub)
+
+    def _await_target(self, target: np.ndarray) -> int:
         tol = self.cfg.target_tolerance_m
         sent_wall = -np.inf
         begun = time.monotonic()
@@ -388,8 +435,12 @@ class ExperimentNode(Node):
                                           int(self.cfg.settle_hold_s * 1e9))
             self._settle.arm(self._now_ns)
             self._settled = False
-        settled = self._wait(lambda: self._settled, 'settling',
-                             sim_timeout_s=self.cfg.reach_timeout_s)
+        sub = self._subscribe(JointState, names.JOINT_STATES, self._on_joint_states)
+        try:
+            settled = self._wait(lambda: self._settled, 'settling',
+                                 sim_timeout_s=self.cfg.reach_timeout_s)
+        finally:
+            self._unsubscribe(sub)
         with self._cv:
             self._settle = None
             return ReachOutcome(self._hand[0].copy(), self._target[0].copy(), settled)
@@ -442,14 +493,11 @@ class ExperimentNode(Node):
         log = self.get_logger()
         self._cameras = self._discover_cameras()
         for cam in self._cameras:
-            self.create_subscription(PointStamped, names.pixel_point(cam, 'target'),
-                                     lambda m, c=cam: self._on_target_px(c, m),
-                                     qos_profile(qos.STATE))
-            self.create_subscription(PointStamped, names.pixel_point(cam, 'hand'),
-                                     lambda m, c=cam: self._on_hand_px(c, m),
-                                     qos_profile(qos.STATE))
-        self._wait(lambda: self._hand is not None and self._target is not None,
-                   'waiting for sim/hand and sim/target')
+            self._subscribe(PointStamped, names.pixel_point(cam, 'target'),
+                            lambda m, c=cam: self._on_target_px(c, m))
+            self._subscribe(PointStamped, names.pixel_point(cam, 'hand'),
+                            lambda m, c=cam: self._on_hand_px(c, m))
+        self._wait(lambda: self._hand is not None, 'waiting for sim/hand')
         log.info(f'cameras {self._cameras}; making {cfg.targets} test targets (seed {cfg.seed})')
         scratch = make_arm(cfg.arm, load_arm_config(cfg.arm))
         try:

@@ -29,6 +29,7 @@ Safety rules
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -57,7 +58,8 @@ class BridgeConfig:
     reopen_after_s: float = 2.0                     # SYNCING this long: close and reopen
     reconnect_min_s: float = 0.1
     reconnect_max_s: float = 2.0
-    velocity_filter_s: float = 0.02                 # low-pass time constant of velocities
+    velocity_window_s: float = 0.2                  # velocities: least-squares slope over
+                                                    # this much drive time (noisy encoders)
     diagnostics_period_s: float = 1.0
     warn_throttle_s: float = 1.0                    # rejected-command warnings at most this often
 
@@ -74,8 +76,8 @@ class BridgeConfig:
                     'diagnostics_period_s'):
             if not getattr(self, key) > 0:
                 raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
-        if self.velocity_filter_s < 0 or self.warn_throttle_s < 0:
-            raise ConfigError('velocity_filter_s, warn_throttle_s: must be >= 0')
+        if self.velocity_window_s < 0 or self.warn_throttle_s < 0:
+            raise ConfigError('velocity_window_s, warn_throttle_s: must be >= 0')
         if self.reconnect_max_s < self.reconnect_min_s:
             raise ConfigError('reconnect_max_s must be >= reconnect_min_s')
 
@@ -172,8 +174,9 @@ class ServoBridge:
         self._backoff = cfg.reconnect_min_s
         self._heartbeat_token = 0
         self._wants_reopen = False
-        self._prev: tuple[int, np.ndarray] | None = None
-        self._velocity = np.zeros(cal.n_joints)
+        self._window: deque[tuple[float, np.ndarray]] = deque()  # (drive s, position (J,))
+        self._drive_s = 0.0          # the drive's clock, unwrapped
+        self._prev_us: int | None = None
         self.last_reading: JointReading | None = None
 
     # --- output and events -------------------------------------------------------------------
@@ -209,7 +212,8 @@ class ServoBridge:
         self.counters.connects += 1
         self.parser.reset()
         self._out.clear()
-        self._prev = None
+        self._prev_us = None
+        self._window.clear()
         self._set_state(LinkState.SYNCING, now)
         self._event('info', f'port open ({self.cfg.port}); waiting for encoders')
         self._vent(now)
@@ -370,23 +374,37 @@ class ServoBridge:
             return None
         self.counters.encoder_frames += 1
         position = self.cal.counts_to_rad(msg.counts)
-        if self._prev is not None:
-            dt = ((msg.time_us - self._prev[0]) & 0xFFFFFFFF) * 1e-6
-            if 0 < dt <= 2.0:   # else a gap (reconnect, reset): restart the estimate
-                raw = (position - self._prev[1]) / dt
-                alpha = dt / (self.cfg.velocity_filter_s + dt)
-                self._velocity = self._velocity + alpha * (raw - self._velocity)
-            else:
-                self._velocity = np.zeros_like(position)
-        self._prev = (msg.time_us, position)
+        velocity = self._estimate_velocity(msg.time_us, position)
         self._last_encoder = now
         self._backoff = self.cfg.reconnect_min_s
         if self.state is LinkState.SYNCING:
             self._set_state(LinkState.ACTIVE, now)
             self._wants_reopen = False
             self._event('info', 'encoders read: link active')
-        self.last_reading = JointReading(position, self._velocity.copy(), msg.time_us, now)
+        self.last_reading = JointReading(position, velocity, msg.time_us, now)
         return self.last_reading
+
+    def _estimate_velocity(self, time_us: int, position: np.ndarray) -> np.ndarray:
+        """(J,) rad/s: least-squares slope of the positions within velocity_window_s.
+
+        Finite differences of 12-bit, noisy encoders at 100 Hz are ~0.1 rad/s of noise, too
+        much to tell a settled arm (0.02 rad/s); a 0.2 s slope brings it to a few mrad/s.
+        """
+        dt = 0.0 if self._prev_us is None else ((time_us - self._prev_us) & 0xFFFFFFFF) * 1e-6
+        self._prev_us = time_us
+        if not 0 < dt <= 2.0:          # first frame, or a gap (reconnect, arm reset): restart
+            self._window.clear()
+        self._drive_s += dt
+        self._window.append((self._drive_s, position))
+        while len(self._window) > 2 and \
+                self._drive_s - self._window[1][0] >= self.cfg.velocity_window_s:
+            self._window.popleft()
+        if len(self._window) < 2:
+            return np.zeros_like(position)
+        t = np.array([w[0] for w in self._window])
+        x = np.array([w[1] for w in self._window])
+        tc = t - t.mean()
+        return tc @ (x - x.mean(axis=0)) / (tc @ tc)
 
     def _on_status(self, msg: dp.Status) -> None:
         serious = msg.faults & ~dp.FAULT_VENTED

@@ -159,7 +159,7 @@ def test_shutdown_vents_to_the_safe_pressure():
 
 
 def test_readings_velocity_and_bad_frames():
-    b = active_bridge(velocity_filter_s=0.0)
+    b = active_bridge()
     rad = np.linspace(-0.5, 0.5, J)
     (r,) = b.receive(encoders(10_000, rad), 0.01)
     np.testing.assert_allclose(r.position, rad, atol=2 * math.pi / 4096)
@@ -205,3 +205,20 @@ def test_safe_vent_must_mean_one_pressure_on_every_joint():
     with pytest.raises(ConfigError, match='different drive level per joint'):
         ServoBridge(BridgeConfig(safe_vent_kpa=10.0), cal)
     ServoBridge(BridgeConfig(safe_vent_kpa=0.0), cal)
+
+
+def test_velocity_of_noisy_12_bit_encoders_can_tell_a_settled_arm():
+    """1 mrad noise + 2 pi / 4096 quantization at 100 Hz: finite differences would be
+    ~0.1 rad/s of noise; the windowed slope must stay below the 0.02 rad/s settle threshold
+    and still follow a real motion."""
+    rng = np.random.default_rng(0)
+    b = active_bridge()
+    speeds = []
+    for k in range(1, 201):               # 1 s still, then 1 s at 0.5 rad/s on every joint
+        t = k * 0.01
+        true = np.full(J, 0.3 + (0.5 * (t - 1.0) if t > 1.0 else 0.0))
+        (r,) = b.receive(encoders(int(t * 1e6), true + rng.normal(0, 1e-3, J)), t)
+        speeds.append(r.velocity)
+    speeds = np.array(speeds)
+    assert np.abs(speeds[25:100]).max() < 0.02
+    np.testing.assert_allclose(speeds[130:], 0.5, atol=0.03)

@@ -71,7 +71,11 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGUSR2, lambda *_: emulator.stall(args.stall_for))
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
-    emulator.open()
+    try:
+        emulator.open()
+    except OSError as exc:
+        print(f'emulate-drive: error: cannot create the link {args.link}: {exc}', file=sys.stderr)
+        return 2
     print(f'emulate-drive: {args.arm} drive on {emulator.slave_name}, link {args.link}, '
           f'{cfg.report_hz:g} Hz (pid {os.getpid()})', file=sys.stderr, flush=True)
     next_stats = 0.0

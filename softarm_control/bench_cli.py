@@ -169,8 +169,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar='RESULTS_JSON',
                         help='measure nothing: write report.md, plots (and latest.md) again '
                              'from a results.json, next to it unless --out is given; more '
-                             'files add the accuracy sections the first one lacks (runs of '
-                             'other sections with the same sizes, e.g. in parallel)')
+                             'files add (or replace) the sections they completed: runs of '
+                             'other sections with the same sizes, e.g. in parallel')
 
 
 # --- accuracy and learning curves ------------------------------------------------------------
@@ -363,20 +363,27 @@ def write_all(results: dict[str, Any], out_dir: Path, latest: Path | None, log: 
 
 
 def merge_results(base: dict[str, Any], other: dict[str, Any]) -> None:
-    """Add to `base` the accuracy sections of `other` that `base` did not measure."""
+    """Put into `base` every section `other` completed (a later run of a section wins)."""
     if other.get('mode') != base.get('mode') or other.get('seed') != base.get('seed'):
         raise ConfigError(f"cannot merge a {other.get('mode')} run (seed {other.get('seed')}) "
                           f"into a {base.get('mode')} run (seed {base.get('seed')})")
     added = []
-    for key, entry in other.get('accuracy', {}).items():
-        label = f'accuracy {key}'
-        if key in base['accuracy'] or label not in other.get('sections_done', []):
-            continue
-        base['accuracy'][key] = entry
-        base['learning_curves'][key] = other['learning_curves'][key]
+    for label in other.get('sections_done', []):
+        if label == 'compute':
+            base['compute'].update({k: v for k, v in other['compute'].items() if k != 'latency'})
+            base['scaling'] = other['scaling']
+        elif label == 'latency':
+            base['compute']['latency'] = other['compute']['latency']
+        else:
+            key = label.split(' ', 1)[1]
+            base['accuracy'][key] = other['accuracy'][key]
+            base['learning_curves'][key] = other['learning_curves'][key]
         base['wall_s'][label] = other['wall_s'][label]
         base['cpu_s'][label] = other['cpu_s'][label]
-        base['sections_done'].append(label)
+        if label not in base['sections_done']:
+            base['sections_done'].append(label)
+        if label not in base['sections_planned']:
+            base['sections_planned'].append(label)
         added.append(label)
     base.setdefault('merged_runs', []).append(
         {'command': other.get('command'), 'sections': added,

@@ -8,6 +8,8 @@
   the cost does not depend on the values).
 - Detector ms per frame on frames the simulator rendered (and the render itself, from
   `bench_sim.camera_rtf`), and the cost of one rendered observation against cameras.
+- Costs are CPU time of this process (robust on a shared machine), wall time beside them
+  where it matters.
 - `loglog_exponent`: the slope of log(cost) against log(size) by least squares.
 """
 
@@ -33,6 +35,23 @@ def loglog_exponent(sizes, costs) -> float:
     return float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
 
 
+def cpu_and_wall(seconds) -> tuple[float, float]:
+    """(cpu s, wall s) from bench_sofm's timings ((cpu, wall) pair; a float is wall only)."""
+    t = np.atleast_1d(np.asarray(seconds, dtype=np.float64))
+    return float(t[0]), float(t[-1])
+
+
+class Clocks:
+    """CPU (this process) and wall time since construction: on a shared machine the CPU time
+    is the robust figure, the wall time what a user waits."""
+
+    def __init__(self) -> None:
+        self.cpu0, self.wall0 = time.process_time(), time.perf_counter()
+
+    def elapsed(self) -> tuple[float, float]:
+        return time.process_time() - self.cpu0, time.perf_counter() - self.wall0
+
+
 def square_lattice(neurons: int) -> list[int]:
     side = int(round(np.sqrt(neurons)))
     return [side, side]
@@ -50,7 +69,8 @@ def best_time(fn: Callable[[], float], repeats: int) -> float:
 
 def training_throughput(neurons: list[int], steps: int, repeats: int, seed: int,
                         progress: bool) -> list[dict[str, Any]]:
-    """Updates per second of our map and of MiniSom per lattice size, same data, alternated."""
+    """Updates per CPU second of our map and of MiniSom per lattice size, same data,
+    alternated (best of `repeats`); the wall-clock ratio as well."""
     r, theta, u = bench_sofm.babbling_data(steps, seed)
     rows = []
     bar = Progress(len(neurons), 'throughput ours vs minisom', enabled=progress)
@@ -58,21 +78,22 @@ def training_throughput(neurons: list[int], steps: int, repeats: int, seed: int,
         lattice = square_lattice(n)
         cfg = _map_config(lattice, steps, seed)
         data = np.concatenate([r, cfg.theta_weight * theta], axis=1)
-        ours, theirs = [], []
+        ours, theirs = [], []                       # (cpu s, wall s) per repeat
         for _ in range(max(1, repeats)):
             t, smap = bench_sofm.time_ours(cfg, r, theta, u)
-            ours.append(t)
+            ours.append(cpu_and_wall(t))
             t, som = bench_sofm.time_minisom(cfg, data)
-            theirs.append(t)
+            theirs.append(cpu_and_wall(t))
+        (o_cpu, o_wall), (m_cpu, m_wall) = np.min(ours, axis=0), np.min(theirs, axis=0)
         qe_ours = bench_sofm.quantization_error(smap.weights, data)
         qe_theirs = bench_sofm.quantization_error(som.get_weights().reshape(-1, data.shape[1]),
                                                   data)
         rows.append({'neurons': int(np.prod(lattice)), 'lattice': lattice, 'updates': len(r),
-                     'ours_updates_per_s': len(r) / min(ours),
-                     'minisom_updates_per_s': len(r) / min(theirs),
-                     'speedup': min(theirs) / min(ours),
-                     'ours_us_per_update': 1e6 * min(ours) / len(r),
-                     'minisom_us_per_update': 1e6 * min(theirs) / len(r),
+                     'ours_updates_per_s': len(r) / o_cpu,
+                     'minisom_updates_per_s': len(r) / m_cpu,
+                     'speedup': m_cpu / o_cpu, 'speedup_wall': m_wall / o_wall,
+                     'ours_us_per_update': 1e6 * o_cpu / len(r),
+                     'minisom_us_per_update': 1e6 * m_cpu / len(r),
                      'qe_ours': qe_ours, 'qe_minisom': qe_theirs})
         bar.update(k + 1, f'{n} neurons')
     bar.close()
@@ -81,7 +102,8 @@ def training_throughput(neurons: list[int], steps: int, repeats: int, seed: int,
 
 def winner_search(neurons: list[int], queries: int, repeats: int, seed: int,
                   progress: bool) -> list[dict[str, Any]]:
-    """Microseconds per winner query (full input, and the reach path on r), ours vs MiniSom."""
+    """CPU microseconds per winner query (full input, and the reach path on r), ours vs
+    MiniSom, best of `repeats` passes over the same queries."""
     from minisom import MiniSom
     rng = np.random.default_rng(seed)
     rows = []
@@ -94,22 +116,22 @@ def winner_search(neurons: list[int], queries: int, repeats: int, seed: int,
         som._weights = smap.weights.reshape(lattice[0], lattice[1], 5).copy()
 
         def ours() -> float:
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             for x in xs:
                 smap.winner(x)
-            return time.perf_counter() - t0
+            return time.process_time() - t0
 
         def reach() -> float:
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             for x in xs:
                 smap.visual_winner(x[:2])
-            return time.perf_counter() - t0
+            return time.process_time() - t0
 
         def theirs() -> float:
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             for x in xs:
                 som.winner(x)
-            return time.perf_counter() - t0
+            return time.process_time() - t0
 
         t_o, t_r, t_m = [], [], []
         for _ in range(max(1, repeats)):
@@ -127,8 +149,8 @@ def winner_search(neurons: list[int], queries: int, repeats: int, seed: int,
 
 def input_dimension(dims: list[int], neurons: int, steps: int, repeats: int, seed: int,
                     progress: bool) -> list[dict[str, Any]]:
-    """Training us/update and winner us/query against the input dimension n_u (half visual,
-    half joints), ours and MiniSom side by side, at a fixed lattice."""
+    """Training CPU us/update and winner us/query against the input dimension n_u (half
+    visual, half joints), ours and MiniSom side by side, at a fixed lattice."""
     from minisom import MiniSom
     rng = np.random.default_rng(seed)
     lattice = square_lattice(neurons)
@@ -144,25 +166,25 @@ def input_dimension(dims: list[int], neurons: int, steps: int, repeats: int, see
 
         def ours() -> float:
             smap = SensoryMotorMap(cfg, MapDims('synthetic', nr, nj, 3))
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             for i in range(steps):
                 smap.train_step(r[i], theta[i], u[i])
-            return time.perf_counter() - t0
+            return time.process_time() - t0
 
         t_ours, t_theirs = [], []
         for _ in range(max(1, repeats)):
             t_ours.append(ours())
-            t_theirs.append(bench_sofm.time_minisom(cfg, data)[0])
+            t_theirs.append(cpu_and_wall(bench_sofm.time_minisom(cfg, data)[0])[0])
         smap = SensoryMotorMap(cfg, MapDims('synthetic', nr, nj, 3))
         som = MiniSom(lattice[0], lattice[1], nr + nj, random_seed=seed)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for x in data:
             smap.winner(x)
-        t_win = time.perf_counter() - t0
-        t0 = time.perf_counter()
+        t_win = time.process_time() - t0
+        t0 = time.process_time()
         for x in data:
             som.winner(x)
-        t_win_m = time.perf_counter() - t0
+        t_win_m = time.process_time() - t0
         rows.append({'input_dim': nr + nj, 'neurons': int(np.prod(lattice)),
                      'ours_us_per_update': 1e6 * min(t_ours) / steps,
                      'minisom_us_per_update': 1e6 * min(t_theirs) / steps,
@@ -226,8 +248,8 @@ def detector_costs(arms: list[str], frames: int, render_seconds: float, progress
 
 def observation_vs_cameras(arm_name: str, counts: list[int], observations: int,
                            progress: bool) -> list[dict[str, Any]]:
-    """ms per rendered observation (render + detect every camera) against the number of
-    camera frames per observation (the arm's cameras cycled to reach the count)."""
+    """CPU ms per rendered observation (render + detect every camera) against the number of
+    camera frames per observation (the arm's cameras cycled to reach the count); wall too."""
     from softarm_control.rendered_observer import RenderedObserver
     from softarm_sim.arms import make_arm
     arm = make_arm(arm_name)
@@ -239,15 +261,19 @@ def observation_vs_cameras(arm_name: str, counts: list[int], observations: int,
         view = CameraSubset(arm, names)
         observer = RenderedObserver()
         observer.observe(view, 'hand')                 # renderer creation, not timed
-        total = 0.0
+        cpu = wall = 0.0
         for _ in range(observations):
             arm.apply_motor(rng.uniform(0, 1, arm.n_motors))
             arm.step(20)                               # a new scene: the cache must miss
-            t0 = time.perf_counter()
+            clocks = Clocks()
             observer.observe(view, 'hand')
-            total += time.perf_counter() - t0
+            c, w = clocks.elapsed()
+            cpu, wall = cpu + c, wall + w
+        # rendering runs on the GPU driver (Mesa llvmpipe: CPU threads of this process), so
+        # the CPU figure can exceed the wall one
         rows.append({'arm': arm_name, 'camera_frames': n,
-                     'ms_per_observation': 1e3 * total / observations})
+                     'ms_per_observation': 1e3 * cpu / observations,
+                     'wall_ms_per_observation': 1e3 * wall / observations})
         bar.update(k + 1, f'{n} frames')
     bar.close()
     arm.close()

@@ -189,15 +189,20 @@ def compute_tables(results: dict[str, Any]) -> str:
     parts = []
     if c.get('throughput'):
         parts.append('### Map training throughput, ours vs MiniSom (same data, same run)\n\n' +
-                     md_table(['neurons', 'ours updates/s', 'minisom updates/s',
-                               'ratio (ours faster by)', 'QE ours', 'QE minisom'],
+                     md_table(['neurons', 'ours updates/CPU s', 'minisom updates/CPU s',
+                               'ratio (CPU)', 'ratio (wall)', 'QE ours', 'QE minisom'],
                               [[r['neurons'], r['ours_updates_per_s'],
                                 r['minisom_updates_per_s'], f"{r['speedup']:.2f}x",
-                                r['qe_ours'], r['qe_minisom']] for r in c['throughput']]))
+                                _fmt(r.get('speedup_wall'), '.2f') + 'x',
+                                r['qe_ours'], r['qe_minisom']] for r in c['throughput']]) +
+                     '\n\nRatio > 1: ours is faster. Same babbling data (planar), lattice, '
+                     'update order, Gaussian neighbourhood and exponential schedules '
+                     '(`bench_sofm`); ours also learns V (eq. 4) in every update. QE: '
+                     'quantization error of the trained weights (they learned alike).')
     if c.get('winner'):
         parts.append('### Winner search per query\n\n' +
-                     md_table(['neurons', 'ours µs (U)', 'ours µs (reach, r only)',
-                               'minisom µs', 'ratio'],
+                     md_table(['neurons', 'ours CPU µs (U)', 'ours CPU µs (reach, r only)',
+                               'minisom CPU µs', 'ratio'],
                               [[r['neurons'], r['ours_us'], r['ours_reach_us'], r['minisom_us'],
                                 f"{r['minisom_us'] / r['ours_us']:.2f}x"] for r in c['winner']]))
     if c.get('input_dim'):
@@ -223,9 +228,9 @@ def compute_tables(results: dict[str, Any]) -> str:
                      'variant and the detector node over DDS.')
     if c.get('cameras'):
         parts.append('### Rendered observation (render + detect) against camera frames\n\n' +
-                     md_table(['arm', 'camera frames', 'ms per observation'],
-                              [[r['arm'], r['camera_frames'], r['ms_per_observation']]
-                               for r in c['cameras']]))
+                     md_table(['arm', 'camera frames', 'CPU ms per observation', 'wall ms'],
+                              [[r['arm'], r['camera_frames'], r['ms_per_observation'],
+                                r.get('wall_ms_per_observation')] for r in c['cameras']]))
     lat = c.get('latency')
     if lat:
         if lat.get('available'):
@@ -273,7 +278,7 @@ def wall_table(results: dict[str, Any]) -> str:
     if m.get('load_average_at_end'):
         load += f", {m['load_average_at_end'][0]:.1f} at end"
     merged = ''.join(
-        f"\n\nMerged from a concurrent run (`{r['command']}`, {r['wall_total_s']:.0f} s wall, "
+        f"\n\nMerged from another run (`{r['command']}`, {r['wall_total_s']:.0f} s wall, "
         f"{r['cpu_total_s']:.0f} s CPU): {', '.join(r['sections']) or 'nothing'}."
         for r in results.get('merged_runs', []))
     return (md_table(['section', 'wall s', 'CPU s (this process)'], rows) + merged +
@@ -384,8 +389,8 @@ def plot_throughput(results: dict[str, Any], path: Path) -> None:
     axes[1].plot([r['neurons'] for r in w], [r['ours_reach_us'] for r in w], '^-',
                  label='ours, reach (r only)')
     axes[1].plot([r['neurons'] for r in w], [r['minisom_us'] for r in w], 's-', label='MiniSom')
-    _loglog(axes[0], 'neurons', 'training updates / s')
-    _loglog(axes[1], 'neurons', 'µs per winner query')
+    _loglog(axes[0], 'neurons', 'training updates per CPU second')
+    _loglog(axes[1], 'neurons', 'CPU µs per winner query')
     _save(plt, fig, path)
 
 
@@ -407,7 +412,7 @@ def plot_scaling(results: dict[str, Any], path: Path) -> None:
     w = c.get('winner') or []
     axes[0].plot([r['neurons'] for r in w], [r['ours_us'] for r in w], '^--',
                  label=lbl('ours winner', 'ours winner µs', 'neurons'))
-    _loglog(axes[0], 'neurons', 'µs')
+    _loglog(axes[0], 'neurons', 'CPU µs')
     d = c.get('input_dim') or []
     axes[1].plot([r['input_dim'] for r in d], [r['ours_us_per_update'] for r in d], 'o-',
                  label=lbl('ours train', 'ours training µs/update', 'input dimension'))
@@ -415,11 +420,11 @@ def plot_scaling(results: dict[str, Any], path: Path) -> None:
                  label=lbl('MiniSom train', 'minisom training µs/update', 'input dimension'))
     axes[1].plot([r['input_dim'] for r in d], [r['ours_winner_us'] for r in d], '^--',
                  label=lbl('ours winner', 'ours winner µs', 'input dimension'))
-    _loglog(axes[1], 'input dimension n_u', 'µs')
+    _loglog(axes[1], 'input dimension n_u', 'CPU µs')
     cams = c.get('cameras') or []
     axes[2].plot([r['camera_frames'] for r in cams], [r['ms_per_observation'] for r in cams],
                  'o-', label=lbl('render + detect', 'rendered observation ms', 'camera frames'))
-    _loglog(axes[2], 'camera frames per observation', 'ms per observation')
+    _loglog(axes[2], 'camera frames per observation', 'CPU ms per observation')
     _save(plt, fig, path)
 
 

@@ -2,11 +2,11 @@
 
 Like `ros2 bag record`: topics are subscribed once a publisher shows up on the graph (the
 type and QoS come from the publishers; reliable / transient local only if every publisher
-offers it), messages are stored as the CDR bytes received (`raw=True`) with the receive
-time of the node's clock (sim time with `--ros-args -p use_sim_time:=true`). With no TOPIC,
+offers it), messages are stored as the CDR bytes received (`raw=True`) with the
+middleware's receive time (or the sim clock with `--ros-args -p use_sim_time:=true`). With no TOPIC,
 the contract's topics are recorded (`softarm_control.bag_topics`). The bag is written in
-segments of `--segment` seconds (`bag_io.SegmentedBagWriter`): a crash loses at most the
-open segment. DIR must not exist.
+segments of `--segment` seconds (`bag_io.SegmentedBagWriter`, default 0.5 s): a crash loses
+the open segment and what was still queued. DIR must not exist.
 """
 
 from __future__ import annotations
@@ -114,8 +114,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument('-s', '--storage', choices=sorted(STORAGES), default='sqlite3')
     parser.add_argument('--cameras', nargs='+', metavar='CAM',
                         help='with the default topics: only these cameras (default: any)')
-    parser.add_argument('--segment', type=float, default=1.0, metavar='S',
-                        help='close a segment file every S seconds: a crash loses at most S')
+    # Half a second: a crash loses the open segment plus whatever a busy recorder has not
+    # taken from the middleware yet; the other half second is the margin for that.
+    parser.add_argument('--segment', type=float, default=0.5, metavar='S',
+                        help='close a segment file every S seconds: a crash loses the open '
+                             'segment (at most S) and what was still queued')
     return parser.parse_args(argv)
 
 

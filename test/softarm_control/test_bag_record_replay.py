@@ -234,7 +234,7 @@ def test_sigkilled_recorder_loses_at_most_the_last_second(ros_graph: RosGraph, t
         assert sum(1 for _ in anyreader.messages()) >= len(stamps)
     assert positions == [float(i) for i in range(len(positions))], 'no gap before the crash'
     lost_s = (killed_at - stamps[-1]) / 1e9
-    assert lost_s <= 1.0 + 0.1, f'lost the last {lost_s:.2f} s'
+    assert lost_s <= 1.0, f'lost the last {lost_s:.2f} s'
 
 
 def test_refuses_to_overwrite(ros_graph: RosGraph, tmp_path: Path):

@@ -47,6 +47,7 @@ TALKER = textwrap.dedent('''
     from softarm_msgs import convert, names, qos
 
     n_joint, forever, n_subs = int(sys.argv[1]), sys.argv[2] == 'forever', int(sys.argv[3])
+    wanted = sys.argv[4:]   # the topics the recorder was given (none: all of them)
     from softarm_sim.sim_node import use_large_frame_transport
     use_large_frame_transport()   # full-size frames, as the simulator publishes them
     rclpy.init()
@@ -59,7 +60,9 @@ TALKER = textwrap.dedent('''
     # Start once the recorder (and the live probe) listen to everything: the recorder
     # subscribes when it sees publishers.
     deadline = time.monotonic() + 20
-    while min(p.get_subscription_count() for p in (js, mc, im, po)) < n_subs:
+    listened = [p for p in (js, mc, im, po) if p.topic_name.lstrip('/') in wanted] if wanted \
+        else [js, mc, im, po]
+    while min(p.get_subscription_count() for p in listened) < n_subs:
         if time.monotonic() > deadline:
             sys.exit('no recorder subscribed')
         time.sleep(0.02)
@@ -104,11 +107,11 @@ TOPICS = [names.JOINT_STATES, names.MOTOR_COMMAND, names.image_raw(CAM), names.c
 
 
 def _record(graph: RosGraph, bag: Path, storage: str, n_joint: int, forever: bool = False,
-            n_subs: int = 1) -> None:
-    graph.start('bag_record', '-o', str(bag), '-s', storage, name='record')
+            n_subs: int = 1, topics: tuple[str, ...] = ()) -> None:
+    graph.start('bag_record', '-o', str(bag), '-s', storage, *topics, name='record')
     time.sleep(0.5)
     graph.start(sys.executable, '-c', TALKER, str(n_joint), 'forever' if forever else 'n',
-                str(n_subs), name='talker')
+                str(n_subs), *topics, name='talker')
     _wait_log(graph, 'talker', 'start')
 
 
@@ -235,6 +238,16 @@ def test_sigkilled_recorder_loses_at_most_the_last_second(ros_graph: RosGraph, t
     assert positions == [float(i) for i in range(len(positions))], 'no gap before the crash'
     lost_s = (killed_at - stamps[-1]) / 1e9
     assert lost_s <= 1.0, f'lost the last {lost_s:.2f} s'
+
+
+def test_records_only_the_topics_given(ros_graph: RosGraph, tmp_path: Path):
+    bag = tmp_path / 'some'
+    _record(ros_graph, bag, 'sqlite3', 30, topics=(names.JOINT_STATES, '/' + names.MOTOR_COMMAND))
+    _wait_log(ros_graph, 'talker', 'done')
+    assert ros_graph.stop('record') == 0
+    with BagReader(bag) as reader:
+        assert {t: i.count for t, i in reader.topics.items()} == {
+            names.JOINT_STATES: 30, names.MOTOR_COMMAND: 3}
 
 
 def test_refuses_to_overwrite(ros_graph: RosGraph, tmp_path: Path):

@@ -8,14 +8,18 @@ traceback, for a bad parameter.
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from typing import TypeVar
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
+                             SingleThreadedExecutor)
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from softarm_control.config import ConfigError, field_keys, from_params
@@ -44,8 +48,8 @@ def declare_config(node: Node, cls: type[T], prefix: str = '') -> T:
         if param.value is not None:
             values[key] = param.value
     # Overrides the node was given that no field matches are typos: report them too.
-    overrides = node.get_node_parameters_interface().get_parameter_overrides()
-    for key, param in overrides.items():
+    # rclpy keeps them in a private dict; it has no public accessor (rclcpp has one).
+    for key, param in node._parameter_overrides.items():
         if key.startswith(prefix) and key not in values and key != 'use_sim_time':
             values[key] = param.value
     return from_params(cls, values, prefix=prefix, where=f'node {node.get_name()!r}')
@@ -53,29 +57,53 @@ def declare_config(node: Node, cls: type[T], prefix: str = '') -> T:
 
 def run(make_node: Callable[[], Node], args: list[str] | None = None,
         threads: int = 1) -> int:
-    """Init rclpy, spin the node made by `make_node`, shut down cleanly. Returns an exit code."""
-    rclpy.init(args=args if args is not None else sys.argv)
+    """Init rclpy, spin the node made by `make_node`, shut down cleanly. Returns an exit code.
+
+    Ctrl-C and SIGTERM are handled here, not by rclpy: rclpy's handler shuts the context down
+    from its signal thread while a node's own threads (physics, rendering, serial I/O) may be
+    inside `publish`, which deadlocked. Here a signal only asks the spin loop to stop; then
+    the node's `close()` stops its threads, and only then is the context shut down.
+    A signal that comes while the node is still being built interrupts the build.
+    """
+    rclpy.init(args=args if args is not None else sys.argv,
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
     node = None
+    executor = None
+    built = False
+
+    def on_signal(_signum: int, _frame: object) -> None:
+        stop.set()
+        if not built:
+            raise KeyboardInterrupt
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     code = 0
     try:
         node = make_node()
-        if threads > 1:
-            executor = MultiThreadedExecutor(num_threads=threads)
-            executor.add_node(node)
-            executor.spin()
-        else:
-            rclpy.spin(node)
+        built = True
+        executor = (MultiThreadedExecutor(num_threads=threads) if threads > 1
+                    else SingleThreadedExecutor())
+        executor.add_node(node)
+        # Short waits so that the stop flag is seen within 0.1 s of a signal.
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (ConfigError, MessageError, FileNotFoundError) as exc:
-        name = node.get_name() if node is not None else make_node.__name__
+        name = node.get_name() if node is not None else getattr(make_node, '__name__', 'node')
         print(f'[{name}] error: {exc}', file=sys.stderr, flush=True)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        built = True  # from here on a second Ctrl-C must not interrupt the clean-up
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
         if node is not None:
             close = getattr(node, 'close', None)
             if close is not None:
                 close()
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code

@@ -14,7 +14,6 @@ and never reach the physics.
 from __future__ import annotations
 
 import os
-import signal
 import sys
 import threading
 import time
@@ -24,7 +23,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.node import Node
-from rclpy.signals import uninstall_signal_handlers
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Float64MultiArray
@@ -114,7 +112,6 @@ class SimNode(Node):
                                 on_state=self._publish_state, on_frames=self._publish_frames)
         self._cameras = self.runner.camera_models()
         self._publish_poses()
-        self._take_signals()
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics)
         self.runner.start()
         self.get_logger().info(
@@ -122,30 +119,6 @@ class SimNode(Node):
             f'cameras {list(self.arm.camera_names)}, '
             f'speed_factor {cfg.speed_factor}, joint_states every {self.runner.steps_per_state} '
             f'steps, cameras {"at %g Hz" % cfg.camera_rate_hz if cfg.publish_cameras else "off"}')
-
-    def _take_signals(self) -> None:
-        """Ctrl-C / SIGTERM: stop physics and rendering first, then leave spin as Ctrl-C does.
-
-        rclpy's own handler shuts the context down from its signal thread while the physics
-        thread may be inside `publish`; that deadlocked (about half of the Ctrl-Cs at
-        speed_factor 0). A Python handler runs in the main thread between callbacks (the
-        diagnostics timer wakes the executor at least every `diagnostics_period_s`).
-        """
-        def on_signal(signum: int, _frame) -> None:
-            self.runner.stop()
-            raise KeyboardInterrupt
-
-        uninstall_signal_handlers()
-        signal.signal(signal.SIGINT, on_signal)
-        signal.signal(signal.SIGTERM, on_signal)
-
-    # Workaround until base_node.declare_config stops calling the rclcpp-only
-    # `get_node_parameters_interface()`: rclpy keeps the overrides in `_parameter_overrides`.
-    def get_node_parameters_interface(self) -> SimNode:
-        return self
-
-    def get_parameter_overrides(self) -> dict:
-        return dict(self._parameter_overrides)
 
     # --- commands ----------------------------------------------------------------------
 

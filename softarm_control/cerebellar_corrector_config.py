@@ -34,7 +34,10 @@ class CerebellarCorrectorConfig:
     max_iterations: int = 100        # practice movements per task before giving up
     wrist_joint: str = ''            # '' = the first joint named wrist*
     memory_file: str = ''            # map file (.npz) holding the task memory; '' = none
-    workspace_extent_px: float = 0.0  # delta-hat's reference; 0 = from the memory file / map
+    workspace_extent_px: float = 0.0  # delta-hat's reference in the images (px); 0 = from
+    #                                   the memory file
+    workspace_extent_m: float = 0.0   # stereo: > 0 measures delta between triangulated
+    #                                   points (m) against this extent instead
     stiffness_kpa: float = 300.0     # softarm: total pressure per joint (pressure_command)
     max_kpa: float = 400.0           # softarm: valve limit
     control_rate_hz: float = 100.0   # points q per second while a movement runs
@@ -44,8 +47,9 @@ class CerebellarCorrectorConfig:
             raise ConfigError('cameras: at least one camera is needed')
         if self.max_iterations < 1:
             raise ConfigError(f'max_iterations: {self.max_iterations} must be >= 1')
-        if self.workspace_extent_px < 0:
-            raise ConfigError(f'workspace_extent_px: {self.workspace_extent_px} must be >= 0')
+        for key in ('workspace_extent_px', 'workspace_extent_m'):
+            if getattr(self, key) < 0:
+                raise ConfigError(f'{key}: {getattr(self, key)} must be >= 0')
         if not 0 < self.stiffness_kpa <= 2 * self.max_kpa:
             raise ConfigError(f'stiffness_kpa: {self.stiffness_kpa} must be in (0, 2 * max_kpa]')
         if self.control_rate_hz <= 0:

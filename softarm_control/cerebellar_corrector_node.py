@@ -5,10 +5,11 @@
 Inputs
 - `motor_command`: V_s from the sofm_controller.
 - `camera/<cam>/{target,hand,wrist}_px` for every configured camera (the map's space:
-  pixels normalized by each camera's `camera_info` size; delta and the task key live there),
-  `camera/<cam>/camera_info` and the latched `camera/<cam>/pose` (calibration: gamma is
-  measured in the image for one camera, from triangulated points for two, see
-  `softarm_control.wrist_geometry`).
+  pixels normalized by each camera's `camera_info` size), `camera/<cam>/camera_info` and the
+  latched `camera/<cam>/pose` (calibration). delta and the task key are measured in the
+  images (pixels, RMS over cameras, against `workspace_extent_px`), or with two or more
+  cameras and `workspace_extent_m` > 0 between the triangulated points (world, m), as the
+  in-process experiment does for stereo; gamma as in `softarm_control.wrist_geometry`.
 - `joint_states`: encoders (the wrist axis through the kinematic model) and speeds (rest).
 - `sofm_controller/babbling` (std_msgs/Bool, latched, optional): while true, pass-through.
 
@@ -124,15 +125,22 @@ class CerebellarCorrectorNode(Node):
         if self._v_s is None or any(c not in self._sizes for c in cfg.cameras):
             return None
         scale = np.array([s for c in cfg.cameras for s in self._sizes[c]], dtype=np.float64)
+        geometry = self._geometry()
+        world = len(cfg.cameras) >= 2 and cfg.workspace_extent_m > 0
+        if world and geometry is None:
+            return None     # delta is measured between triangulated points: wait for them
+        metric = geometry.world_point if world else None
+        extent = cfg.workspace_extent_m if world else cfg.workspace_extent_px
         if self._cb is None:
-            if cfg.workspace_extent_px <= 0:
+            if extent <= 0:
                 self.get_logger().error('no workspace extent (workspace_extent_px = 0 and no '
                                         'task memory in memory_file): passing V_s through',
                                         throttle_duration_sec=10.0)
                 return None
-            self._cb = Cerebellum(cfg.cerebellum, self._v_s.size, cfg.workspace_extent_px,
-                                  n_views=len(cfg.cameras), scale=scale)
-        geometry = self._geometry()
+            self._cb = Cerebellum(cfg.cerebellum, self._v_s.size, extent,
+                                  n_views=len(cfg.cameras), scale=scale, metric=metric)
+        else:
+            self._cb.scale, self._cb.metric = scale, metric
         hold = None
         if self._joint_names is not None and not self._pressure:
             from softarm_sim.arms import model_path

@@ -88,7 +88,7 @@ def _summary(run: VariantRun, max_iterations: int, final_delta_hat: float) -> di
         a = a[np.isfinite(a)] if a.dtype.kind == 'f' else a
         return float(fn(a)) if a.size else float('nan')
 
-    return {
+    out = {
         'variant': run.variant, 'adaptive_kappa': run.adaptive_kappa,
         'success_rate': float(ok.mean()), 'max_iterations': max_iterations,
         'median_iterations': stat(np.median, its),
@@ -105,6 +105,8 @@ def _summary(run: VariantRun, max_iterations: int, final_delta_hat: float) -> di
         'replay_first_try_rate': run.replay_first_try,
         'clipped_commands': run.clip_count,
     }
+    # JSON has no NaN: an undefined figure (nothing reached, phase skipped) is null
+    return {k: None if isinstance(v, float) and not np.isfinite(v) else v for k, v in out.items()}
 
 
 class RecordingObserver:
@@ -121,9 +123,9 @@ class RecordingObserver:
         return r
 
 
-def observed_extent(hands_r: np.ndarray, scale: np.ndarray) -> float:
+def observed_extent(hands_r: np.ndarray, scale: np.ndarray | float) -> float:
     """The workspace extent in observation space: largest side of the box of the observed
-    hands (n, n_r), after `scale` (pixels)."""
+    hands (n, d), after `scale` (pixels; 1 for triangulated points, m)."""
     px = np.asarray(hands_r, dtype=np.float64) * scale
     return float((px.max(axis=0) - px.min(axis=0)).max())
 
@@ -142,7 +144,8 @@ def run_variant(arm: Arm, observer: Observer, smap: SensoryMotorMap, geometry: W
                 cfg: CerebellumConfig, ccfg: CerebellarCorrectorConfig, max_iterations: int,
                 final_delta_hat: float, final_iterations: int, label: str,
                 progress: bool, hold=None) -> VariantRun:
-    cb = Cerebellum(cfg, arm.n_motors, extent_px, n_views=len(arm.camera_names), scale=scale)
+    cb = Cerebellum(cfg, arm.n_motors, extent_px, n_views=len(arm.camera_names), scale=scale,
+                    metric=geometry.world_point if len(arm.camera_names) >= 2 else None)
     arm.reset()
     n = len(targets)
     outcomes: list[PracticeOutcome] = []
@@ -237,8 +240,13 @@ def run_stage(args: argparse.Namespace, ctx) -> dict[str, Any]:
     smap, babbled = train_map(args, babble_ctx)
     extent_m = workspace_extent(babbled.hand_positions)
     scale = pixel_scale(ctx.arm)
-    extent_px = observed_extent(np.array(recorder.hands), scale)
     geometry = WristGeometry.for_arm(ctx.arm, model_path(args.arm), ccfg.wrist_joint)
+    metric = geometry.world_point if len(ctx.arm.camera_names) >= 2 else None
+    if metric is None:
+        extent_px = observed_extent(np.array(recorder.hands), scale)
+    else:   # stereo: delta between triangulated points, extent of the triangulated hands
+        points = [metric(r) for r in recorder.hands]
+        extent_px = observed_extent(np.array([p for p in points if p is not None]), 1.0)
     hold = ServoPostureCommand.for_model(model_path(args.arm), ctx.arm.joint_names)
 
     results: dict[str, dict[str, Any]] = {}
@@ -257,10 +265,11 @@ def run_stage(args: argparse.Namespace, ctx) -> dict[str, Any]:
     if plot is not None:
         plot_learning_curves(plot, curves, base.delta_hat, args.arm)
     best = max(results, key=lambda k: (results[k]['success_rate'],
-                                       -np.nan_to_num(results[k]['median_iterations'], nan=1e9)))
+                                       -_or(results[k]['median_iterations'], 1e9)))
     return {**results[best], 'best': best, 'delta_hat': base.delta_hat,
             'kappa': list(base.kappa), 'neurons': base.neurons,
-            'workspace_extent_m': extent_m, 'workspace_extent_px': extent_px,
+            'workspace_extent_m': extent_m, 'workspace_extent_observed': extent_px,
+            'delta_space': 'pixels' if metric is None else 'triangulated world',
             'steps': len(babbled.motors), 'map_neurons': smap.n_neurons,
             'results': results}
 
@@ -301,6 +310,10 @@ def plot_learning_curves(path: Path, curves: dict[str, np.ndarray], delta_hat: f
     plt.close(fig)
 
 
+def _or(value: float | None, default: float) -> float:
+    return default if value is None else value
+
+
 def format_results(results: dict[str, dict[str, Any]], delta_hat: float) -> str:
     cols = [('success_rate', 'success', '{:.0%}'), ('median_iterations', 'med it', '{:.0f}'),
             ('p90_iterations', 'p90 it', '{:.0f}'), ('mean_final_error_pct', 'mean %', '{:.3f}'),
@@ -318,7 +331,7 @@ def format_results(results: dict[str, dict[str, Any]], delta_hat: float) -> str:
         cells = []
         for key, _, fmt in cols:
             v = r[key]
-            text = 'nan' if isinstance(v, float) and not np.isfinite(v) else fmt.format(v)
+            text = '-' if v is None else fmt.format(v)
             cells.append(f'{text:>12}')
         lines.append(f'{label:<{width}}  ' + '  '.join(cells))
     return '\n'.join(lines)

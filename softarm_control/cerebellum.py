@@ -66,6 +66,7 @@ from __future__ import annotations
 
 import enum
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -321,14 +322,18 @@ class CerebellumConfig:
 class Cerebellum:
     """The set C, its task memory and the correction rule of one variant.
 
-    n_motors: m. extent: the workspace extent in observation units after `scale` (delta-hat
-    and the task tolerance are fractions of it). scale: (n_r,) multiplier from r to the units
-    distances are measured in (pixels per normalized unit; None = 1). n_views: cameras
-    concatenated in an observation (delta is the RMS over them).
+    n_motors: m. extent: the workspace extent in the units distances are measured in
+    (delta-hat and the task tolerance are fractions of it). scale: (n_r,) multiplier from r
+    to pixels (None = 1). n_views: cameras concatenated in an observation (delta is the RMS
+    over them). metric: optional r -> point (e.g. triangulated world position, (3,), or None
+    if it cannot be had); when given, distances and task keys are taken between these points
+    (stereo: world distances, so "1 % of the workspace" means the scoring's 1 %) and
+    `extent` is in its units.
     """
 
     def __init__(self, cfg: CerebellumConfig, n_motors: int, extent: float,
-                 n_views: int = 1, scale: np.ndarray | None = None) -> None:
+                 n_views: int = 1, scale: np.ndarray | None = None,
+                 metric: Callable[[np.ndarray], np.ndarray | None] | None = None) -> None:
         cfg.validate()
         if extent <= 0 or not np.isfinite(extent):
             raise ValueError(f'workspace extent must be positive, got {extent}')
@@ -341,23 +346,33 @@ class Cerebellum:
         self.extent = float(extent)
         self.n_views = int(n_views)
         self.scale = None if scale is None else np.asarray(scale, dtype=np.float64)
+        self.metric = metric
         self.kappa = np.broadcast_to(np.asarray(cfg.kappa, dtype=np.float64), (n_motors,)).copy()
         self.rng = np.random.default_rng(cfg.seed)
         self.cset = CerebellarSet.random(cfg.neurons, self.rng)
-        # keyed in scaled units, so that the tolerance is a fraction like delta
-        self.memory = TaskMemory(n_motors, tolerance=cfg.task_tolerance * self.extent
-                                 * np.sqrt(self.n_views))
+        # keyed in the same units as delta, so that the tolerance is a fraction like delta
+        self.memory = TaskMemory(n_motors, tolerance=cfg.task_tolerance * self.unit)
         self.clip_count = 0  # commands V_s + v_c that left [0, 1] and were clipped
 
-    def scaled(self, r: np.ndarray) -> np.ndarray:
+    @property
+    def unit(self) -> float:
+        """Distance between points that is a delta of 1 (the extent; RMS over cameras)."""
+        return self.extent * (1.0 if self.metric is not None else np.sqrt(self.n_views))
+
+    def scaled(self, r: np.ndarray) -> np.ndarray | None:
+        """The point of r distances are measured between (metric, else scaled pixels)."""
         r = np.asarray(r, dtype=np.float64)
+        if self.metric is not None:
+            return self.metric(r)
         return r if self.scale is None else r * self.scale
 
     # delta (eq. 11) as a fraction of the workspace
     def delta(self, target: np.ndarray, hand: np.ndarray) -> float:
-        """|r_p - r_q| / extent (scaled units); several cameras: RMS of per-camera distances."""
-        diff = self.scaled(target) - self.scaled(hand)
-        return float(np.linalg.norm(diff) / np.sqrt(self.n_views) / self.extent)
+        """|r_p - r_q| / extent in the measuring units (inf if a point cannot be had)."""
+        a, b = self.scaled(target), self.scaled(hand)
+        if a is None or b is None:
+            return float('inf')
+        return float(np.linalg.norm(a - b) / self.unit)
 
     def kappa_for(self, delta: float) -> np.ndarray:
         """(m,) kappa^i, scaled by the error when `adaptive_kappa` (module docstring)."""
@@ -418,7 +433,9 @@ class Practice:
         self.cb = cb
         self.target = target
         self.v_s = v_s
-        self.stored = cb.memory.lookup(cb.scaled(target))
+        key = cb.scaled(target)
+        self.key = None if key is None else np.asarray(key, dtype=np.float64)
+        self.stored = None if self.key is None else cb.memory.lookup(self.key)
         self.iterations = 0
         self.reached = False
         self.base = v_s.copy()            # where the last movement ended
@@ -480,8 +497,10 @@ class Practice:
                 self.stored = None
             return
         self.reached = True
+        if self.key is None:
+            return          # the target has no point in the measuring space: not storable
         self.cb.memory.store(TaskEntry(
-            target=self.cb.scaled(self.target),
+            target=self.key,
             neuron=move.neuron if self._first_neuron is None else self._first_neuron,
             e=np.clip(move.e * float(np.clip(fraction, 0.0, 1.0)), 0.0, 1.0),
             correction=command - self.v_s))

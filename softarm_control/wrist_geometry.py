@@ -81,6 +81,14 @@ class WristGeometry:
             sizes.append((c.width, c.height))
         return cls(cams, sizes, WristAxisModel(model_file, arm.joint_names, wrist_joint))
 
+    def world_point(self, r: np.ndarray) -> np.ndarray | None:
+        """(3,) world position triangulated from r (2 * n_cameras,), None with one camera or
+        a degenerate geometry."""
+        if len(self.cameras) < 2:
+            return None
+        tri = triangulate(self.cameras, list(denormalize_pixels(r, self.sizes)))
+        return None if tri is None else tri.point
+
     def gamma(self, r_target: np.ndarray, r_wrist: np.ndarray, r_hand: np.ndarray,
               joint_angles: np.ndarray) -> float:
         axis = self.axis_model.axis(joint_angles)
@@ -89,10 +97,7 @@ class WristGeometry:
             z_opt = self.cameras[0].rotation[:, 2]
             direction = 1.0 if float(axis @ z_opt) >= 0.0 else -1.0
             return signed_wrist_angle(px[0][0], px[1][0], px[2][0], axis=direction)
-        points = []
-        for p in px:
-            tri = triangulate(self.cameras, list(p))
-            if tri is None:
-                return 0.0  # no 3-D point: no preferred rotation (as gamma's degenerate case)
-            points.append(tri.point)
+        points = [self.world_point(r) for r in (r_target, r_wrist, r_hand)]
+        if any(p is None for p in points):
+            return 0.0  # no 3-D point: no preferred rotation (as gamma's degenerate case)
         return signed_wrist_angle(points[0], points[1], points[2], axis=axis)

@@ -249,3 +249,26 @@ def test_config_errors_name_the_key():
     with pytest.raises(ConfigError, match='kappa'):
         Cerebellum(CerebellumConfig(kappa=[0.1, 0.1]), n_motors=3, extent=1.0)
     assert Variant.parse('literal') is Variant.LITERAL
+
+
+def test_metric_space_delta_and_keys():
+    """Stereo: distances between triangulated points; a point that cannot be had is inf."""
+    lift = {2.0: None}
+
+    def metric(r):
+        return None if r[0] in lift else np.array([r[0], r[1], r[0] + r[1]])
+
+    cb = Cerebellum(CerebellumConfig(task_tolerance=0.01), 2, extent=2.0, n_views=2,
+                    metric=metric)
+    t = np.array([0.5, 0.5, 0.0, 0.0])
+    assert cb.delta(t, np.array([0.5, 0.7, 9.0, 9.0])) == pytest.approx(np.sqrt(0.08) / 2.0)
+    assert cb.delta(t, np.array([2.0, 0.0, 0.0, 0.0])) == np.inf
+    pr = cb.begin(t, np.full(2, 0.5))
+    m = pr.next_goal(0.1, 0.05)
+    pr.finish(True, 1.0, m.goal)
+    np.testing.assert_allclose(cb.memory.targets[0], [0.5, 0.5, 1.0])
+    assert cb.begin(np.array([0.51, 0.5, 0, 0]), np.full(2, 0.5)).stored is not None
+    unkeyed = cb.begin(np.array([2.0, 0.0, 0, 0]), np.full(2, 0.5))
+    m = unkeyed.next_goal(0.1, 0.05)
+    unkeyed.finish(True, 1.0, m.goal)
+    assert len(cb.memory) == 1      # not storable without a point

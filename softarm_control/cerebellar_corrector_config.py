@@ -4,7 +4,7 @@
       ros__parameters:
         enabled: true
         cameras: [overhead]
-        cerebellum: {variant: signed_best, neurons: 100, kappa: [0.1], delta_hat: 0.01, ...}
+        cerebellum: {variant: bipolar_best, neurons: 100, kappa: [0.1], delta_hat: 0.01, ...}
         movement: {duration_s: 0.5, check_interval_s: 0.01, ...}
         max_iterations: 100
         ...

@@ -291,7 +291,7 @@ class TaskMemory:
 class CerebellumConfig:
     """The cerebellar stage (config/<arm>.yaml, section `cerebellar_corrector`)."""
 
-    variant: str = 'signed_best'
+    variant: str = 'bipolar_best'      # the reading that measured best (planar, limb3d)
     neurons: int = 100                 # D
     kappa: list[float] = field(default_factory=lambda: [0.1])  # one value, or one per joint
     delta_hat: float = 0.01            # eq. 12, fraction of the workspace extent

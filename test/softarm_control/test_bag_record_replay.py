@@ -182,7 +182,9 @@ def test_record_then_replay_round_trip(ros_graph: RosGraph, tmp_path: Path, stor
     assert positions == [float(i) for i in range(N_JOINT)], 'recorded in order, none lost'
 
     replayed = RawListener(ros_graph, types)
-    ros_graph.start('bag_replay', str(bag), '--wait-for-subscribers', '10', '--delay', '0.5',
+    # The player waits until it sees a subscriber, then a little more: the probe's side of
+    # the match can lag on a loaded machine, and a volatile sample sent before it is lost.
+    ros_graph.start('bag_replay', str(bag), '--wait-for-subscribers', '10', '--delay', '1.5',
                     name='replay')
     assert _wait_exit(ros_graph, 'replay') == 0, ros_graph.logs()
     time.sleep(0.3)

@@ -110,6 +110,12 @@ def train_on_prefix(ctx: Context, rec: Recording, steps: int) -> tuple[SensoryMo
     return smap, extent_m, extent_px
 
 
+def observed_hands(rec: Recording, steps: int) -> np.ndarray:
+    """(n, n_r) hand observations of the first `steps` babbling steps."""
+    n = int(np.searchsorted(np.asarray(rec.samples.step), steps))
+    return np.array(rec.samples.r[:n])
+
+
 def basic_view(smap: SensoryMotorMap) -> SensoryMotorMap:
     """The same map without its local Jacobians (shares the arrays; reach gives V_s)."""
     view = copy.copy(smap)
@@ -151,9 +157,12 @@ class CerebellarSizes:
 
 
 def cerebellar_rows(ctx: Context, smap: SensoryMotorMap, targets: np.ndarray, extent_m: float,
-                    extent_px: float, sizes: CerebellarSizes, seed: int,
+                    hands_r: np.ndarray, sizes: CerebellarSizes, seed: int,
                     progress: bool) -> dict[str, dict[str, Any]]:
-    """One row per variant: `cerebellar_experiment.run_variant` on the basic map."""
+    """One row per variant: `cerebellar_experiment.run_variant` on the basic map, set up as
+    `cerebellar_experiment.run_stage` sets it up. hands_r (n, n_r): the hand observations of
+    the babbling the map learned from (delta-hat's reference extent)."""
+    from softarm_control.movement import ServoPostureCommand
     from softarm_control.wrist_geometry import WristGeometry
     from softarm_sim.arms import model_path
     arm = ctx.arm
@@ -164,14 +173,21 @@ def cerebellar_rows(ctx: Context, smap: SensoryMotorMap, targets: np.ndarray, ex
     base = dataclasses.replace(ccfg.cerebellum, seed=seed)
     geometry = WristGeometry.for_arm(arm, model_path(arm.name), ccfg.wrist_joint)
     scale = cerebellar_experiment.pixel_scale(arm)
+    metric = geometry.world_point if len(arm.camera_names) >= 2 else None
+    if metric is None:
+        extent_obs = cerebellar_experiment.observed_extent(hands_r, scale)
+    else:   # stereo: delta between triangulated points (as run_stage does)
+        points = [p for p in (metric(r) for r in hands_r) if p is not None]
+        extent_obs = cerebellar_experiment.observed_extent(np.array(points), 1.0)
+    hold = ServoPostureCommand.for_model(model_path(arm.name), arm.joint_names)
     view = basic_view(smap)
     rows: dict[str, dict[str, Any]] = {}
     for variant in sizes.variants:
         cfg = dataclasses.replace(base, variant=variant)
         run = cerebellar_experiment.run_variant(
-            arm, ctx.observer, view, geometry, targets[:sizes.targets], extent_m, extent_px,
+            arm, ctx.observer, view, geometry, targets[:sizes.targets], extent_m, extent_obs,
             scale, cfg, ccfg, sizes.max_iterations, sizes.final_delta_hat,
-            sizes.final_iterations, f'{arm.name} {variant}', progress)
+            sizes.final_iterations, f'{arm.name} {variant}', progress, hold)
         summary = cerebellar_experiment._summary(run, sizes.max_iterations, sizes.final_delta_hat)
         row = error_row(run.errors_pct, extent_m, cfg.delta_hat)
         row.update(success_rate=summary['success_rate'],

@@ -227,7 +227,8 @@ def run_accuracy(arm: str, vision: str, vs: VisionSizes, seed: int, best_variant
     log(f'{arm}/{vision}: cerebellar practice, {len(variants)} variant(s), '
         f'{csizes.targets} targets, <= {csizes.max_iterations} iterations')
     t1 = time.monotonic()
-    for variant, row in ba.cerebellar_rows(ctx, smap, targets, extent_m, extent_px, csizes,
+    hands_r = ba.observed_hands(rec, accuracy_steps)
+    for variant, row in ba.cerebellar_rows(ctx, smap, targets, extent_m, hands_r, csizes,
                                            seed, progress).items():
         rows[f'cerebellar/{variant}'] = row
     entry = {'steps': accuracy_steps, 'recorded_steps': record_steps,

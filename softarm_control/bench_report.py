@@ -273,7 +273,12 @@ def main_table(results: dict[str, Any]) -> str:
 def wall_table(results: dict[str, Any]) -> str:
     wall, cpu = results.get('wall_s', {}), results.get('cpu_s', {})
     sections = [k for k in wall if k != 'total']
-    rows = [[k, wall[k], cpu.get(k)] for k in sections + (['total'] if 'total' in wall else [])]
+    rows = [[k, wall[k], cpu.get(k)] for k in sections]
+    if results.get('merged_runs'):      # runs side by side: their totals do not add up
+        rows.append(['sum of sections', sum(wall[k] for k in sections),
+                     sum(cpu.get(k, 0.0) for k in sections)])
+    elif 'total' in wall:
+        rows.append(['total', wall['total'], cpu.get('total')])
     # idle-machine estimate: CPU time of the compute-bound sections, wall of the real-time one
     estimate = sum(wall[k] if k == 'latency' else cpu.get(k, wall[k]) for k in sections)
     m = results['machine']

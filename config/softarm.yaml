@@ -48,7 +48,7 @@ sofm_controller:
     cameras: [left, right]     # order of r (2 normalized pixel coordinates per camera)
     map:                       # softarm_control.sofm.MapConfig
       lattice: [20, 20]
-      theta_weight: 0.3        # Theta (rad) -> units of normalized pixels in U
+      theta_weight: 0.0        # visual-only input: measured best here (seed 1: 7.1% vs 8.3% with 0.3)
 cerebellar_corrector:
   ros__parameters:
     enabled: true              # service cerebellar_corrector/enable switches

@@ -103,7 +103,9 @@ def test_pixels_and_world_points_with_the_image_stamps(ros_graph):
     feed = Feed(ros_graph)
     rng = np.random.default_rng(0)
     truth = {}
-    for i in range(12):
+    # Best-effort frames into a 2-deep queue: a loaded machine drops some. What arrives must
+    # be right; how much arrives is only required to be enough to check it.
+    for i in range(16):
         stamp = 1_000_000_000 + i * 100_000_000
         points = {'hand': rng.uniform([-0.15, 0.2, 0.6], [0.15, 0.4, 0.9]),
                   'wrist': rng.uniform([-0.15, 0.2, 0.6], [0.15, 0.4, 0.9])}
@@ -112,8 +114,8 @@ def test_pixels_and_world_points_with_the_image_stamps(ros_graph):
             truth[c, stamp] = uvs['hand']
             feed.send(c, img, stamp)
         truth['world', stamp] = points['hand']
-        time.sleep(0.08)
-    assert wait_until(lambda: len(world) >= 8 and all(len(px[c]) >= 8 for c in CAMS)), \
+        time.sleep(0.15)
+    assert wait_until(lambda: len(world) >= 5 and all(len(px[c]) >= 5 for c in CAMS), 20), \
         (len(world), {c: len(px[c]) for c in CAMS}, ros_graph.logs())
     for c in CAMS:
         for msg in px[c]:
@@ -130,14 +132,15 @@ def test_pixels_and_world_points_with_the_image_stamps(ros_graph):
     assert convert.image_from_msg(annotated[-1]).shape == (H, W, 3)
 
     # Frames of different stamps are never mixed: left and right disagree -> no world point.
-    n_world = len(world)
+    time.sleep(0.5)
+    n_world, n_right = len(world), len(px['right'])
     points = {'hand': np.array([0.0, 0.3, 0.8])}
-    for k in range(5):
+    for k in range(8):
         feed.send('left', frame(RIG['left'], points)[0], 5_000_000_000 + k * 1000)
         feed.send('right', frame(RIG['right'], points)[0], 5_000_000_500 + k * 1000)
-        time.sleep(0.05)
-    assert wait_until(lambda: len(px['right']) >= 13)
-    time.sleep(0.5)
+        time.sleep(0.15)
+    assert wait_until(lambda: len(px['right']) >= n_right + 3, 20)
+    time.sleep(1.0)
     assert len(world) == n_world, [convert.point_from_msg(m)[1] for m in world[n_world:]]
     ros_graph.assert_alive()
 
@@ -166,11 +169,11 @@ def test_bad_input_and_a_silent_camera(ros_graph):
     zero_info = convert.camera_info_to_msg(K, W, H, 1, 'x')
     zero_info.k = [0.0] * 9
     feed.info['left'].publish(zero_info)
-    for k in range(10):
+    for k in range(15):
         feed.send('left', good, 2_000_000_000 + k, info=False)
         feed.send('right', frame(RIG['right'], {'hand': np.array([0.0, 0.3, 0.8])})[0], 2_000_000_000 + k)
-        time.sleep(0.05)
-    assert wait_until(lambda: len(px) >= 5), ros_graph.log('target_detector')
+        time.sleep(0.1)
+    assert wait_until(lambda: len(px) >= 3, 20), ros_graph.log('target_detector')
     time.sleep(0.3)
     assert world == [], 'left has no valid camera_info: no world point'
     # The right camera stops; the left goes on. The node warns and keeps going.

@@ -1,7 +1,7 @@
 """The sofm_controller node over real DDS: sim + detector + controller (direct_output).
 
 Babbling moves the simulated planar arm, the map learns from the detector's hand pixels,
-save / load work, and in reach mode the node answers the target with a fixed command.
+save / load work, and in reach mode the node answers the target with V_s of the saved map.
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ def test_babble_save_load_reach_over_dds(ros_graph, tmp_path):
     else:
         raise AssertionError(f'no babbling progress\n{ros_graph.logs()}')
 
-    # reach mode (learning stops), save: the same target gets the same answer, V of a neuron
+    # reach mode (learning stops), save: the answers to the target come from the saved map
     reply = probe.call(names.SOFM_SET_BABBLE, SetBool, SetBool.Request(data=False), timeout=10)
     assert reply.success and 'reach' in reply.message
     saved = probe.call(names.SOFM_SAVE, Trigger, timeout=10)
@@ -84,8 +84,10 @@ def test_babble_save_load_reach_over_dds(ros_graph, tmp_path):
     time.sleep(1.0)     # answers to the old target position drain
     answers = _motor_commands(probe, names.MOTOR_COMMAND, 3, timeout=30)
     assert len(answers) == 3, ros_graph.logs()
-    np.testing.assert_allclose(answers[0], answers[-1], atol=1e-9)   # a map, not babbling
-    assert any(np.allclose(answers[0], v) for v in smap.motors)     # V of some neuron
+    # each answer is V_s of a neuron of the saved map (not a random babbling command); the
+    # winner may change between frames as the moving arm occludes part of the target ring
+    for answer in answers:
+        assert min(np.abs(smap.motors - answer).max(axis=1)) < 1e-9, answer
 
     loaded = probe.call(names.SOFM_LOAD, Trigger, timeout=10)
     assert loaded.success and '4x4' in loaded.message, loaded.message

@@ -164,6 +164,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--skip', nargs='+', choices=SECTIONS, default=[],
                         help='sections not to run')
     parser.add_argument('--seed', type=int, default=1)
+    parser.add_argument('--note', action='append', default=[], metavar='TEXT',
+                        help='with --from-json: a note for the report (repeatable)')
+    parser.add_argument('--cerebellar-targets', type=int, default=None, metavar='N',
+                        help='override: practice targets per arm (every vision mode)')
+    parser.add_argument('--max-iterations', type=int, default=None, metavar='N',
+                        help='override: practice movements per target (every arm)')
     parser.add_argument('--quiet', action='store_true', help='no progress on stderr')
     parser.add_argument('--from-json', type=Path, nargs='+', default=None,
                         metavar='RESULTS_JSON',
@@ -343,6 +349,9 @@ def _finish(results, start: float, cpu_start: float) -> None:
 
 
 def _check(sizes: Sizes, args: argparse.Namespace) -> None:
+    if (args.cerebellar_targets is not None and args.cerebellar_targets < 1) or \
+            (args.max_iterations is not None and args.max_iterations < 1):
+        raise ConfigError('--cerebellar-targets and --max-iterations must be >= 1')
     for vs in (sizes.projected, sizes.rendered):
         for arm in args.arms:
             if len([n for n in vs.curve_steps if n <= vs.record_steps[arm]]) < 2:
@@ -403,6 +412,7 @@ def rewrite_from_json(args: argparse.Namespace, root: Path, log: Log) -> int:
     except (OSError, ValueError, KeyError, ConfigError) as exc:
         print(f'softarm bench: error: --from-json: {exc}', file=sys.stderr)
         return 2
+    results['notes'] = list(results.get('notes', [])) + list(args.note)
     out_dir = args.out if args.out is not None else args.from_json[0].resolve().parent
     latest = root / 'latest.md' if out_dir.resolve().parent == root.resolve() else None
     write_all(results, out_dir, latest, log)
@@ -414,6 +424,12 @@ def run(args: argparse.Namespace) -> int:
     if args.from_json is not None:
         return rewrite_from_json(args, root, Log(not args.quiet))
     sizes = quick_sizes(args.seed) if args.quick else default_sizes(args.seed)
+    for vs in (sizes.projected, sizes.rendered):   # overrides land in results['sizes']
+        for arm in ARMS:
+            if args.cerebellar_targets is not None:
+                vs.cerebellar_targets[arm] = args.cerebellar_targets
+            if args.max_iterations is not None:
+                vs.max_iterations[arm] = args.max_iterations
     _check(sizes, args)
     from softarm_control import bench_report as br
     today = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d')

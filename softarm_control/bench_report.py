@@ -303,10 +303,14 @@ def report_markdown(results: dict[str, Any], plots: list[str]) -> str:
                if x not in results.get('sections_done', [])]
     partial = (f"**Partial run: not measured (yet): {', '.join(missing)}.**"
                if missing else '')
+    notes = '\n'.join(f'- {n}' for n in results.get('notes', []))
     parts = [f"# softarm_control benchmark, {results['date']} ({results['mode']} sizes)",
-             partial,
-             f"Machine: {machine_line(results['machine'])}. Total wall time "
-             f"{wall.get('total', float('nan')):.0f} s. Command: `{results['command']}`.",
+             partial, notes,
+             f"Machine: {machine_line(results['machine'])}. " + (
+                 f"Sections from {1 + len(results['merged_runs'])} runs (see the wall-time "
+                 f"table); first run: `{results['command']}`." if results.get('merged_runs')
+                 else f"Total wall time {wall.get('total', float('nan')):.0f} s. "
+                      f"Command: `{results['command']}`."),
              main_table(results).split('\n', 2)[2],
              '## Literature', literature_table(),
              '## Continued practice (the paper\'s final-error figure)', continued_table(results),

@@ -71,15 +71,30 @@ def machine_info() -> dict[str, Any]:
     except OSError:
         load = []
     return {'cpu': cpu, 'cores': os.cpu_count(), 'system': platform.platform(),
-            'load_average_at_start': load, 'versions': versions}
+            'load_average_at_start': load, 'versions': versions, 'git': _git_state()}
+
+
+def _git_state() -> str:
+    """The checkout's commit (and '+dirty' with uncommitted changes), '' outside git."""
+    import subprocess
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=root, text=True,
+                              capture_output=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
+                               cwd=root, text=True, capture_output=True, timeout=10).stdout
+    except (OSError, subprocess.SubprocessError):
+        return ''
+    return head + ('+dirty' if dirty.strip() else '') if head else ''
 
 
 def machine_line(machine: dict[str, Any]) -> str:
     v = machine['versions']
     load = machine.get('load_average_at_start') or []
     load_txt = f', load {load[0]:.1f} at start' if load else ''
+    git = f"; code {machine['git']}" if machine.get('git') else ''
     return (f"{machine['cpu']}, {machine['cores']} cores{load_txt}; Python {v['python']}, "
-            f"numpy {v['numpy']}, mujoco {v.get('mujoco')}, minisom {v.get('minisom')}")
+            f"numpy {v['numpy']}, mujoco {v.get('mujoco')}, minisom {v.get('minisom')}{git}")
 
 
 def finite_or_none(obj: Any) -> Any:

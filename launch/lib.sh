@@ -28,7 +28,6 @@ SA_RUN_DIR=''
 SA_EXTRA_PARAMS=()
 SA_TIMEOUT="${SA_TIMEOUT:-60}"
 SA_GRACE="${SA_GRACE:-10}"
-SA_NAP_PID=''
 SA_REST=()          # arguments sa_parse_common did not consume
 
 sa_say() { printf '[%s] %s\n' "$SA_NAME" "$*" >&2; }
@@ -197,23 +196,11 @@ sa_supervise() {
   done
 }
 
-# Sleep up to 0.5 s, waking at once when a child exits or a trapped signal arrives (`wait -n`
-# on a background sleep); the status of a node reaped here is kept for sa_reap.
+# Half a second between looks. A foreground sleep: a trapped SIGINT/SIGTERM is handled as
+# soon as it ends (at most 0.5 s later), and exited children stay unreaped for sa_reap (a
+# `wait -n` here would reap them and race with the signal).
 sa_nap() {
-  local waited='' rc=0
-  sleep 0.5 &
-  SA_NAP_PID=$!
-  wait -n -p waited 2>/dev/null || rc=$?
-  [ -n "${waited:-}" ] && [ "$waited" != "$SA_NAP_PID" ] && sa_record_rc "$waited" "$rc"
-  return 0
-}
-
-sa_record_rc() {  # PID RC
-  local i
-  for i in "${!SA_PIDS[@]}"; do
-    [ "${SA_PIDS[$i]}" = "$1" ] && [ -z "${SA_RC[$i]}" ] && SA_RC[$i]="$2"
-  done
-  return 0
+  sleep 0.5
 }
 
 sa_stop_all() {
@@ -276,7 +263,6 @@ sa_stop_one() {  # NAME
 sa_exit_cleanup() {
   local rc=$?
   trap - INT TERM
-  [ -n "$SA_NAP_PID" ] && { kill "$SA_NAP_PID" 2>/dev/null || true; }
   sa_stop_all
   [ -n "$SA_DOMAIN_LOCK" ] && rm -rf "$SA_DOMAIN_LOCK"
   exit "$rc"

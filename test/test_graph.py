@@ -82,8 +82,13 @@ class Script:
         try:
             code = self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
+            try:   # how the script stands with signals (blocked, ignored, caught)
+                status = Path(f'/proc/{self.proc.pid}/status').read_text()
+                sig = '\n'.join(line for line in status.splitlines() if line.startswith('Sig'))
+            except OSError:
+                sig = ''
             self.kill()
-            raise AssertionError(f'script still running after {timeout} s:\n{self.text}')
+            raise AssertionError(f'script still running after {timeout} s:\n{self.text}\n{sig}')
         self._reader.join(timeout=5)
         return code
 

@@ -133,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     # Camera frames (0.9 MB at 640x480) need the simulator's large shared-memory segment
     # (config/fastdds.xml); set before rclpy creates the participant.
-    from softarm_sim.sim_node import use_large_frame_transport
+    from softarm_control.base_node import use_large_frame_transport
     use_large_frame_transport()
     # Our own SIGINT / SIGTERM handling: rclpy's would shut the context down at once, and
     # what the middleware has already received but the executor not yet taken would be lost.

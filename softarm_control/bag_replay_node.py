@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     # Camera frames (0.9 MB at 640x480) need the simulator's large shared-memory segment
     # (config/fastdds.xml); set before rclpy creates the participant.
-    from softarm_sim.sim_node import use_large_frame_transport
+    from softarm_control.base_node import use_large_frame_transport
     use_large_frame_transport()
     rclpy.init(args=ros_args)
     node = None

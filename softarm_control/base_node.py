@@ -8,6 +8,7 @@ traceback, for a bad parameter.
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -22,6 +23,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from softarm_control.paths import config_dir
 from softarm_control.config import ConfigError, field_keys, from_params
 from softarm_msgs.errors import MessageError
 from softarm_msgs.qos import QosSpec
@@ -50,9 +52,30 @@ def declare_config(node: Node, cls: type[T], prefix: str = '') -> T:
     # Overrides the node was given that no field matches are typos: report them too.
     # rclpy keeps them in a private dict; it has no public accessor (rclcpp has one).
     for key, param in node._parameter_overrides.items():
-        if key.startswith(prefix) and key not in values and key != 'use_sim_time':
+        if key.startswith(prefix) and key not in values:
             values[key] = param.value
     return from_params(cls, values, prefix=prefix, where=f'node {node.get_name()!r}')
+
+
+def use_large_frame_transport() -> None:
+    """Fast DDS: carry camera frames whole through a large shared-memory segment.
+
+    A 640x480 rgb8 frame (0.9 MB) does not fit Fast DDS's default 512 kB segment and goes
+    out as UDP fragments, most of which a loaded machine drops (best-effort image QoS).
+    The publisher's profile is what counts, so every node sets it for itself
+    (`config/fastdds.xml`, loopback-only UDP), unless the user chose a profile already.
+    Must run before rclpy creates the participant (`run` calls it first).
+    """
+    if os.environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') != 'rmw_fastrtps_cpp':
+        return
+    if {'FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE'} & set(os.environ):
+        return
+    try:
+        profile = config_dir() / 'fastdds.xml'
+    except FileNotFoundError:
+        return
+    if profile.is_file():
+        os.environ['FASTDDS_DEFAULT_PROFILES_FILE'] = str(profile)
 
 
 def run(make_node: Callable[[], Node], args: list[str] | None = None,
@@ -65,6 +88,7 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
     the node's `close()` stops its threads, and only then is the context shut down.
     A signal that comes while the node is still being built interrupts the build.
     """
+    use_large_frame_transport()
     rclpy.init(args=args if args is not None else sys.argv,
                signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()

@@ -118,14 +118,6 @@ class CameraNode(Node):
         self.get_logger().info(f'camera {cfg.camera}: {cfg.source!r} -> {names.image_raw(cfg.camera)}'
                                f'{f" at {1 / self.period:.1f} Hz" if self.period else ""}')
 
-    # base_node.declare_config calls the rclcpp-only `get_node_parameters_interface()`; rclpy
-    # keeps the overrides in `_parameter_overrides` (to go once base_node handles it).
-    def get_node_parameters_interface(self) -> CameraNode:
-        return self
-
-    def get_parameter_overrides(self) -> dict:
-        return dict(self._parameter_overrides)
-
     def _capture_loop(self) -> None:
         next_t = time.monotonic()
         while not self._stop.is_set():
@@ -169,11 +161,8 @@ class CameraNode(Node):
                        f'{cal.width}x{cal.height}: camera_info not published')
             return
         info = convert.camera_info_to_msg(cal.k, cal.width, cal.height, stamp, self.frame_id,
-                                          cal.distortion)
-        # convert.camera_info_to_msg writes plumb_bob, R = I and P = [K | 0]: keep the file's.
-        info.distortion_model = cal.distortion_model
-        info.r = cal.rectification.ravel()
-        info.p = cal.projection.ravel()
+                                          cal.distortion, cal.distortion_model,
+                                          cal.rectification, cal.projection)
         self.info_pub.publish(info)
 
     def _warn(self, key: str, text: str) -> None:
@@ -189,10 +178,6 @@ class CameraNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    # This node publishes 640x480 frames (image_raw / annotated): the same Fast DDS profile
-    # as the simulator (config/fastdds.xml), set before rclpy creates the participant.
-    from softarm_sim.sim_node import use_large_frame_transport
-    use_large_frame_transport()
     sys.exit(run(CameraNode, args))
 
 

@@ -25,6 +25,8 @@ import yaml
 T = TypeVar('T')
 SHARED = '/**'
 PARAMS = 'ros__parameters'
+#: parameters every rclpy node has; they belong to ROS, never to a node's config dataclass.
+ROS_RESERVED = frozenset({'use_sim_time', 'start_type_description_service'})
 
 
 class ConfigError(ValueError):
@@ -104,8 +106,11 @@ def _coerce(cls_name: str, key: str, hint: Any, value: Any) -> Any:
 
 
 def from_params(cls: type[T], params: dict[str, Any], *, prefix: str = '',
-                strict: bool = True, where: str = '') -> T:
+                strict: bool = True, where: str = '', base: T | None = None) -> T:
     """Build dataclass `cls` from `params[prefix + field]`, defaults for absent keys.
+
+    base: the defaults to start from (e.g. a nested field's `default_factory` instance);
+    None means the class defaults.
 
     strict: keys under `prefix` that `cls` does not know raise (a typo must not be ignored).
     Values are type-checked from the annotations; a dataclass may define `validate()` for
@@ -117,6 +122,7 @@ def from_params(cls: type[T], params: dict[str, Any], *, prefix: str = '',
     if strict:
         known = {prefix + name for name in fields}
         unknown = sorted(k for k in params if k.startswith(prefix) and k not in known
+                         and k not in ROS_RESERVED
                          and not any(k.startswith(prefix + n + '.') for n in fields))
         if unknown:
             raise ConfigError(f'{ctx}unknown parameter(s) {unknown}; known: {sorted(known)}')
@@ -125,20 +131,31 @@ def from_params(cls: type[T], params: dict[str, Any], *, prefix: str = '',
         key = prefix + name
         hint = hints[name]
         if dataclasses.is_dataclass(hint):
-            kwargs[name] = from_params(hint, params, prefix=f'{key}.', strict=strict, where=where)
+            nested_base = getattr(base, name) if base is not None else _field_default(field)
+            kwargs[name] = from_params(hint, params, prefix=f'{key}.', strict=strict,
+                                       where=where, base=nested_base)
         elif key in params:
             try:
                 kwargs[name] = _coerce(cls.__name__, key, hint, params[key])
             except ConfigError as exc:
                 raise ConfigError(f'{ctx}{exc}') from None
     try:
-        obj = cls(**kwargs)
+        obj = dataclasses.replace(base, **kwargs) if base is not None else cls(**kwargs)
         validate = getattr(obj, 'validate', None)
         if validate is not None:
             validate()
     except ConfigError as exc:
         raise ConfigError(f'{ctx}{exc}') from None
     return obj
+
+
+def _field_default(field: dataclasses.Field) -> Any:
+    """The field's default value, or None when it has none."""
+    if field.default is not dataclasses.MISSING:
+        return field.default
+    if field.default_factory is not dataclasses.MISSING:  # type: ignore[misc]
+        return field.default_factory()  # type: ignore[misc]
+    return None
 
 
 def field_keys(cls: type, prefix: str = '') -> dict[str, Any]:
@@ -148,10 +165,6 @@ def field_keys(cls: type, prefix: str = '') -> dict[str, Any]:
     for f in dataclasses.fields(cls):
         if dataclasses.is_dataclass(hints[f.name]):
             out.update(field_keys(hints[f.name], f'{prefix}{f.name}.'))
-        elif f.default is not dataclasses.MISSING:
-            out[prefix + f.name] = f.default
-        elif f.default_factory is not dataclasses.MISSING:  # type: ignore[misc]
-            out[prefix + f.name] = f.default_factory()  # type: ignore[misc]
         else:
-            out[prefix + f.name] = None
+            out[prefix + f.name] = _field_default(f)
     return out

@@ -54,14 +54,6 @@ class ServoBridgeNode(Node):
             f'limits [{self.cfg.min_kpa:g}, {self.cfg.max_kpa:g}] kPa, watchdog '
             f'{self.cfg.watchdog_timeout_s * 1e3:.0f} ms -> {self.cfg.safe_vent_kpa:g} kPa')
 
-    # Workaround until base_node.declare_config stops calling the rclcpp-only
-    # `get_node_parameters_interface()`: rclpy keeps the overrides in `_parameter_overrides`.
-    def get_node_parameters_interface(self) -> ServoBridgeNode:
-        return self
-
-    def get_parameter_overrides(self) -> dict:
-        return dict(self._parameter_overrides)
-
     def _on_command(self, msg: Float64MultiArray) -> None:
         try:
             pressures = pressures_from_msg(msg, self.bridge.cal.n_joints)

@@ -104,12 +104,6 @@ class SofmControllerNode(Node):
             f'{list(cfg.map.lattice)}, direct_output {cfg.direct_output}')
 
     # Workaround (as in softarm_sim.sim_node) until base_node.declare_config stops calling the
-    # rclcpp-only `get_node_parameters_interface()`: rclpy keeps overrides in a private dict.
-    def get_node_parameters_interface(self) -> SofmControllerNode:
-        return self
-
-    def get_parameter_overrides(self) -> dict:
-        return dict(self._parameter_overrides)
 
     # --- helpers -----------------------------------------------------------------------------
 

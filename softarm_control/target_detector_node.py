@@ -100,13 +100,6 @@ class TargetDetectorNode(Node):
         self.get_logger().info(f'detecting {list(names.OBJECTS)} in cameras {self.cfg.cameras}'
                                f'{" (annotated)" if self.cfg.annotate else ""}')
 
-    # base_node.declare_config calls the rclcpp-only `get_node_parameters_interface()`; rclpy
-    # keeps the overrides in `_parameter_overrides` (to go once base_node handles it).
-    def get_node_parameters_interface(self) -> TargetDetectorNode:
-        return self
-
-    def get_parameter_overrides(self) -> dict:
-        return dict(self._parameter_overrides)
 
     # --- messages in -----------------------------------------------------------------------
 
@@ -221,10 +214,6 @@ class TargetDetectorNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    # This node publishes 640x480 frames (image_raw / annotated): the same Fast DDS profile
-    # as the simulator (config/fastdds.xml), set before rclpy creates the participant.
-    from softarm_sim.sim_node import use_large_frame_transport
-    use_large_frame_transport()
     sys.exit(run(TargetDetectorNode, args))
 
 

@@ -298,19 +298,27 @@ def image_from_msg(msg: Image) -> np.ndarray:
 
 
 def camera_info_to_msg(k: np.ndarray, width: int, height: int, stamp_ns: int, frame_id: str,
-                       distortion: np.ndarray | None = None) -> CameraInfo:
-    """k: shape (3, 3) intrinsics; distortion: plumb_bob (5,) or None (zeros)."""
+                       distortion: np.ndarray | None = None,
+                       distortion_model: str = 'plumb_bob',
+                       rectification: np.ndarray | None = None,
+                       projection: np.ndarray | None = None) -> CameraInfo:
+    """k: (3, 3) intrinsics; distortion: (N,) coefficients of `distortion_model` (None: zeros);
+    rectification: (3, 3) (None: identity); projection: (3, 4) (None: [k | 0])."""
     kk = finite_array('camera_info.k', k, (3, 3))
     d = np.zeros(5) if distortion is None else finite_array('camera_info.d', distortion, (None,))
     if width <= 0 or height <= 0:
         raise MessageError(f'camera_info: size {width}x{height} must be positive')
-    p = np.zeros((3, 4))
-    p[:, :3] = kk
+    if projection is None:
+        p = np.zeros((3, 4))
+        p[:, :3] = kk
+    else:
+        p = finite_array('camera_info.p', projection, (3, 4))
+    r = np.eye(3) if rectification is None else finite_array('camera_info.r', rectification, (3, 3))
     msg = CameraInfo(header=header(stamp_ns, frame_id), width=int(width), height=int(height),
-                     distortion_model='plumb_bob')
+                     distortion_model=distortion_model)
     msg.d = d.tolist()
     msg.k = kk.ravel()
-    msg.r = np.eye(3).ravel()
+    msg.r = r.ravel()
     msg.p = p.ravel()
     return msg
 

@@ -13,7 +13,6 @@ and never reach the physics.
 
 from __future__ import annotations
 
-import os
 import sys
 import threading
 import time
@@ -30,7 +29,6 @@ from std_srvs.srv import Trigger
 
 from softarm_control.base_node import declare_config, qos_profile, run
 from softarm_control.config import ConfigError
-from softarm_control.paths import config_dir
 from softarm_msgs import convert, names, qos
 from softarm_msgs.errors import MessageError
 from softarm_sim.arms import ARMS, ArmConfig, make_arm, reachable_targets
@@ -236,28 +234,7 @@ class SimNode(Node):
         self.arm.close()
 
 
-def use_large_frame_transport() -> None:
-    """Fast DDS: carry camera frames whole through a large shared-memory segment.
-
-    A 640x480 rgb8 frame (0.9 MB) does not fit Fast DDS's default 512 kB segment and goes
-    out as UDP fragments, most of which a loaded machine drops (best-effort image QoS).
-    The publisher's profile is what counts, so the simulator sets it for itself
-    (`config/fastdds.xml`, loopback-only UDP), unless the user chose a profile already.
-    """
-    if os.environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') != 'rmw_fastrtps_cpp':
-        return
-    if {'FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE'} & set(os.environ):
-        return
-    try:
-        profile = config_dir() / 'fastdds.xml'
-    except FileNotFoundError:
-        return
-    if profile.is_file():
-        os.environ['FASTDDS_DEFAULT_PROFILES_FILE'] = str(profile)
-
-
 def main(args: list[str] | None = None) -> int:
-    use_large_frame_transport()
     return run(SimNode, args)
 
 

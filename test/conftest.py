@@ -15,6 +15,11 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 from ros_graph import RosGraph  # noqa: E402
 
+from softarm_control.base_node import use_large_frame_transport  # noqa: E402
+
+# The test process (its probe) and every process it starts carry full-size camera frames.
+use_large_frame_transport()
+
 # Two noisy cores: per-example deadlines would make property tests flaky, not stricter.
 settings.register_profile('softarm', deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])

@@ -48,7 +48,7 @@ TALKER = textwrap.dedent('''
 
     n_joint, forever, n_subs = int(sys.argv[1]), sys.argv[2] == 'forever', int(sys.argv[3])
     wanted = sys.argv[4:]   # the topics the recorder was given (none: all of them)
-    from softarm_sim.sim_node import use_large_frame_transport
+    from softarm_control.base_node import use_large_frame_transport
     use_large_frame_transport()   # full-size frames, as the simulator publishes them
     rclpy.init()
     node = rclpy.create_node('talker')

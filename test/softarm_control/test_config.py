@@ -81,3 +81,18 @@ def test_missing_file_and_unknown_arm(tmp_path):
 def test_shipped_param_files_parse(arm):
     params = load_node_params(arm_config(arm), 'any_node')
     assert params['arm'] in ('planar', 'limb3d', 'softarm')
+
+
+@dataclass
+class Twice:
+    left: Inner = field(default_factory=lambda: Inner(rate_hz=1.0))
+    right: Inner = field(default_factory=lambda: Inner(rate_hz=2.0))
+
+
+def test_nested_defaults_come_from_the_field_factory():
+    cfg = from_params(Twice, {'right.rate_hz': 5.0})
+    assert cfg == Twice(left=Inner(rate_hz=1.0), right=Inner(rate_hz=5.0))
+
+
+def test_ros_parameters_of_every_node_are_not_config_typos():
+    assert from_params(Cfg, {'use_sim_time': True, 'steps': 2}) == Cfg(steps=2)

@@ -25,6 +25,8 @@ import yaml
 T = TypeVar('T')
 SHARED = '/**'
 PARAMS = 'ros__parameters'
+#: the simulated arms, each with its config/<arm>.yaml
+ARMS = ('planar', 'limb3d', 'softarm')
 #: parameters every rclpy node has; they belong to ROS, never to a node's config dataclass.
 ROS_RESERVED = frozenset({'use_sim_time', 'start_type_description_service'})
 
@@ -168,3 +170,18 @@ def field_keys(cls: type, prefix: str = '') -> dict[str, Any]:
         else:
             out[prefix + f.name] = _field_default(f)
     return out
+
+
+def load_arm_node_config(cls: type[T], arm: str, node: str, path: str | Path | None = None) -> T:
+    """The `node` section (with the shared keys) of config/<arm>.yaml, or of `path`, as `cls`.
+
+    The in-process twin of `base_node.declare_config`: same file, same validation. `arm`
+    names the file (an arm, or `hardware`); `cls` must have an `arm` field, and a file named
+    after an arm but written for another one is refused.
+    """
+    from softarm_control.paths import arm_config
+    path = Path(path) if path is not None else arm_config(arm)
+    cfg = from_params(cls, load_node_params(path, node), where=f'{path}: {node}')
+    if arm in ARMS and getattr(cfg, 'arm') != arm:
+        raise ConfigError(f'{path}: arm is {getattr(cfg, "arm")!r}, expected {arm!r}')
+    return cfg

@@ -13,13 +13,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from softarm_control.config import ConfigError, from_params, load_node_params
-from softarm_control.paths import arm_config
+from softarm_control.config import ConfigError, load_arm_node_config
 from softarm_control.sofm import MapConfig
 
 NODE_NAME = 'sofm_controller'
-#: keys of the shared `/**` section that every node gets but this one does not use.
-SHARED_KEYS_IGNORED = ('use_sim_time',)
 
 
 @dataclass
@@ -52,10 +49,4 @@ class SofmControllerConfig:
 
 def load_controller_config(arm: str, path: str | Path | None = None) -> SofmControllerConfig:
     """The controller config of `arm` from config/<arm>.yaml (or `path`), validated."""
-    path = Path(path) if path is not None else arm_config(arm)
-    params = {k: v for k, v in load_node_params(path, NODE_NAME).items()
-              if k not in SHARED_KEYS_IGNORED}
-    cfg = from_params(SofmControllerConfig, params, where=f'{path}: {NODE_NAME}')
-    if cfg.arm != arm:
-        raise ConfigError(f'{path}: arm is {cfg.arm!r}, expected {arm!r}')
-    return cfg
+    return load_arm_node_config(SofmControllerConfig, arm, NODE_NAME, path)

@@ -12,13 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from softarm_control.config import ConfigError, from_params, load_node_params
+from softarm_control.config import ConfigError, load_arm_node_config
 from softarm_control.detector import DetectorConfig
-from softarm_control.paths import arm_config
 from softarm_msgs import names
 
 NODE_NAME = 'target_detector'
-SHARED_KEYS_IGNORED = ('use_sim_time',)
 
 
 @dataclass
@@ -56,7 +54,4 @@ class TargetDetectorConfig:
 
 def load_detector_config(arm: str, path: str | Path | None = None) -> TargetDetectorConfig:
     """The target_detector config of `arm` from config/<arm>.yaml (or `path`), validated."""
-    path = Path(path) if path is not None else arm_config(arm)
-    params = {k: v for k, v in load_node_params(path, NODE_NAME).items()
-              if k not in SHARED_KEYS_IGNORED}
-    return from_params(TargetDetectorConfig, params, where=f'{path}: {NODE_NAME}')
+    return load_arm_node_config(TargetDetectorConfig, arm, NODE_NAME, path)

@@ -41,14 +41,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from softarm_control import atomic_write
 from softarm_control.config import ConfigError
 
 MAP_FORMAT = 'softarm_control.sofm'
@@ -364,18 +363,7 @@ class SensoryMotorMap:
                   'motors': self.motors}
         if self.jacobians is not None:
             arrays['jacobians'] = self.jacobians
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.tmp', dir=path.parent)
-        try:
-            with os.fdopen(fd, 'wb') as fh:
-                np.savez(fh, **arrays)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return atomic_write.savez(path, arrays)
 
     @classmethod
     def load(cls, path: str | Path, arm: str | None = None,

@@ -9,13 +9,13 @@ headless to `<out>/<arm>_<camera>.png` (written to a temporary file, then rename
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from softarm_control.atomic_write import atomic_path
 from softarm_sim.arms import ARMS, load_arm_config, make_arm, reachable_targets
 
 
@@ -41,10 +41,9 @@ def render_arm(name: str, out: Path, seed: int | None, target_seed: int) -> list
     for cam in arm.camera_names:
         rgb = arm.render(cam)
         path = out / f'{name}_{cam}.png'
-        tmp = path.with_name(f'.{path.name}.tmp.png')
-        if not cv2.imwrite(str(tmp), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
-            raise OSError(f'could not write {tmp}')
-        os.replace(tmp, path)
+        with atomic_path(path, suffix='.png') as tmp:
+            if not cv2.imwrite(str(tmp), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
+                raise OSError(f'could not write {path}')
         paths.append(path)
     arm.close()
     return paths

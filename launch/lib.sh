@@ -15,6 +15,15 @@
 # session keeps a terminal's Ctrl-C from reaching the nodes behind our back, so the script
 # alone decides the order of shutdown.
 
+# A script started with SIGINT ignored (a background job of a non-interactive shell, some CI
+# runners and test harnesses) could never trap Ctrl-C: bash cannot trap a signal ignored at
+# entry. Re-run the script once with SIGINT and SIGTERM at their defaults. (`source lib.sh`
+# without arguments keeps the script's own "$@".)
+if [ -z "${SA_SIGNALS_RESET:-}" ]; then
+  export SA_SIGNALS_RESET=1
+  exec env --default-signal=INT,TERM bash "$0" "$@"
+fi
+
 SA_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SA_NAME="${SA_NAME:-launch}"
 SA_NAMES=()

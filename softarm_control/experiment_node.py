@@ -465,7 +465,8 @@ class ExperimentNode(Node):
         from softarm_control.sofm_controller_config import load_controller_config
         try:
             return list(load_controller_config(self.cfg.arm).cameras)
-        except (ConfigError, FileNotFoundError) as exc:
+        except (ConfigError, FileNotFoundError, ImportError) as exc:
+            # Only the lattice plot needs it: never lose a finished experiment over it.
             self.get_logger().warning(f'camera order of the map unknown ({exc}); using sorted')
             return None
 

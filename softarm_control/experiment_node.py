@@ -111,14 +111,6 @@ class ExperimentNode(Node):
         self._worker = threading.Thread(target=self._main, name='experiment', daemon=True)
         self._worker.start()
 
-    # Workaround (as in softarm_sim.sim_node) until base_node.declare_config stops calling the
-    # rclcpp-only `get_node_parameters_interface()`: rclpy keeps overrides in a private dict.
-    def get_node_parameters_interface(self) -> ExperimentNode:
-        return self
-
-    def get_parameter_overrides(self) -> dict:
-        return dict(self._parameter_overrides)
-
     # --- callbacks (executor thread) -------------------------------------------------------
 
     def _on_joint_states(self, msg: JointState) -> None:

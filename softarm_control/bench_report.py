@@ -147,12 +147,19 @@ def md_table(header: list[str], rows: list[list[Any]]) -> str:
     return '\n'.join(lines)
 
 
+def _by_arm(entries: dict[str, Any]) -> list[tuple[str, Any]]:
+    """'arm/vision' entries in arm order (planar, limb3d, softarm), projected first."""
+    order = {'planar': 0, 'limb3d': 1, 'softarm': 2, 'projected': 0, 'rendered': 1}
+    return sorted(entries.items(), key=lambda kv: tuple(order.get(p, 9)
+                                                        for p in kv[0].split('/')))
+
+
 def accuracy_table(results: dict[str, Any]) -> str:
     header = ['arm', 'vision', 'method', 'steps', 'targets', 'mean %', 'median %', 'p95 %',
               'mean mm', 'median mm', 'p95 mm', 'success', 'practice it (median)',
               'literature']
     rows = []
-    for key, acc in results.get('accuracy', {}).items():
+    for key, acc in _by_arm(results.get('accuracy', {})):
         arm, vision = key.split('/')
         for method, r in acc['rows'].items():
             success = r.get('success_rate', r.get('within_delta_hat'))
@@ -174,7 +181,7 @@ def accuracy_table(results: dict[str, Any]) -> str:
 
 def continued_table(results: dict[str, Any]) -> str:
     rows = []
-    for key, acc in results.get('accuracy', {}).items():
+    for key, acc in _by_arm(results.get('accuracy', {})):
         arm, vision = key.split('/')
         for method, r in acc['rows'].items():
             if 'continued_delta_hat' in r:
@@ -194,7 +201,7 @@ def curve_table(results: dict[str, Any]) -> str:
     steps = sorted({s for c in curves.values() for s in c['steps']})
     header = ['arm', 'vision', 'map'] + [str(s) for s in steps]
     rows = []
-    for key, c in curves.items():
+    for key, c in _by_arm(curves):
         arm, vision = key.split('/')
         for name in ('basic', 'llm'):
             by_step = dict(zip(c['steps'], c[f'{name}_mean_pct']))

@@ -48,8 +48,6 @@ cerebellar_corrector:
     memory_file: ''            # map .npz holding the task memory ('' = none)
     workspace_extent_px: 0.0   # px in the images; 0 = from the memory file
     workspace_extent_m: 0.0    # > 0: delta between triangulated points (m)
-    stiffness_kpa: 300.0       # softarm pressure_command: total pressure per joint
-    max_kpa: 400.0
     control_rate_hz: 100.0     # points q per second of a movement
     cerebellum:                # softarm_control.cerebellum.CerebellumConfig
       variant: bipolar_best    # literal | signed | signed_accumulating | signed_best | bipolar_best

@@ -58,9 +58,10 @@ cerebellar_corrector:
     memory_file: ''            # map .npz holding the task memory ('' = none)
     workspace_extent_px: 0.0   # px in the images; 0 = from the memory file
     workspace_extent_m: 0.0    # > 0: delta between triangulated points (m)
-    stiffness_kpa: 300.0       # softarm pressure_command: total pressure per joint
-    max_kpa: 400.0
+    stiffness_kpa: 400.0       # pressure_command: total pressure per joint (= softarm_sim's)
+    max_kpa: 500.0             # valve limit (= softarm_sim's)
     control_rate_hz: 100.0     # points q per second of a movement
+    hold_rate_hz: 20.0         # last command repeated between movements (drive watchdog)
     cerebellum:                # softarm_control.cerebellum.CerebellumConfig
       variant: bipolar_best    # literal | signed | signed_accumulating | signed_best | bipolar_best
       neurons: 100             # D

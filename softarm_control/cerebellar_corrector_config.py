@@ -16,12 +16,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from softarm_control.cerebellum import CerebellumConfig
-from softarm_control.config import ConfigError, from_params, load_node_params
+from softarm_control.config import ConfigError, load_arm_node_config
 from softarm_control.movement import MovementConfig
-from softarm_control.paths import arm_config
 
 NODE_NAME = 'cerebellar_corrector'
-SHARED_KEYS_IGNORED = ('use_sim_time',)
 
 
 @dataclass
@@ -38,9 +36,13 @@ class CerebellarCorrectorConfig:
     #                                   the memory file
     workspace_extent_m: float = 0.0   # stereo: > 0 measures delta between triangulated
     #                                   points (m) against this extent instead
-    stiffness_kpa: float = 300.0     # softarm: total pressure per joint (pressure_command)
-    max_kpa: float = 400.0           # softarm: valve limit
+    stiffness_kpa: float = 400.0     # softarm: total pressure per joint (pressure_command);
+    #                                   must equal the arm's (softarm_sim pneumatics, drive)
+    max_kpa: float = 500.0           # softarm: valve limit
     control_rate_hz: float = 100.0   # points q per second while a movement runs
+    hold_rate_hz: float = 20.0       # repeat the last command this often between movements,
+    #                                   so a drive's watchdog (200 ms) sees a live controller;
+    #                                   0 = publish only when the command changes
 
     def validate(self) -> None:
         if not self.cameras:
@@ -54,16 +56,12 @@ class CerebellarCorrectorConfig:
             raise ConfigError(f'stiffness_kpa: {self.stiffness_kpa} must be in (0, 2 * max_kpa]')
         if self.control_rate_hz <= 0:
             raise ConfigError(f'control_rate_hz: {self.control_rate_hz} must be > 0')
+        if self.hold_rate_hz < 0:
+            raise ConfigError(f'hold_rate_hz: {self.hold_rate_hz} must be >= 0')
         self.cerebellum.validate()
         self.movement.validate()
 
 
 def load_corrector_config(arm: str, path: str | Path | None = None) -> CerebellarCorrectorConfig:
     """The corrector config of `arm` from config/<arm>.yaml (or `path`), validated."""
-    path = Path(path) if path is not None else arm_config(arm)
-    params = {k: v for k, v in load_node_params(path, NODE_NAME).items()
-              if k not in SHARED_KEYS_IGNORED}
-    cfg = from_params(CerebellarCorrectorConfig, params, where=f'{path}: {NODE_NAME}')
-    if cfg.arm != arm:
-        raise ConfigError(f'{path}: arm is {cfg.arm!r}, expected {arm!r}')
-    return cfg
+    return load_arm_node_config(CerebellarCorrectorConfig, arm, NODE_NAME, path)

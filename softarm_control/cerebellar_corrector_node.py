@@ -88,17 +88,12 @@ class CerebellarCorrectorNode(Node):
                                          state_qos)
         self.create_service(SetBool, names.CEREBELLAR_ENABLE, self._on_enable)
         self.create_timer(1.0 / cfg.control_rate_hz, self._on_tick)
+        self._last_msg: Float64MultiArray | None = None
+        if cfg.hold_rate_hz > 0:
+            self.create_timer(1.0 / cfg.hold_rate_hz, self._on_hold)
         self.get_logger().info(
             f'{cfg.arm}: {"enabled" if self._enabled else "disabled"}, variant '
             f'{cfg.cerebellum.variant}, delta-hat {cfg.cerebellum.delta_hat:.2%}, output {topic}')
-
-    # Workaround (as in the sofm_controller and sim nodes) until base_node.declare_config
-    # stops calling the rclcpp-only `get_node_parameters_interface()`.
-    def get_node_parameters_interface(self) -> CerebellarCorrectorNode:
-        return self
-
-    def get_parameter_overrides(self) -> dict:
-        return dict(self._parameter_overrides)
 
     # --- setup ---------------------------------------------------------------------------
 
@@ -305,6 +300,13 @@ class CerebellarCorrectorNode(Node):
             self.get_logger().error(f'not sending the command: {exc}')
             return
         self._pub.publish(msg)
+        self._last_msg = msg
+
+    def _on_hold(self) -> None:
+        # The arm holds its posture only while commands keep coming (the servo bridge vents
+        # after its watchdog timeout), so the last command is repeated between movements.
+        if self._last_msg is not None:
+            self._pub.publish(self._last_msg)
 
 
 def main(args: list[str] | None = None) -> None:

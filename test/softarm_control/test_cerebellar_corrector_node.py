@@ -114,6 +114,21 @@ def test_disabled_passes_v_s_through_unchanged(ros_graph: RosGraph):
         np.testing.assert_array_equal(c, V_S)
 
 
+def test_last_command_is_held_for_the_drive_watchdog(ros_graph: RosGraph):
+    """One V_s, then silence: the corrector repeats it (hold_rate_hz, 20 Hz by default), so
+    a servo bridge's 200 ms watchdog does not vent an arm that is simply holding still."""
+    probe = _start(ros_graph, enabled=False)
+    pub = probe.publisher(names.MOTOR_COMMAND, Float64MultiArray, qos.COMMAND)
+    pub.publish(convert.motor_to_msg(V_S))
+    probe.wait_for_message(names.JOINT_COMMAND, Float64MultiArray, timeout=10, qos=qos.COMMAND)
+    got = probe.collect(names.JOINT_COMMAND, Float64MultiArray, 2.0, qos.COMMAND)
+    assert len(got) >= 10, f'{len(got)} commands in 2 s without input\n{ros_graph.logs()}'
+    gaps = np.diff([t for t, _ in got])
+    assert np.median(gaps) < 0.2
+    for _, m in got:
+        np.testing.assert_array_equal(convert.motor_from_msg(m, 3, 'joint_command'), V_S)
+
+
 def test_enabled_practises_and_the_service_switches_it_off(ros_graph: RosGraph):
     probe = _start(ros_graph, enabled=True)
     fake = FakeArmAndCamera(probe)

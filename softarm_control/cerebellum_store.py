@@ -24,13 +24,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from softarm_control import atomic_write
 from softarm_control.cerebellum import Cerebellum, CerebellumConfig, TaskMemory
 from softarm_control.sofm import SensoryMotorMap
 
@@ -53,19 +52,6 @@ def memory_arrays(cb: Cerebellum, arm: str) -> dict[str, np.ndarray]:
     return out
 
 
-def _atomic_savez(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.tmp', dir=path.parent)
-    try:
-        with os.fdopen(fd, 'wb') as fh:
-            np.savez(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def save_with_map(smap: SensoryMotorMap, cb: Cerebellum, path: str | Path) -> Path:
     """Write the map and the task memory of `cb` into one `.npz` at `path`."""
     path = smap.save(path)
@@ -80,7 +66,7 @@ def attach_to_map_file(path: str | Path, cb: Cerebellum, arm: str) -> None:
     data = _read(path)
     data = {k: v for k, v in data.items() if not k.startswith(PREFIX)}
     data.update(memory_arrays(cb, arm))
-    _atomic_savez(path, data)
+    atomic_write.savez(path, data)
 
 
 def _read(path: Path) -> dict[str, np.ndarray]:

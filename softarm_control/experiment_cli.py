@@ -13,9 +13,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -24,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from softarm_control import atomic_write
 from softarm_control.babbling import BabbleResult, babble
 from softarm_control.config import ConfigError
 from softarm_control.evaluation import (make_test_targets, prototype_consistency_px,
@@ -206,12 +205,7 @@ def format_table(result: dict[str, Any]) -> str:
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', dir=path.parent)
-    with os.fdopen(fd, 'w') as fh:
-        json.dump(data, fh, indent=2)
-        fh.write('\n')
-    os.replace(tmp, path)
+    atomic_write.write_text(path, json.dumps(data, indent=2) + '\n')
 
 
 def run(args: argparse.Namespace) -> int:

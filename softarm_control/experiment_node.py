@@ -88,7 +88,6 @@ class ExperimentNode(Node):
         self._babble_workspace: WorkspaceTracker | None = None
         self.babble_hand_px: dict[str, list[np.ndarray]] = {}
         self._corrector_log: list[tuple[str, np.ndarray | None]] = []  # (line, hand then)
-        self._enabled_at_line = 0
 
         state, command = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
         # sim/hand carries the simulator's time (the stamp of every joint_states): it is the
@@ -274,8 +273,6 @@ class ExperimentNode(Node):
         self._call(self._babble_srv, SetBool.Request(data=on), f'babble {on}')
 
     def set_cerebellar(self, on: bool) -> None:
-        with self._cv:
-            self._enabled_at_line = len(self._corrector_log)
         self._call(self._enable_srv, SetBool.Request(data=on), f'cerebellar stage {on}')
 
     def save_map(self) -> str:
@@ -348,7 +345,12 @@ class ExperimentNode(Node):
                                  '(does the simulator subscribe sim/set_target?)')
 
     def reach(self, target: np.ndarray) -> ReachOutcome:
-        placed_ns = self._place_target(np.asarray(target, dtype=np.float64))
+        self._await_answer(np.asarray(target, dtype=np.float64))
+        return self._settled_outcome()
+
+    def _await_answer(self, target: np.ndarray) -> None:
+        """Place the target, then wait until the map has answered a frame that shows it."""
+        placed_ns = self._place_target(target)
         cams = self._cameras
         # The map answers the target it sees: wait for a frame showing the target where it
         # now is in every camera, then for a command issued after that frame.
@@ -363,20 +365,20 @@ class ExperimentNode(Node):
             seen_count = self._motor_count
         self._wait(lambda: self._motor_count >= seen_count + 2, 'the map answering the target',
                    sim_timeout_s=self.cfg.reach_timeout_s)
-        return self._settled_outcome()
 
     def practice(self, target: np.ndarray) -> PracticeReport:
         """Place the target and follow the corrector's report of the task: 'new task', then
         'practice iteration N' lines (the ground-truth hand at each is the learning curve),
         then 'task reached' or 'task failed'; score once the arm has settled."""
         target = np.asarray(target, dtype=np.float64)
+        # The target is placed with the stage off and the map's answer to it awaited, so
+        # that when the stage comes on, the V_s starting the task surely answers this target
+        # (an answer to an older frame still in flight would start it from elsewhere).
+        self.set_cerebellar(False)
+        self._await_answer(target)
         with self._cv:
             first = len(self._corrector_log)
-            # A target already in place became a task when the stage was enabled.
-            if self._target is not None and float(np.linalg.norm(
-                    self._target[0] - target)) <= self.cfg.target_tolerance_m:
-                first = self._enabled_at_line
-        self._place_target(target)
+        self.set_cerebellar(True)
         begun: list[int] = []
 
         def outcome() -> bool:

@@ -120,12 +120,13 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
         pass
     finally:
         built = True  # from here on a second Ctrl-C must not interrupt the clean-up
+        # The node's own threads stop first: nothing may publish while rclpy tears down.
+        close = getattr(node, 'close', None)
+        if close is not None:
+            close()
         if executor is not None:
             executor.shutdown(timeout_sec=1.0)
         if node is not None:
-            close = getattr(node, 'close', None)
-            if close is not None:
-                close()
             node.destroy_node()
         rclpy.try_shutdown()
         for sig, handler in previous.items():

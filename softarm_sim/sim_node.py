@@ -13,6 +13,7 @@ and never reach the physics.
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
 import time
@@ -235,7 +236,14 @@ class SimNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run(SimNode, args)
+    code = run(SimNode, args)
+    # Everything is closed and rclpy is shut down by now. What is left is interpreter
+    # finalization, where the C libraries' exit-time destructors (Mesa EGL after the render
+    # thread's context, Fast DDS) segfaulted about one exit in three under a loaded test
+    # suite ("no Python frame" in the fault handler's dump). Leave without it.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 if __name__ == '__main__':

@@ -36,7 +36,9 @@ class RosGraph:
         self.env = {**os.environ, 'ROS_DOMAIN_ID': str(self.domain_id),
                     'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
                     'MUJOCO_GL': os.environ.get('MUJOCO_GL', 'egl'),
-                    'PYTHONUNBUFFERED': '1'}
+                    'PYTHONUNBUFFERED': '1',
+                    # a crash of a node prints its Python stack into the node's log
+                    'PYTHONFAULTHANDLER': '1'}
         self.procs: dict[str, subprocess.Popen] = {}
         self._probe: GraphProbe | None = None
 

@@ -10,11 +10,12 @@ import json
 import math
 import os
 import platform
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from softarm_control import atomic_write
 
 #: literature anchors (DESIGN.md "How results are measured"), shown beside our rows.
 LITERATURE: list[dict[str, str]] = [
@@ -113,18 +114,11 @@ def finite_or_none(obj: Any) -> Any:
 
 
 def write_atomic(path: Path, text: str | bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', dir=path.parent)
-    try:
-        with os.fdopen(fd, 'wb') as fh:
-            fh.write(text.encode() if isinstance(text, str) else text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)     # mkstemp makes 0600; a report is for everyone
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """A report file, whole or not at all."""
+    if isinstance(text, str):
+        atomic_write.write_text(path, text)
+    else:
+        atomic_write.write_bytes(path, text)
 
 
 def write_json(path: Path, results: dict[str, Any]) -> None:

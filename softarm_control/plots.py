@@ -10,8 +10,6 @@ Every file is written to a temp name and renamed, so a crash leaves no half-writ
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -21,6 +19,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from softarm_control import atomic_write  # noqa: E402
 from softarm_control.supervisor import STAGES, ExperimentResults  # noqa: E402
 from softarm_sim.arm_api import CameraModel  # noqa: E402
 
@@ -28,19 +27,12 @@ _COLORS = {'untrained': '#bbbbbb', 'basic': '#1f77b4', 'cerebellar': '#d62728'}
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f'.{path.stem}.', suffix='.png', dir=path.parent)
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110, bbox_inches='tight')
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        with atomic_write.atomic_path(path, suffix='.png') as tmp:
+            fig.savefig(tmp, dpi=110, bbox_inches='tight')
     finally:
         plt.close(fig)
-    return path
+    return Path(path)
 
 
 def lattice_lines(points: np.ndarray, shape: Sequence[int]) -> list[np.ndarray]:

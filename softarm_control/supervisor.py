@@ -24,8 +24,6 @@ from __future__ import annotations
 import enum
 import json
 import math
-import os
-import tempfile
 import dataclasses
 from dataclasses import asdict, dataclass, field
 from collections.abc import Callable
@@ -34,6 +32,7 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
+from softarm_control import atomic_write
 from softarm_control.config import ConfigError
 from softarm_control.evaluation import ErrorSummary, workspace_extent
 
@@ -389,8 +388,8 @@ class ExperimentResults:
         run_dir = Path(run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
         out = {'json': run_dir / RESULTS_JSON, 'markdown': run_dir / RESULTS_MD}
-        write_atomic(out['json'], json.dumps(self.to_dict(), indent=2, default=_jsonable) + '\n')
-        write_atomic(out['markdown'], self.markdown())
+        atomic_write.write_text(out['json'], json.dumps(self.to_dict(), indent=2, default=_jsonable) + '\n')
+        atomic_write.write_text(out['markdown'], self.markdown())
         return out
 
 
@@ -400,17 +399,6 @@ def _jsonable(obj: Any) -> Any:
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     raise TypeError(f'not JSON serializable: {type(obj).__name__}')
-
-
-def write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.tmp', dir=path.parent)
-    try:
-        with os.fdopen(fd, 'w') as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def distance_m(hand_xyz: np.ndarray, target_xyz: np.ndarray) -> float:
@@ -560,6 +548,6 @@ def write_inprocess_results(run_dir: str | Path, missing: list[str]) -> dict[str
     lines += ['', 'Per-target errors and plots need the graph run (launch/demo.sh with every '
               'node present).']
     out = {'json': run_dir / RESULTS_JSON, 'markdown': run_dir / RESULTS_MD}
-    write_atomic(out['json'], json.dumps(data, indent=2, default=_jsonable) + '\n')
-    write_atomic(out['markdown'], '\n'.join(lines) + '\n')
+    atomic_write.write_text(out['json'], json.dumps(data, indent=2, default=_jsonable) + '\n')
+    atomic_write.write_text(out['markdown'], '\n'.join(lines) + '\n')
     return out

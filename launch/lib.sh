@@ -361,3 +361,15 @@ sa_start_graph() {  # ARM NODE...
     sa_wait_node "$node" "$arm" || return 1
   done
 }
+
+# sa_select_nodes: set `nodes` to the script's GRAPH, or to the --only subset in `only`,
+# each name checked against GRAPH.
+sa_select_nodes() {
+  nodes=("${GRAPH[@]}")
+  if [ ${#only[@]} -gt 0 ]; then
+    for n in "${only[@]}"; do
+      case " ${GRAPH[*]} " in *" $n "*) ;; *) sa_die "--only: unknown node '$n' (nodes: ${GRAPH[*]})" ;; esac
+    done
+    nodes=("${only[@]}")
+  fi
+}

@@ -36,13 +36,7 @@ while [ $# -gt 0 ]; do
   esac
   shift
 done
-nodes=("${GRAPH[@]}")
-if [ ${#only[@]} -gt 0 ]; then
-  for n in "${only[@]}"; do
-    case " ${GRAPH[*]} " in *" $n "*) ;; *) sa_die "--only: unknown node '$n' (nodes: ${GRAPH[*]})" ;; esac
-  done
-  nodes=("${only[@]}")
-fi
+sa_select_nodes
 
 sa_setup
 sa_begin sim.sh

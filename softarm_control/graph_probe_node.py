@@ -111,6 +111,30 @@ class GraphProbe:
             self.node.destroy_subscription(sub)
         return box[0]
 
+    def wait_for_messages(self, topics: dict[str, tuple[type, QosSpec]],
+                          timeout: float = 30.0) -> dict[str, Any]:
+        """One message on every topic of `topics` ({name: (type, qos)}), all subscribed at
+        once, so that one slow discovery does not eat the others' time. {name: first msg}."""
+        got: dict[str, Any] = {}
+        done = threading.Event()
+
+        def on_msg(topic: str, msg: Any) -> None:
+            got.setdefault(topic, msg)
+            if len(got) == len(topics):
+                done.set()
+
+        subs = [self.node.create_subscription(msg_type, topic,
+                                              lambda m, t=topic: on_msg(t, m), qos_profile(spec))
+                for topic, (msg_type, spec) in topics.items()]
+        try:
+            if not done.wait(timeout):
+                missing = sorted(set(topics) - set(got))
+                raise GraphTimeout(f'no message within {timeout:.0f} s on: {missing}')
+        finally:
+            for sub in subs:
+                self.node.destroy_subscription(sub)
+        return got
+
     def publisher(self, topic: str, msg_type: type, qos: QosSpec = STATE):
         return self.node.create_publisher(msg_type, topic, qos_profile(qos))
 

@@ -156,8 +156,7 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
     # Every topic flows while the experiment runs (babbling: commands, frames, detections).
     with GraphProbe(domain) as probe:
         demo.wait_for_line(r'phase babble', timeout=120)
-        for topic, (msg_type, spec) in _flowing_topics(arm).items():
-            probe.wait_for_message(topic, msg_type, timeout=30, qos=spec)
+        probe.wait_for_messages(_flowing_topics(arm), timeout=60)
     code = demo.wait(timeout=240)
     assert code == 0, demo.text
     pids = demo.pids()

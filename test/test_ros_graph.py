@@ -9,6 +9,7 @@ from std_msgs.msg import String
 
 from ros_graph import RosGraph
 from softarm_control.graph_probe_node import GraphTimeout
+from softarm_msgs.qos import STATE
 
 TALKER = textwrap.dedent('''
     import rclpy, sys
@@ -65,3 +66,13 @@ def test_sigkill_after_grace_for_a_process_ignoring_sigint(ros_graph: RosGraph):
     assert proc.poll() is not None
     with pytest.raises(ProcessLookupError):
         os.killpg(proc.pid, 0)
+
+
+def test_wait_for_messages_on_several_topics_at_once(ros_graph: RosGraph):
+    ros_graph.start(sys.executable, '-c', TALKER, name='talker')
+    ros_graph.wait_for_topics(['chatter'], timeout=20)
+    got = ros_graph.probe.wait_for_messages({'chatter': (String, STATE)}, timeout=10)
+    assert got['chatter'].data == 'hi'
+    with pytest.raises(GraphTimeout, match=r"\['silent'\]"):
+        ros_graph.probe.wait_for_messages({'chatter': (String, STATE),
+                                           'silent': (String, STATE)}, timeout=2)

@@ -263,32 +263,29 @@ class Vent:
         return cls(struct.unpack('<H', p)[0])
 
 
+class _NoPayload:
+    """A request that carries nothing but its type."""
+
+    TYPE: ClassVar[MsgType]
+
+    def payload(self) -> bytes:
+        return b''
+
+    @classmethod
+    def from_payload(cls, p: bytes):
+        if p:
+            raise ProtocolError(f'{cls.TYPE.name}: payload of {len(p)} bytes, expected 0')
+        return cls()
+
+
 @dataclass(frozen=True)
-class ReadStatus:
+class ReadStatus(_NoPayload):
     TYPE: ClassVar[MsgType] = MsgType.READ_STATUS
 
-    def payload(self) -> bytes:
-        return b''
-
-    @classmethod
-    def from_payload(cls, p: bytes) -> ReadStatus:
-        if p:
-            raise ProtocolError(f'READ_STATUS: payload of {len(p)} bytes, expected 0')
-        return cls()
-
 
 @dataclass(frozen=True)
-class ReadEncoders:
+class ReadEncoders(_NoPayload):
     TYPE: ClassVar[MsgType] = MsgType.READ_ENCODERS
-
-    def payload(self) -> bytes:
-        return b''
-
-    @classmethod
-    def from_payload(cls, p: bytes) -> ReadEncoders:
-        if p:
-            raise ProtocolError(f'READ_ENCODERS: payload of {len(p)} bytes, expected 0')
-        return cls()
 
 
 @dataclass(frozen=True)

@@ -8,17 +8,17 @@ PACKAGE = 'softarm_control'
 
 # Node executables land in lib/softarm_control so that `ros2 run softarm_control <name>` works.
 NODES = {
-    'softarm_sim': 'softarm_sim.sim_node:main',
-    'servo_bridge': 'softarm_control.servo_bridge_node:main',
-    'camera': 'softarm_control.camera_node:main',
-    'target_detector': 'softarm_control.target_detector_node:main',
-    'sofm_controller': 'softarm_control.sofm_controller_node:main',
-    'cerebellar_corrector': 'softarm_control.cerebellar_corrector_node:main',
-    'experiment': 'softarm_control.experiment_node:main',
-    'bag_record': 'softarm_control.bag_record_node:main',
-    'bag_replay': 'softarm_control.bag_replay_node:main',
+    'softarm_sim': 'softarm_control.nodes.sim:main',
+    'servo_bridge': 'softarm_control.nodes.servo_bridge:main',
+    'camera': 'softarm_control.nodes.camera:main',
+    'target_detector': 'softarm_control.nodes.target_detector:main',
+    'sofm_controller': 'softarm_control.nodes.sofm_controller:main',
+    'cerebellar_corrector': 'softarm_control.nodes.cerebellar_corrector:main',
+    'experiment': 'softarm_control.nodes.experiment:main',
+    'bag_record': 'softarm_control.nodes.bag_record:main',
+    'bag_replay': 'softarm_control.nodes.bag_replay:main',
     # Offline work: one command with subcommands.
-    'softarm': 'softarm_control.cli:main',
+    'softarm': 'softarm_control.cli.main:main',
 }
 
 setup(

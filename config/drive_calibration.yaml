@@ -1,4 +1,4 @@
-# Servo-drive calibration of the SoftArm (format: softarm_control/drive_calibration.py).
+# Servo-drive calibration of the SoftArm (format: softarm_core/drive_calibration.py).
 # Encoders: optical, 12 bit, 4096 counts per joint revolution (1.53 mrad; the simulated SoftArm
 # quantizes the same way). Valves: 100 drive units
 # per kPa gauge (u16 -> 0..655 kPa). The emulated drive (softarm emulate-drive) uses the

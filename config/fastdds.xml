@@ -3,7 +3,7 @@
 
      A 640x480 rgb8 frame is 921,600 bytes; Fast DDS's default shared-memory segment is
      512 KiB, so such a frame falls back to UDP in 64 KiB fragments, and best-effort images
-     (softarm_msgs.qos.IMAGE) lose most of them (measured by softarm_control.bench_detector).
+     (softarm_msgs.qos.IMAGE) lose most of them (measured by softarm_control.bench.detector).
      A 16 MiB segment carries them through shared memory. UDPv4, on the loopback interface
      only, stays for discovery and for participants without shared memory.
      Use: export FASTDDS_DEFAULT_PROFILES_FILE=<path of this file>. -->

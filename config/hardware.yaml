@@ -22,7 +22,7 @@ target_detector:
     max_reprojection_px: 3.0   # worse triangulations are not published
     sync_window: 4             # image stamps kept waiting for the other cameras
     opencv_threads: 1          # cv2.setNumThreads in the node (0 = OpenCV's default)
-    detector:                  # softarm_control.detector.DetectorConfig; HSV in OpenCV units
+    detector:                  # softarm_control.vision.detector.DetectorConfig; HSV in OpenCV units
       target: {h_min: 170, h_max: 10, s_min: 100, v_min: 60}   # red ring (hue wraps)
       hand: {h_min: 45, h_max: 75, s_min: 100, v_min: 60}      # green sphere
       wrist: {h_min: 105, h_max: 135, s_min: 100, v_min: 60}   # blue sphere
@@ -36,7 +36,7 @@ camera_left:                      # camera --ros-args -r __node:=camera_left --p
     camera: left                  # topics camera/left/...
     source: "0"                  # device index, or a video file / stream URL
     calibration_file: ""         # ROS camera_calibration YAML (in config/), e.g. left_calibration.yaml
-    extrinsics_file: ""          # optical frame pose in world (softarm_control.calibration)
+    extrinsics_file: ""          # optical frame pose in world (softarm_control.vision.calibration)
     rate_hz: 0.0                 # 0 = as the device delivers
     width: 640
     height: 480
@@ -45,7 +45,7 @@ camera_right:                      # camera --ros-args -r __node:=camera_right -
     camera: right                  # topics camera/right/...
     source: "2"                  # device index, or a video file / stream URL
     calibration_file: ""         # ROS camera_calibration YAML (in config/), e.g. right_calibration.yaml
-    extrinsics_file: ""          # optical frame pose in world (softarm_control.calibration)
+    extrinsics_file: ""          # optical frame pose in world (softarm_control.vision.calibration)
     rate_hz: 0.0                 # 0 = as the device delivers
     width: 640
     height: 480

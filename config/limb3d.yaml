@@ -24,7 +24,7 @@ target_detector:
     max_reprojection_px: 3.0   # worse triangulations are not published
     sync_window: 4             # image stamps kept waiting for the other cameras
     opencv_threads: 1          # cv2.setNumThreads in the node (0 = OpenCV's default)
-    detector:                  # softarm_control.detector.DetectorConfig; HSV in OpenCV units
+    detector:                  # softarm_control.vision.detector.DetectorConfig; HSV in OpenCV units
       target: {h_min: 170, h_max: 10, s_min: 100, v_min: 60}   # red ring (hue wraps)
       hand: {h_min: 45, h_max: 75, s_min: 100, v_min: 60}      # green sphere
       wrist: {h_min: 105, h_max: 135, s_min: 100, v_min: 60}   # blue sphere
@@ -36,7 +36,7 @@ target_detector:
 sofm_controller:
   ros__parameters:
     cameras: [left, right]     # order of r (2 normalized pixel coordinates per camera)
-    map:                       # softarm_control.sofm.MapConfig
+    map:                       # softarm_control.learning.sofm.MapConfig
       lattice: [20, 20]
       theta_weight: 0.3        # Theta (rad) -> units of normalized pixels in U
 cerebellar_corrector:
@@ -49,7 +49,7 @@ cerebellar_corrector:
     workspace_extent_px: 0.0   # px in the images; 0 = from the memory file
     workspace_extent_m: 0.0    # > 0: delta between triangulated points (m)
     control_rate_hz: 100.0     # points q per second of a movement
-    cerebellum:                # softarm_control.cerebellum.CerebellumConfig
+    cerebellum:                # softarm_control.learning.cerebellum.CerebellumConfig
       variant: bipolar_best    # literal | signed | signed_accumulating | signed_best | bipolar_best
       neurons: 100             # D
       kappa: [0.3]             # one value or one per joint (motor units); tuned on seed 2
@@ -60,7 +60,7 @@ cerebellar_corrector:
       kappa_scale_min: 0.05
       kappa_scale_max: 2.0
       seed: 0
-    movement:                  # softarm_control.movement.MovementConfig
+    movement:                  # softarm_control.learning.movement.MovementConfig
       duration_s: 0.5
       check_interval_s: 0.01
       settle_timeout_s: 3.0

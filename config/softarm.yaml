@@ -34,7 +34,7 @@ target_detector:
     max_reprojection_px: 3.0   # worse triangulations are not published
     sync_window: 4             # image stamps kept waiting for the other cameras
     opencv_threads: 1          # cv2.setNumThreads in the node (0 = OpenCV's default)
-    detector:                  # softarm_control.detector.DetectorConfig; HSV in OpenCV units
+    detector:                  # softarm_control.vision.detector.DetectorConfig; HSV in OpenCV units
       target: {h_min: 170, h_max: 10, s_min: 100, v_min: 60}   # red ring (hue wraps)
       hand: {h_min: 45, h_max: 75, s_min: 100, v_min: 60}      # green sphere
       wrist: {h_min: 105, h_max: 135, s_min: 100, v_min: 60}   # blue sphere
@@ -46,7 +46,7 @@ target_detector:
 sofm_controller:
   ros__parameters:
     cameras: [left, right]     # order of r (2 normalized pixel coordinates per camera)
-    map:                       # softarm_control.sofm.MapConfig
+    map:                       # softarm_control.learning.sofm.MapConfig
       lattice: [20, 20]
       theta_weight: 0.0        # visual-only input: measured best here (seed 1: 7.1% vs 8.3% with 0.3)
 cerebellar_corrector:
@@ -62,7 +62,7 @@ cerebellar_corrector:
     max_kpa: 500.0             # valve limit (= softarm_sim's)
     control_rate_hz: 100.0     # points q per second of a movement
     hold_rate_hz: 20.0         # last command repeated between movements (drive watchdog)
-    cerebellum:                # softarm_control.cerebellum.CerebellumConfig
+    cerebellum:                # softarm_control.learning.cerebellum.CerebellumConfig
       variant: bipolar_best    # literal | signed | signed_accumulating | signed_best | bipolar_best
       neurons: 100             # D
       kappa: [0.3]             # one value or one per joint (motor units); limb3d's (untuned here)
@@ -73,7 +73,7 @@ cerebellar_corrector:
       kappa_scale_min: 0.05
       kappa_scale_max: 2.0
       seed: 0
-    movement:                  # softarm_control.movement.MovementConfig
+    movement:                  # softarm_control.learning.movement.MovementConfig
       duration_s: 0.5
       check_interval_s: 0.01
       settle_timeout_s: 3.0

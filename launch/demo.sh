@@ -106,7 +106,7 @@ else
     softarm experiment --stage "$stage" --arm "$arm" --steps "$steps" --targets "$targets" \
       --seed "$seed" --vision rendered --json "$SA_RUN_DIR/inprocess_$stage.json" "${extra[@]}"
   done
-  python -c 'import sys; from softarm_control.supervisor import write_inprocess_results as w; w(sys.argv[1], sys.argv[2:])' "$SA_RUN_DIR" "${missing[@]}"
+  python -c 'import sys; from softarm_control.experiment.procedure import write_inprocess_results as w; w(sys.argv[1], sys.argv[2:])' "$SA_RUN_DIR" "${missing[@]}"
   cat "$SA_RUN_DIR/results.md"
 fi
 sa_say "wall time $(( SECONDS - start_s )) s; results in $SA_RUN_DIR"

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Make the small babbling bag the tests use: `python scripts/make_bag_fixture.py [OUT]`.
 
-The planar arm babbles in-process (`softarm_control.babble_recording`), recording what the
+The planar arm babbles in-process (`softarm_control.bags.babble_recording`), recording what the
 graph would publish: motor_command, joint_states, camera/overhead/hand_px, camera_info,
 pose, and a few low-resolution image_raw frames. Default OUT: test/data/babble_planar
 (must not exist; delete it to regenerate).
@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from softarm_control.babble_recording import record_babbling
-from softarm_control.observation import ProjectedObserver
-from softarm_control.sofm import MapDims, SensoryMotorMap
-from softarm_control.sofm_controller_config import load_controller_config
+from softarm_control.bags.babble_recording import record_babbling
+from softarm_control.learning.sofm import MapDims, SensoryMotorMap
+from softarm_control.params.sofm_controller import load_controller_config
+from softarm_control.vision.observation import ProjectedObserver
 from softarm_sim.arms import load_arm_config, make_arm
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -5,4 +5,6 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$ROOT/scripts/setup.sh"
 source "$ROOT/scripts/env.sh"
 cd "$ROOT"
+# Lint first (ruff.toml): a style error fails the suite like a failing test.
+ruff check --quiet . || { echo "lint failed: ruff check . (see above)"; exit 1; }
 exec python -m pytest "$@"

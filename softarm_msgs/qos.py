@@ -1,6 +1,6 @@
 """QoS of the contract, one per kind of traffic, as plain specs (no rclpy import here).
 
-Nodes turn a spec into an rclpy QoSProfile with `softarm_control.base_node.qos_profile`.
+Nodes turn a spec into an rclpy QoSProfile with `softarm_control.ros.runtime.qos_profile`.
 """
 
 from dataclasses import dataclass

@@ -1,4 +1,4 @@
-"""The simulated arms behind the `Arm` protocol (`softarm_sim.arm_api`), built by `make_arm`.
+"""The simulated arms behind the `Arm` protocol (`softarm_core.arm_api`), built by `make_arm`.
 
 Arms (MJCF files in `softarm_sim/models/`, loaded by path):
 
@@ -25,7 +25,7 @@ all (links light grey, floor grey, background black: saturation 0 everywhere els
 
 Measured over random postures of all three arms (interior pixels by segmentation); a
 detector threshold of |H - H0| <= 10, S >= 150, V >= 100 keeps the anti-aliased rim and
-nothing else (test/softarm_sim/test_cameras.py checks it). The target is a red ring
+nothing else (test/unit/sim/test_cameras.py checks it). The target is a red ring
 (radius 4.5 cm, in the arm's plane for `planar`, facing the cameras for the 3-D arms)
 around the target point, so the hand marker stays visible inside it when the hand
 reaches the target; its pixel centroid is the target's projection.
@@ -40,11 +40,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from softarm_control.config import ConfigError, from_params, load_node_params
-from softarm_control.paths import arm_config, models_dir
+from softarm_core.arm_api import Arm, CameraModel
+from softarm_core.config import ConfigError, from_params, load_node_params
+from softarm_core.paths import arm_config
 from softarm_msgs.convert import CHAMBERS, check_unit_interval, finite_array, motor_to_pressures
 from softarm_msgs.errors import MessageError
-from softarm_sim.arm_api import Arm, CameraModel
 from softarm_sim.cameras import SceneRenderer, camera_model, camera_names
 from softarm_sim.muscle import MusclePairs, PairGeometry, PneumaticsConfig
 
@@ -52,6 +52,7 @@ ARMS: tuple[str, ...] = ('planar', 'limb3d', 'softarm')
 MARKER_GEOMS = {'hand': 'hand_marker', 'wrist': 'wrist_marker'}
 TARGET_BODY = 'target'
 NODE_NAME = 'softarm_sim'
+MODELS_DIR = Path(__file__).resolve().parent / 'models'   # MJCF, package data
 
 
 @dataclass
@@ -91,7 +92,7 @@ def load_arm_config(arm: str, path: str | Path | None = None) -> ArmConfig:
 
 
 def model_path(arm: str) -> Path:
-    return models_dir() / f'{arm}.xml'
+    return MODELS_DIR / f'{arm}.xml'
 
 
 class MujocoArm:

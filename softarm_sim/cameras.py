@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from softarm_sim.arm_api import CameraModel
+from softarm_core.arm_api import CameraModel
 
 _MUJOCO_TO_OPTICAL = np.diag([1.0, -1.0, -1.0])
 

@@ -1,7 +1,7 @@
 """An emulated SoftArm servo drive on a pseudo-terminal, backed by a simulated arm.
 
 The emulator opens a pty (`os.openpty`), makes `link` a symlink to its slave side (the
-"serial port" the bridge opens), speaks `softarm_control.drive_protocol` on the master side,
+"serial port" the bridge opens), speaks `softarm_core.drive_protocol` on the master side,
 and steps the arm's physics in real time (`speed_factor` sim seconds per wall second).
 It reports encoder counts at `report_hz` (wall clock), applies SET_PRESSURES and VENT
 through `Arm.apply_pressures`, answers READ_STATUS, HEARTBEAT and READ_ENCODERS, and vents
@@ -37,9 +37,9 @@ from typing import Any
 
 import numpy as np
 
-from softarm_control import drive_protocol as dp
-from softarm_control.drive_calibration import DriveCalibration
-from softarm_sim.arm_api import Arm
+from softarm_core import drive_protocol as dp
+from softarm_core.arm_api import Arm
+from softarm_core.drive_calibration import DriveCalibration
 
 
 @dataclass

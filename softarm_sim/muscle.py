@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from softarm_control.config import ConfigError
+from softarm_core.config import ConfigError
 
 
 @dataclass(frozen=True)

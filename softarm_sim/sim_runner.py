@@ -23,7 +23,7 @@ from typing import TypeVar
 
 import numpy as np
 
-from softarm_sim.arm_api import CameraModel
+from softarm_core.arm_api import CameraModel
 from softarm_sim.arms import MujocoArm
 from softarm_sim.cameras import SceneRenderer, Snapshot
 

@@ -3,19 +3,16 @@
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 os.environ.setdefault('MUJOCO_GL', 'egl')
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
-from ros_graph import RosGraph  # noqa: E402
-
-from softarm_control.base_node import use_large_frame_transport  # noqa: E402
+from helpers.ros_graph import RosGraph  # noqa: E402
+from softarm_control.ros.runtime import use_large_frame_transport  # noqa: E402
 
 # The test process (its probe) and every process it starts carry full-size camera frames.
 use_large_frame_transport()

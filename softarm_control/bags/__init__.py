@@ -1,0 +1,1 @@
+"""rosbag2 bags: storage, playback, the default topics, babbling to a bag."""

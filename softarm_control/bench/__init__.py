@@ -1,0 +1,1 @@
+"""Benchmarks for the results report."""

@@ -1,0 +1,126 @@
+"""Training throughput of the map vs MiniSom, side by side in one run.
+
+    python -m softarm_control.bench.sofm [--steps 3000] [--repeats 3] [--sizes 10x10,20x20,40x40]
+
+Like with like: the same babbling data (U = [r, theta_weight * Theta] from the planar arm,
+recorded once), the same lattice, the same number of single-sample updates in the same order,
+the same Gaussian neighbourhood and the same exponential eps / sigma schedules (given to
+MiniSom as its decay callables). MiniSom learns only the input weights; our map also learns V
+(eq. 4) in every update, so it does more work per update. Each size is timed `repeats` times,
+alternating the two, and the best time of each is reported (the machine is shared and noisy).
+The quantization error of both trained maps is printed as a check that they learned alike.
+Times are CPU time of this process (`time.process_time`, all threads), which other jobs on a
+shared machine disturb far less than wall time; the wall-time ratio is printed as well.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from softarm_control.experiment.scoring import seed_streams
+from softarm_control.learning.sofm import MapConfig, MapDims, SensoryMotorMap
+from softarm_control.vision.observation import ProjectedObserver, visual_dims
+
+
+def babbling_data(steps: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(r (n, 2), theta (n, 3), u (n, 3)) from `steps` planar babbling movements."""
+    from softarm_control.learning.babbling import random_motor
+    from softarm_sim.arms import make_arm
+    arm = make_arm('planar')
+    rng = seed_streams(seed)['babble']
+    observer = ProjectedObserver(0.5, seed=seed)
+    rs, thetas, us = [], [], []
+    while len(rs) < steps:
+        u = random_motor(rng, arm.n_motors)
+        arm.apply_motor(u)
+        arm.settle()
+        r = observer.observe(arm, 'hand')
+        if r is not None:
+            rs.append(r)
+            thetas.append(arm.joint_angles())
+            us.append(u)
+    assert visual_dims(arm) == 2
+    return np.array(rs), np.array(thetas), np.array(us)
+
+
+def exp_decay(end: float) -> Callable[[float, int, int], float]:
+    """MiniSom decay callable (start, t, max_iter) with the map's Schedule formula."""
+    def decay(start: float, t: int, max_iter: int) -> float:
+        return start * (end / start) ** (min(t, max_iter - 1) / max(max_iter - 1, 1))
+    return decay
+
+
+def _clocks() -> np.ndarray:
+    return np.array([time.process_time(), time.perf_counter()])
+
+
+def time_ours(cfg: MapConfig, r, theta, u) -> tuple[np.ndarray, SensoryMotorMap]:
+    """((cpu s, wall s), trained map)."""
+    smap = SensoryMotorMap(cfg, MapDims('planar', r.shape[1], theta.shape[1], u.shape[1]))
+    start = _clocks()
+    for i in range(len(r)):
+        smap.train_step(r[i], theta[i], u[i])
+    return _clocks() - start, smap
+
+
+def time_minisom(cfg: MapConfig, data: np.ndarray):
+    from minisom import MiniSom
+    if len(cfg.lattice) != 2:
+        raise ValueError('MiniSom lattices are 2-D')
+    som = MiniSom(cfg.lattice[0], cfg.lattice[1], data.shape[1], sigma=cfg.sigma_start,
+                  learning_rate=cfg.eps_start, decay_function=exp_decay(cfg.eps_end),
+                  neighborhood_function='gaussian', random_seed=cfg.seed)
+    # MiniSom 2.3.6 takes a callable for eps only; its sigma decay is looked up by name at
+    # construction, so the same exponential schedule is set on the attribute it calls.
+    som._sigma_decay_function = exp_decay(cfg.sigma_end)
+    start = _clocks()
+    som.train(data, len(data), random_order=False)
+    return _clocks() - start, som
+
+
+def quantization_error(weights: np.ndarray, data: np.ndarray) -> float:
+    d = np.linalg.norm(data[:, None, :] - weights[None, :, :], axis=2)
+    return float(d.min(axis=1).mean())
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='python -m softarm_control.bench.sofm',
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument('--steps', type=int, default=3000)
+    parser.add_argument('--repeats', type=int, default=3)
+    parser.add_argument('--sizes', default='10x10,20x20,40x40')
+    parser.add_argument('--seed', type=int, default=1)
+    args = parser.parse_args(argv)
+    sizes = [[int(n) for n in s.split('x')] for s in args.sizes.split(',')]
+    print(f'recording {args.steps} planar babbling samples ...', file=sys.stderr)
+    r, theta, u = babbling_data(args.steps, args.seed)
+    print(f'{"neurons":>8} {"lattice":>8} {"ours upd/s":>11} {"minisom upd/s":>14} '
+          f'{"speed-up":>9} {"(wall)":>7} {"QE ours":>8} {"QE minisom":>11}')
+    for lattice in sizes:
+        cfg = MapConfig(lattice=lattice, steps=args.steps, sigma_start=max(lattice) / 4.0,
+                        sigma_end=0.3, theta_weight=0.3, seed=args.seed)
+        data = np.concatenate([r, cfg.theta_weight * theta], axis=1)
+        ours, theirs = [], []
+        for _ in range(args.repeats):
+            t_ours, smap = time_ours(cfg, r, theta, u)
+            t_theirs, som = time_minisom(cfg, data)
+            ours.append(t_ours)
+            theirs.append(t_theirs)
+        n = len(r)
+        best_ours, best_theirs = np.min(ours, axis=0), np.min(theirs, axis=0)  # (cpu, wall)
+        qe_ours = quantization_error(smap.weights, data)
+        qe_theirs = quantization_error(som.get_weights().reshape(-1, data.shape[1]), data)
+        print(f'{np.prod(lattice):>8} {"x".join(map(str, lattice)):>8} '
+              f'{n / best_ours[0]:>11.0f} {n / best_theirs[0]:>14.0f} '
+              f'{best_theirs[0] / best_ours[0]:>8.2f}x {best_theirs[1] / best_ours[1]:>6.2f}x '
+              f'{qe_ours:>8.4f} {qe_theirs:>11.4f}', flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

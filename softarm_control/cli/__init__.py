@@ -1,0 +1,1 @@
+"""`softarm`: offline work, one module per subcommand."""

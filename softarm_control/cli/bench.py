@@ -1,0 +1,478 @@
+"""`softarm bench`: the benchmark report, reproducibly, in one command.
+
+    softarm bench [--quick] [--out DIR] [--arms planar limb3d softarm] [--skip SECTION ...]
+
+Sections (fixed seeds and sizes; `--quick` shrinks every size to fit ~3 minutes):
+- accuracy: per arm and vision mode (projected, rendered), the basic map, local linear maps
+  (+ K corrections) and each cerebellar variant: reach error mean / median / p95 in % of the
+  workspace and mm, success rate, practice iterations, beside the literature's figures;
+- curves: error against babbling steps (one babbling run replayed into maps of each length);
+- compute: map training throughput ours vs MiniSom, winner search, input dimension, detector
+  ms per frame, rendered observation against cameras, node-graph latency over DDS;
+- scaling: the fitted exponent of each cost against neurons, input dimension and cameras.
+
+Writes `<out>/results.json`, `<out>/report.md` and PNG plots (default out:
+bench/results/<UTC date>/) and `bench/results/latest.md` (the main table) unless --out is
+given. Progress goes to stderr; the tables to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import os
+import shlex
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from softarm_core.config import ConfigError
+
+SECTIONS = ('accuracy', 'compute', 'latency')
+ARMS = ('planar', 'limb3d', 'softarm')
+VISIONS = ('projected', 'rendered')
+
+
+@dataclass
+class VisionSizes:
+    """Sizes of the accuracy runs of one vision mode."""
+
+    record_steps: dict[str, int]   # per arm, babbling recorded once; maps replay a prefix
+    accuracy_steps: int            # the map of the accuracy table (the paper's ~3000)
+    curve_steps: list[int]         # those <= the arm's record_steps
+    targets: int                   # map rows
+    curve_targets: int
+    corrections: int               # llm + K visually guided corrections
+    cerebellar_targets: dict[str, int]
+    max_iterations: dict[str, int]
+    final_delta_hat: dict[str, float]   # continued practice (0 = skip)
+    final_iterations: int
+    all_variants: bool             # False: the config's variant and the best projected one
+    check_interval_s: float | None  # points q of a practice movement (None: the config's)
+
+
+@dataclass
+class Sizes:
+    mode: str
+    seed: int
+    projected: VisionSizes
+    rendered: VisionSizes
+    neurons: list[int]
+    throughput_steps: int
+    repeats: int
+    winner_queries: int
+    input_dims: list[int]
+    input_dim_neurons: int
+    input_dim_steps: int
+    detector_frames: int
+    detector_repeat: int
+    render_seconds: float
+    camera_counts: list[int]
+    camera_observations: int
+    latency_arm: str
+    latency_moves: int
+    latency_babble_steps: int
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def default_sizes(seed: int = 1) -> Sizes:
+    return Sizes(
+        mode='default', seed=seed,
+        projected=VisionSizes(
+            # the SoftArm's muscles settle ~15x slower than the servo arms: its curve stops at
+            # 3000 steps to fit 30 minutes (`--arms softarm` alone has room for more)
+            record_steps={'planar': 10000, 'limb3d': 10000, 'softarm': 3000},
+            accuracy_steps=3000,
+            curve_steps=[100, 300, 1000, 3000, 10000], targets=100, curve_targets=50,
+            corrections=3, cerebellar_targets={'planar': 40, 'limb3d': 20, 'softarm': 8},
+            max_iterations={'planar': 100, 'limb3d': 100, 'softarm': 40},
+            final_delta_hat={'planar': 0.003, 'limb3d': 0.0, 'softarm': 0.0},
+            final_iterations=50, all_variants=True, check_interval_s=None),
+        # rendering is the cost: fewer steps and targets; practice movements checked at the
+        # cameras' 10 Hz (what the graph sees), not at every 10 ms
+        rendered=VisionSizes(
+            record_steps={'planar': 1000, 'limb3d': 500, 'softarm': 500}, accuracy_steps=1000,
+            curve_steps=[100, 300, 500, 1000], targets=30, curve_targets=20, corrections=3,
+            cerebellar_targets={'planar': 5, 'limb3d': 4, 'softarm': 4},
+            max_iterations={'planar': 15, 'limb3d': 15, 'softarm': 15},
+            final_delta_hat={'planar': 0.0, 'limb3d': 0.0, 'softarm': 0.0},
+            final_iterations=0, all_variants=False, check_interval_s=0.1),
+        neurons=[100, 400, 1024, 2500, 10000], throughput_steps=2000, repeats=2,
+        winner_queries=2000, input_dims=[4, 8, 16, 32, 64], input_dim_neurons=1024,
+        input_dim_steps=1000, detector_frames=12, detector_repeat=5, render_seconds=2.0,
+        camera_counts=[1, 2, 3, 4], camera_observations=10, latency_arm='planar',
+        latency_moves=15, latency_babble_steps=1500)
+
+
+def quick_sizes(seed: int = 1) -> Sizes:
+    return Sizes(
+        mode='quick', seed=seed,
+        projected=VisionSizes(
+            record_steps={'planar': 300, 'limb3d': 300, 'softarm': 150}, accuracy_steps=300,
+            curve_steps=[50, 150, 300], targets=8,
+            curve_targets=4, corrections=1,
+            cerebellar_targets={'planar': 3, 'limb3d': 2, 'softarm': 2},
+            max_iterations={'planar': 5, 'limb3d': 3, 'softarm': 3},
+            final_delta_hat={'planar': 0.003, 'limb3d': 0.0, 'softarm': 0.0},
+            final_iterations=3, all_variants=True, check_interval_s=None),
+        rendered=VisionSizes(
+            record_steps={'planar': 50, 'limb3d': 40, 'softarm': 40}, accuracy_steps=50,
+            curve_steps=[20, 40, 50], targets=3,
+            curve_targets=2, corrections=1,
+            cerebellar_targets={'planar': 1, 'limb3d': 1, 'softarm': 1},
+            max_iterations={'planar': 2, 'limb3d': 2, 'softarm': 2},
+            final_delta_hat={'planar': 0.0, 'limb3d': 0.0, 'softarm': 0.0},
+            final_iterations=0, all_variants=False, check_interval_s=0.1),
+        neurons=[100, 400, 1024], throughput_steps=200, repeats=1, winner_queries=200,
+        input_dims=[4, 8, 16], input_dim_neurons=100, input_dim_steps=100, detector_frames=2,
+        detector_repeat=1, render_seconds=0.3, camera_counts=[1, 2], camera_observations=2,
+        latency_arm='planar', latency_moves=2, latency_babble_steps=200)
+
+
+def cpu_seconds() -> float:
+    """CPU time of this process and its waited-for children (user + system), s."""
+    import resource
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+class Log:
+    """Section progress lines on stderr with the elapsed time."""
+
+    def __init__(self, enabled: bool = True) -> None:
+        self.start = time.monotonic()
+        self.enabled = enabled
+
+    def __call__(self, text: str) -> None:
+        if self.enabled:
+            print(f'[bench {time.monotonic() - self.start:7.1f} s] {text}', file=sys.stderr,
+                  flush=True)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--quick', action='store_true', help='small sizes (~3 minutes)')
+    parser.add_argument('--out', type=Path, default=None,
+                        help='output directory (default bench/results/<UTC date>/)')
+    parser.add_argument('--arms', nargs='+', choices=ARMS, default=list(ARMS))
+    parser.add_argument('--vision', nargs='+', choices=VISIONS, default=list(VISIONS))
+    parser.add_argument('--skip', nargs='+', choices=SECTIONS, default=[],
+                        help='sections not to run')
+    parser.add_argument('--seed', type=int, default=1)
+    parser.add_argument('--note', action='append', default=[], metavar='TEXT',
+                        help='with --from-json: a note for the report (repeatable)')
+    parser.add_argument('--cerebellar-targets', type=int, default=None, metavar='N',
+                        help='override: practice targets per arm (every vision mode)')
+    parser.add_argument('--max-iterations', type=int, default=None, metavar='N',
+                        help='override: practice movements per target (every arm)')
+    parser.add_argument('--quiet', action='store_true', help='no progress on stderr')
+    parser.add_argument('--from-json', type=Path, nargs='+', default=None,
+                        metavar='RESULTS_JSON',
+                        help='measure nothing: write report.md, plots (and latest.md) again '
+                             'from a results.json, next to it unless --out is given; more '
+                             'files add (or replace) the sections they completed: runs of '
+                             'other sections with the same sizes, e.g. in parallel')
+
+
+# --- accuracy and learning curves ------------------------------------------------------------
+
+def run_accuracy(arm: str, vision: str, vs: VisionSizes, seed: int, best_variant: str | None,
+                 log: Log, progress: bool) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(accuracy entry, learning-curve entry) of one arm and vision mode."""
+    from softarm_control.bench import accuracy as ba
+    from softarm_control.experiment.scoring import make_test_targets
+    from softarm_control.learning.cerebellum import VARIANT_NAMES
+    from softarm_control.params.cerebellar_corrector import load_corrector_config
+
+    record_steps = vs.record_steps[arm]
+    accuracy_steps = min(vs.accuracy_steps, record_steps)
+    curve_steps = [n for n in vs.curve_steps if n <= record_steps]
+    args = ba.experiment_args(arm, vision, seed, accuracy_steps, vs.targets)
+    ctx = experiment_context(args)
+    n_targets = max(vs.targets, vs.curve_targets, max(vs.cerebellar_targets.values()))
+    targets = make_test_targets(ctx.scratch_arm, n_targets, ctx.rngs['targets'])
+    log(f'{arm}/{vision}: babbling {record_steps} steps (recorded once)')
+    t0 = time.monotonic()
+    rec = ba.record_babbling(ctx, record_steps, progress)
+    babble_s = time.monotonic() - t0
+    delta_hat = load_corrector_config(arm).cerebellum.delta_hat
+
+    curve = {'steps': [], 'basic_mean_pct': [], 'llm_mean_pct': [], 'basic_median_pct': [],
+             'llm_median_pct': [], 'targets': vs.curve_targets}
+    for steps in curve_steps:
+        smap, extent_m, _ = ba.train_on_prefix(ctx, rec, steps)
+        log(f'{arm}/{vision}: learning curve at {steps} steps')
+        for name, m in (('basic', ba.basic_view(smap)), ('llm', smap)):
+            e = ba.score_map(ctx, m, targets[:vs.curve_targets], extent_m, 0,
+                             f'{arm} {name} @{steps}', progress)
+            row = ba.error_row(e, extent_m, delta_hat)
+            curve[f'{name}_mean_pct'].append(row['mean_pct'])
+            curve[f'{name}_median_pct'].append(row['median_pct'])
+        curve['steps'].append(steps)
+
+    smap, extent_m, extent_px = ba.train_on_prefix(ctx, rec, accuracy_steps)
+    rows: dict[str, dict[str, Any]] = {}
+    for name, m, k in (('basic', ba.basic_view(smap), 0), ('llm', smap, 0),
+                       (f'llm+{vs.corrections}', smap, vs.corrections)):
+        log(f'{arm}/{vision}: reaching {vs.targets} targets, {name}')
+        e = ba.score_map(ctx, m, targets[:vs.targets], extent_m, k, f'{arm} {name}', progress)
+        rows[name] = ba.error_row(e, extent_m, delta_hat)
+    if vs.all_variants:
+        variants = list(VARIANT_NAMES)
+    else:
+        default = load_corrector_config(arm).cerebellum.variant
+        variants = list(dict.fromkeys([default] + ([best_variant] if best_variant else [])))
+    csizes = ba.CerebellarSizes(variants, vs.cerebellar_targets[arm], vs.max_iterations[arm],
+                                vs.final_delta_hat[arm], vs.final_iterations or 1,
+                                vs.check_interval_s)
+    log(f'{arm}/{vision}: cerebellar practice, {len(variants)} variant(s), '
+        f'{csizes.targets} targets, <= {csizes.max_iterations} iterations')
+    t1 = time.monotonic()
+    hands_r = ba.observed_hands(rec, accuracy_steps)
+    for variant, row in ba.cerebellar_rows(ctx, smap, targets, extent_m, hands_r, csizes,
+                                           seed, progress).items():
+        rows[f'cerebellar/{variant}'] = row
+    entry = {'steps': accuracy_steps, 'recorded_steps': record_steps,
+             'updates': int(np.searchsorted(np.asarray(rec.samples.step), accuracy_steps)),
+             'neurons': smap.n_neurons, 'lattice': list(smap.shape),
+             'workspace_extent_m': extent_m, 'workspace_extent_px': extent_px,
+             'babble_s': babble_s, 'babble_ms_per_step': 1e3 * babble_s / record_steps,
+             'cerebellar_s': time.monotonic() - t1,
+             'check_interval_s': vs.check_interval_s, 'rows': rows}
+    return entry, curve
+
+
+def experiment_context(args: argparse.Namespace):
+    from softarm_control.cli.experiment import make_context
+    return make_context(args)
+
+
+def best_variant_of(entry: dict[str, Any]) -> str | None:
+    cer = {k.split('/', 1)[1]: r for k, r in entry['rows'].items() if k.startswith('cerebellar/')}
+    if not cer:
+        return None
+    return max(cer, key=lambda v: (cer[v]['success_rate'], -np.nan_to_num(cer[v]['mean_pct'],
+                                                                          nan=1e9)))
+
+
+# --- compute and scaling ---------------------------------------------------------------------
+
+def run_compute(sizes: Sizes, arms: list[str], log: Log, progress: bool) -> dict[str, Any]:
+    from softarm_control.bench import compute as bc
+    out: dict[str, Any] = {}
+    log(f'compute: training throughput ours vs MiniSom, {sizes.neurons} neurons')
+    out['throughput'] = bc.training_throughput(sizes.neurons, sizes.throughput_steps,
+                                               sizes.repeats, sizes.seed, progress)
+    log('compute: winner search')
+    out['winner'] = bc.winner_search(sizes.neurons, sizes.winner_queries, sizes.repeats,
+                                     sizes.seed, progress)
+    log(f'compute: input dimension {sizes.input_dims}')
+    out['input_dim'] = bc.input_dimension(sizes.input_dims, sizes.input_dim_neurons,
+                                          sizes.input_dim_steps, sizes.repeats, sizes.seed,
+                                          progress)
+    log('compute: detector per frame')
+    out['detector'] = bc.detector_costs(arms, sizes.detector_frames, sizes.render_seconds,
+                                        progress, repeat=sizes.detector_repeat)
+    cam_arm = 'softarm' if 'softarm' in arms else arms[0]
+    log(f'compute: rendered observation against cameras ({cam_arm})')
+    out['cameras'] = bc.observation_vs_cameras(cam_arm, sizes.camera_counts,
+                                               sizes.camera_observations, progress)
+    return out
+
+
+def scaling_fits(compute: dict[str, Any]) -> list[dict[str, Any]]:
+    from softarm_control.bench.compute import loglog_exponent
+    fits = []
+
+    def add(cost: str, against: str, rows: list[dict], xkey: str, ykey: str) -> None:
+        if not rows:
+            return
+        x = [r[xkey] for r in rows]
+        fits.append({'cost': cost, 'against': against, 'range': f'{min(x)}..{max(x)}',
+                     'exponent': loglog_exponent(x, [r[ykey] for r in rows])})
+
+    t, w, d = compute.get('throughput', []), compute.get('winner', []), compute.get('input_dim', [])
+    add('ours training µs/update', 'neurons', t, 'neurons', 'ours_us_per_update')
+    add('minisom training µs/update', 'neurons', t, 'neurons', 'minisom_us_per_update')
+    add('ours winner µs', 'neurons', w, 'neurons', 'ours_us')
+    add('ours reach winner µs', 'neurons', w, 'neurons', 'ours_reach_us')
+    add('minisom winner µs', 'neurons', w, 'neurons', 'minisom_us')
+    add('ours training µs/update', 'input dimension', d, 'input_dim', 'ours_us_per_update')
+    add('minisom training µs/update', 'input dimension', d, 'input_dim', 'minisom_us_per_update')
+    add('ours winner µs', 'input dimension', d, 'input_dim', 'ours_winner_us')
+    add('minisom winner µs', 'input dimension', d, 'input_dim', 'minisom_winner_us')
+    add('rendered observation ms', 'camera frames', compute.get('cameras', []), 'camera_frames',
+        'ms_per_observation')
+    return fits
+
+
+# --- the command -----------------------------------------------------------------------------
+
+def _compute_section(results, sizes: Sizes, args, log: Log, progress: bool) -> None:
+    latency = results['compute'].get('latency')
+    results['compute'] = run_compute(sizes, list(args.arms), log, progress)
+    if latency is not None:
+        results['compute']['latency'] = latency
+    results['scaling'] = scaling_fits(results['compute'])
+
+
+def _latency_section(results, sizes: Sizes, log: Log) -> None:
+    from softarm_control.bench.latency import measure_latency
+    log(f'latency: the node graph on {sizes.latency_arm} over DDS')
+    results['compute']['latency'] = measure_latency(
+        sizes.latency_arm, sizes.latency_moves, sizes.latency_babble_steps, sizes.seed, log)
+
+
+def _accuracy_section(results, sizes: Sizes, arm: str, vision: str, log: Log,
+                      progress: bool) -> None:
+    projected = results['accuracy'].get(f'{arm}/projected')
+    best = best_variant_of(projected) if projected and vision != 'projected' else None
+    entry, curve = run_accuracy(arm, vision, getattr(sizes, vision), sizes.seed, best, log,
+                                progress)
+    results['accuracy'][f'{arm}/{vision}'] = entry
+    results['learning_curves'][f'{arm}/{vision}'] = curve
+
+
+def _finish(results, start: float, cpu_start: float) -> None:
+    results['wall_s']['total'] = time.monotonic() - start
+    results['cpu_s']['total'] = cpu_seconds() - cpu_start
+    results['complete'] = results['sections_done'] == results['sections_planned']
+    try:
+        results['machine']['load_average_at_end'] = list(os.getloadavg())
+    except OSError:
+        pass
+
+
+def _check(sizes: Sizes, args: argparse.Namespace) -> None:
+    if (args.cerebellar_targets is not None and args.cerebellar_targets < 1) or \
+            (args.max_iterations is not None and args.max_iterations < 1):
+        raise ConfigError('--cerebellar-targets and --max-iterations must be >= 1')
+    for vs in (sizes.projected, sizes.rendered):
+        for arm in args.arms:
+            if len([n for n in vs.curve_steps if n <= vs.record_steps[arm]]) < 2:
+                raise ConfigError(f'sizes: fewer than 2 learning-curve points for {arm}')
+
+
+def write_all(results: dict[str, Any], out_dir: Path, latest: Path | None, log: Log) -> None:
+    """results.json, report.md, plots; and `latest` (the main table) if given."""
+    from softarm_control.bench import report as br
+    files = br.write_outputs(out_dir, results)
+    if latest is not None:
+        rel = os.path.relpath(out_dir, latest.parent)
+        br.write_atomic(latest, br.main_table(results) +
+                        f'\n![reach error against babbling steps]({rel}/learning_curves.png)\n'
+                        f'\n![training throughput, ours vs MiniSom]({rel}/throughput.png)\n'
+                        f'\nFull report: [{rel}/report.md]({rel}/report.md)\n')
+        files.append(latest)
+    log('wrote ' + ', '.join(str(f) for f in files))
+
+
+def merge_results(base: dict[str, Any], other: dict[str, Any]) -> None:
+    """Put into `base` every section `other` completed (a later run of a section wins)."""
+    if other.get('mode') != base.get('mode') or other.get('seed') != base.get('seed'):
+        raise ConfigError(f"cannot merge a {other.get('mode')} run (seed {other.get('seed')}) "
+                          f"into a {base.get('mode')} run (seed {base.get('seed')})")
+    added = []
+    for label in other.get('sections_done', []):
+        if label == 'compute':
+            base['compute'].update({k: v for k, v in other['compute'].items() if k != 'latency'})
+            base['scaling'] = other['scaling']
+        elif label == 'latency':
+            base['compute']['latency'] = other['compute']['latency']
+        else:
+            key = label.split(' ', 1)[1]
+            base['accuracy'][key] = other['accuracy'][key]
+            base['learning_curves'][key] = other['learning_curves'][key]
+        base['wall_s'][label] = other['wall_s'][label]
+        base['cpu_s'][label] = other['cpu_s'][label]
+        if label not in base['sections_done']:
+            base['sections_done'].append(label)
+        if label not in base['sections_planned']:
+            base['sections_planned'].append(label)
+        added.append(label)
+    base.setdefault('merged_runs', []).append(
+        {'command': other.get('command'), 'sections': added,
+         'wall_total_s': other['wall_s'].get('total'), 'cpu_total_s': other['cpu_s'].get('total'),
+         'load_average_at_start': other['machine'].get('load_average_at_start')})
+    base['complete'] = all(x in base['sections_done'] for x in base['sections_planned'])
+
+
+def rewrite_from_json(args: argparse.Namespace, root: Path, log: Log) -> int:
+    import json
+    try:
+        runs = [json.loads(p.read_text()) for p in args.from_json]
+        results = runs[0]
+        for other in runs[1:]:
+            merge_results(results, other)
+    except (OSError, ValueError, KeyError, ConfigError) as exc:
+        print(f'softarm bench: error: --from-json: {exc}', file=sys.stderr)
+        return 2
+    results['notes'] = list(results.get('notes', [])) + list(args.note)
+    out_dir = args.out if args.out is not None else args.from_json[0].resolve().parent
+    latest = root / 'latest.md' if out_dir.resolve().parent == root.resolve() else None
+    write_all(results, out_dir, latest, log)
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    root = Path(__file__).resolve().parents[2] / 'bench' / 'results'
+    if args.from_json is not None:
+        return rewrite_from_json(args, root, Log(not args.quiet))
+    sizes = quick_sizes(args.seed) if args.quick else default_sizes(args.seed)
+    for vs in (sizes.projected, sizes.rendered):   # overrides land in results['sizes']
+        for arm in ARMS:
+            if args.cerebellar_targets is not None:
+                vs.cerebellar_targets[arm] = args.cerebellar_targets
+            if args.max_iterations is not None:
+                vs.max_iterations[arm] = args.max_iterations
+    _check(sizes, args)
+    from softarm_control.bench import report as br
+    today = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d')
+    out_dir = args.out if args.out is not None else root / today
+    log = Log(not args.quiet)
+    progress = not args.quiet
+    results: dict[str, Any] = {
+        'date': today, 'mode': sizes.mode, 'seed': sizes.seed,
+        'command': 'softarm bench ' + ' '.join(shlex.quote(a) for a in sys.argv[2:])
+        if sys.argv[1:2] == ['bench'] else 'softarm bench' + (' --quick' if args.quick else ''),
+        'machine': br.machine_info(), 'sizes': dataclasses.asdict(sizes),
+        'accuracy': {}, 'learning_curves': {}, 'compute': {}, 'scaling': [], 'wall_s': {},
+        'cpu_s': {}}
+    log(f'{sizes.mode} sizes; machine: {br.machine_line(results["machine"])}')
+    start, cpu_start = time.monotonic(), cpu_seconds()
+    latest = root / 'latest.md' if args.out is None else None
+    plan = []            # (section label, function); compute first: it is the cheapest
+    if 'compute' not in args.skip:
+        plan.append(('compute', lambda: _compute_section(results, sizes, args, log, progress)))
+    if 'latency' not in args.skip:
+        plan.append(('latency', lambda: _latency_section(results, sizes, log)))
+    if 'accuracy' not in args.skip:
+        # every arm's projected run first (the paper's comparisons), then the rendered ones,
+        # which reuse the best cerebellar variant found with projected vision
+        for vision in (v for v in VISIONS if v in args.vision):
+            for arm in args.arms:
+                plan.append((f'accuracy {arm}/{vision}', lambda arm=arm, vision=vision:
+                             _accuracy_section(results, sizes, arm, vision, log, progress)))
+    results['sections_planned'] = [label for label, _ in plan]
+    results['sections_done'] = []
+    try:
+        for label, section in plan:
+            t0, c0 = time.monotonic(), cpu_seconds()
+            section()
+            results['wall_s'][label] = time.monotonic() - t0
+            # the latency graph's nodes are not children of this process: not counted
+            results['cpu_s'][label] = cpu_seconds() - c0
+            results['sections_done'].append(label)
+            _finish(results, start, cpu_start)
+            # a partial report after every section: an interrupted run keeps what it measured
+            write_all(results, out_dir, latest, log)
+    except ConfigError as exc:
+        print(f'softarm bench: error: {exc}', file=sys.stderr)
+        return 2
+    print(br.report_markdown(results, []).split('## Plots')[0])
+    return 0

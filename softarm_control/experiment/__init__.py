@@ -1,0 +1,1 @@
+"""The paper's experiments without ROS: procedure, scoring, plots, progress."""

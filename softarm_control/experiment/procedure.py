@@ -1,0 +1,553 @@
+"""The experiment over the graph, without ROS: phases, settling, scoring, results files.
+
+`experiment_node` drives the other nodes through their services and topics and feeds what it
+observes here; everything that decides or computes lives in this module so that it is
+tested without processes:
+
+- `ExperimentConfig`: the `experiment` node's parameters (typed, validated).
+- `PhaseClock`: the phase state machine (start -> untrained -> babble -> basic -> practice
+  -> done, `untrained` optional), with wall and simulated time spent in each phase.
+- `SettleDetector`: "the arm has settled" from joint_states in *message* time (sim time when
+  the simulator runs), never from wall-clock sleeps, so a simulator running faster than real
+  time is followed, not assumed.
+- `WorkspaceTracker`: hand positions seen while babbling -> the workspace extent
+  (DESIGN.md: largest side of their bounding box, ground truth).
+- `TargetResult`, `ExperimentResults`: per-target errors (% of extent) for the untrained map,
+  the basic map and the cerebellar stage, practice iterations, and the summary table; written
+  as `results.json` and `results.md` (temp file + rename: no half-written results).
+- `run_experiment`: the phases in order over a `GraphPort` (the blocking calls the node
+  implements with services and topics).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import json
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Protocol
+
+import numpy as np
+
+from softarm_control.experiment.scoring import ErrorSummary, workspace_extent
+from softarm_core import atomic_write
+from softarm_core.config import ConfigError
+
+RESULTS_JSON = 'results.json'
+RESULTS_MD = 'results.md'
+ARMS = ('planar', 'limb3d', 'softarm')
+
+
+@dataclass
+class ExperimentConfig:
+    """Parameters of the `experiment` node (section `experiment:` of config/<arm>.yaml)."""
+
+    arm: str = 'planar'
+    steps: int = 3000                 # babbling steps (motor commands of the map in babble mode)
+    targets: int = 20                 # test targets, reached basic and then with practice
+    seed: int = 1                     # seeds the test targets (stream 'targets')
+    run_dir: str = ''                 # where results, plots (and the map) are written
+    map_file: str = ''                # the map file sofm_controller saves to (for the plot)
+    # 'all': every phase in one run; 'map': untrained, babble, basic (results.json gets the
+    # workspace extent in pixels the corrector needs); 'practice': the cerebellar stage on the
+    # targets of the results.json in run_dir (same seed), merged into it.
+    stage: Literal['all', 'map', 'practice'] = 'all'
+    score_untrained: bool = True      # reach the targets once before babbling (baseline)
+    settle_velocity: float = 0.02     # rad/s: settled when every joint is slower ...
+    settle_hold_s: float = 0.2        # ... for this long, in message (sim) time
+    reach_timeout_s: float = 10.0     # sim s a basic reach may take before it is scored anyway
+    practice_timeout_s: float = 30.0  # sim s without a word from the corrector: give up
+    target_tolerance_m: float = 1e-3  # sim/target must be this close to where we placed it
+    service_timeout_s: float = 60.0   # wall s to wait for a service or the graph to come up
+    stall_timeout_s: float = 60.0     # wall s without progress (no message) before failing
+    min_wait_s: float = 3.0           # wall s a sim-time timeout lasts at least (frames come
+                                      # at the renderer's pace however fast the sim runs)
+
+    def validate(self) -> None:
+        if self.arm not in ARMS:
+            raise ConfigError(f'arm: {self.arm!r} is not one of {list(ARMS)}')
+        if self.steps < 1:
+            raise ConfigError(f'steps: {self.steps} must be >= 1')
+        if self.targets < 1:
+            raise ConfigError(f'targets: {self.targets} must be >= 1')
+        if not self.run_dir:
+            raise ConfigError('run_dir: required (the directory results are written to)')
+        for key in ('settle_velocity', 'settle_hold_s', 'reach_timeout_s', 'practice_timeout_s',
+                    'target_tolerance_m', 'service_timeout_s', 'stall_timeout_s', 'min_wait_s'):
+            if not getattr(self, key) > 0:
+                raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
+
+
+# --- phases ----------------------------------------------------------------------------------
+
+class Phase(str, enum.Enum):
+    START = 'start'
+    UNTRAINED = 'untrained'   # reach with the map as initialized (baseline)
+    BABBLE = 'babble'         # the map learns from random movements
+    BASIC = 'basic'           # reach with the trained map, cerebellar stage off
+    PRACTICE = 'practice'     # reach with the cerebellar stage, practicing to delta-hat
+    DONE = 'done'
+
+
+_ORDER = list(Phase)
+_OPTIONAL = {Phase.UNTRAINED, Phase.PRACTICE}
+
+
+class PhaseError(RuntimeError):
+    """A phase was entered out of order."""
+
+
+class PhaseClock:
+    """Forward-only phase sequence; records wall and sim seconds spent in each phase."""
+
+    def __init__(self, wall_s: float, sim_ns: int) -> None:
+        self.phase = Phase.START
+        self._since = (wall_s, sim_ns)
+        self.wall_s: dict[str, float] = {}
+        self.sim_s: dict[str, float] = {}
+
+    def enter(self, phase: Phase, wall_s: float, sim_ns: int) -> None:
+        here, there = _ORDER.index(self.phase), _ORDER.index(phase)
+        skipped = _ORDER[here + 1:there]
+        if there <= here or any(p not in _OPTIONAL for p in skipped):
+            raise PhaseError(f'cannot go from phase {self.phase.value!r} to {phase.value!r}')
+        if self.phase is not Phase.START:
+            self.wall_s[self.phase.value] = wall_s - self._since[0]
+            self.sim_s[self.phase.value] = (sim_ns - self._since[1]) / 1e9
+        self.phase = phase
+        self._since = (wall_s, sim_ns)
+
+
+# --- settling --------------------------------------------------------------------------------
+
+class SettleDetector:
+    """Settled once every |joint velocity| < `velocity` for `hold_ns` of message time.
+
+    Only samples stamped after `arm(since_ns)` count, so a stale "settled" from before a new
+    command cannot end a movement that has not started.
+    """
+
+    def __init__(self, velocity: float, hold_ns: int) -> None:
+        if not velocity > 0 or hold_ns < 0:
+            raise ValueError(f'velocity {velocity} must be > 0 and hold_ns {hold_ns} >= 0')
+        self.velocity = float(velocity)
+        self.hold_ns = int(hold_ns)
+        self._since_ns = 0
+        self._still_from: int | None = None
+
+    def arm(self, since_ns: int) -> None:
+        self._since_ns = int(since_ns)
+        self._still_from = None
+
+    def update(self, stamp_ns: int, velocities: np.ndarray) -> bool:
+        """velocities (m,) rad/s at `stamp_ns`; True when settled."""
+        if stamp_ns < self._since_ns:
+            return False
+        if np.max(np.abs(velocities), initial=0.0) >= self.velocity:
+            self._still_from = None
+            return False
+        if self._still_from is None:
+            self._still_from = int(stamp_ns)
+        return stamp_ns - self._still_from >= self.hold_ns
+
+
+# --- workspace -------------------------------------------------------------------------------
+
+class WorkspaceTracker:
+    """Hand positions reached while babbling: ground truth (world, m) for scoring, and the
+    detector's pixels (all cameras side by side) for the corrector's delta-hat reference."""
+
+    def __init__(self) -> None:
+        self._points: list[np.ndarray] = []
+        self._pixels: list[np.ndarray] = []
+
+    def add_pixels(self, uv: np.ndarray) -> None:
+        """uv (2 * n_cameras,): the hand in every camera, pixels, camera order."""
+        row = np.asarray(uv, dtype=np.float64).ravel()
+        if np.isfinite(row).all() and (not self._pixels or row.size == self._pixels[0].size):
+            self._pixels.append(row)
+
+    @property
+    def pixels(self) -> np.ndarray:
+        """(n, 2 * n_cameras) pixels."""
+        return np.array(self._pixels)
+
+    @property
+    def extent_px(self) -> float | None:
+        """Largest side of the box of the hand pixels (None with fewer than 2 samples): the
+        workspace extent in the controller's observation space, as the corrector defines it."""
+        if len(self._pixels) < 2:
+            return None
+        px = self.pixels
+        return float((px.max(axis=0) - px.min(axis=0)).max())
+
+    def add(self, hand_xyz: np.ndarray) -> None:
+        p = np.asarray(hand_xyz, dtype=np.float64).reshape(3)
+        if np.isfinite(p).all():
+            self._points.append(p)
+
+    def __len__(self) -> int:
+        return len(self._points)
+
+    @property
+    def points(self) -> np.ndarray:
+        """(n, 3) world, m."""
+        return np.array(self._points).reshape(-1, 3)
+
+    @property
+    def extent_m(self) -> float:
+        """Largest side of the bounding box (ValueError before the hand has moved)."""
+        return workspace_extent(self.points)
+
+
+# --- results ---------------------------------------------------------------------------------
+
+STAGES = ('untrained', 'basic', 'cerebellar')
+
+
+@dataclass
+class TargetResult:
+    """One test target. Distances hand-target are kept in m (ground truth) and turned into
+    % of the workspace extent at the end, since the extent is only known after babbling (and
+    the untrained baseline is reached before). None: that stage did not run or timed out."""
+
+    index: int
+    target: list[float]                                 # (3,) world, m
+    untrained_m: float | None = None
+    basic_m: float | None = None
+    cerebellar_m: float | None = None
+    practice_iterations: int | None = None
+    practice_success: bool | None = None               # as the corrector reported it
+    # practice learning curve: (iteration, distance m) at the end of each iteration
+    curve_m: list[tuple[int, float]] = field(default_factory=list)
+
+    def error_pct(self, stage: str, extent_m: float) -> float | None:
+        d = getattr(self, f'{stage}_m')
+        return None if d is None else 100.0 * d / extent_m
+
+
+def _summary(values: list[float | None]) -> dict[str, float | int]:
+    arr = np.array([np.nan if v is None else v for v in values], dtype=np.float64)
+    return ErrorSummary.of(arr).as_dict()
+
+
+def _finite_or_none(x: float | None) -> float | None:
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+@dataclass
+class ExperimentResults:
+    """Everything `results.json` holds; `summary()` is the table."""
+
+    arm: str
+    steps: int
+    seed: int
+    mode: str                              # 'graph' (nodes over DDS) or 'in-process'
+    workspace_extent_m: float
+    targets: list[TargetResult]
+    phase_wall_s: dict[str, float] = field(default_factory=dict)
+    phase_sim_s: dict[str, float] = field(default_factory=dict)
+    babble_steps_seen: int = 0
+    workspace_extent_px: float | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ExperimentResults:
+        """Inverse of `to_dict` (reads back a results.json)."""
+        try:
+            fields = {f.name for f in dataclasses.fields(TargetResult)}
+            targets = [TargetResult(**{k: v for k, v in t.items() if k in fields})
+                       for t in data['targets']]
+            for t in targets:
+                t.curve_m = [(int(i), float(d)) for i, d in t.curve_m]
+            return cls(data['arm'], int(data['steps']), int(data['seed']), data['mode'],
+                       float(data['workspace_extent_m']), targets,
+                       phase_wall_s=dict(data['phase_wall_s']),
+                       phase_sim_s=dict(data['phase_sim_s']),
+                       babble_steps_seen=int(data['babble_steps_seen']),
+                       workspace_extent_px=data.get('workspace_extent_px'),
+                       notes=list(data['notes']))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f'not a results file of this experiment ({exc!r})') from None
+
+    @classmethod
+    def read(cls, run_dir: str | Path) -> ExperimentResults:
+        path = Path(run_dir) / RESULTS_JSON
+        try:
+            return cls.from_dict(json.loads(path.read_text()))
+        except FileNotFoundError:
+            raise ValueError(f'{path}: no results to continue from (run stage map first)') from None
+        except json.JSONDecodeError as exc:
+            raise ValueError(f'{path}: not valid JSON ({exc})') from None
+
+    def errors_pct(self, stage: str) -> list[float | None]:
+        """Per target, the error of `stage` ('untrained', 'basic', 'cerebellar') in %."""
+        return [t.error_pct(stage, self.workspace_extent_m) for t in self.targets]
+
+    def curve_pct(self, target: TargetResult) -> list[tuple[int, float]]:
+        return [(i, 100.0 * d / self.workspace_extent_m) for i, d in target.curve_m]
+
+    def summary(self) -> dict[str, Any]:
+        out: dict[str, Any] = {'arm': self.arm, 'mode': self.mode, 'steps': self.steps,
+                               'targets': len(self.targets),
+                               'workspace_extent_m': self.workspace_extent_m}
+        for stage in STAGES:
+            vals = self.errors_pct(stage)
+            if any(v is not None for v in vals):
+                out[stage] = _summary(vals)
+        iters = [t.practice_iterations for t in self.targets if t.practice_iterations is not None]
+        if iters:
+            ok = [t.practice_success for t in self.targets if t.practice_success is not None]
+            out['practice'] = {
+                'median_iterations': float(np.median(iters)),
+                'p90_iterations': float(np.percentile(iters, 90)),
+                'success_rate': float(np.mean(ok)) if ok else None,
+            }
+        out['wall_s'] = float(sum(self.phase_wall_s.values()))
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {'summary': self.summary(), 'arm': self.arm, 'steps': self.steps,
+                'seed': self.seed, 'mode': self.mode,
+                'workspace_extent_m': self.workspace_extent_m,
+                'babble_steps_seen': self.babble_steps_seen,
+                'workspace_extent_px': self.workspace_extent_px,
+                'phase_wall_s': self.phase_wall_s, 'phase_sim_s': self.phase_sim_s,
+                'notes': self.notes,
+                'targets': [{**asdict(t), **{f'{stage}_error_pct': t.error_pct(
+                    stage, self.workspace_extent_m) for stage in STAGES}}
+                    for t in self.targets]}
+
+    # --- tables ----------------------------------------------------------------------------
+
+    def table_rows(self) -> list[list[str]]:
+        """Header + one row per target + the mean, as strings."""
+        def pct(v: float | None) -> str:
+            return '-' if v is None else f'{v:.2f}'
+        head = ['target', 'untrained %', 'basic %', 'cerebellar %', 'iterations', 'reached']
+        rows = [head]
+        extent = self.workspace_extent_m
+        for t in self.targets:
+            reached = '-' if t.practice_success is None else ('yes' if t.practice_success else 'no')
+            rows.append([str(t.index), *(pct(t.error_pct(st, extent)) for st in STAGES),
+                         '-' if t.practice_iterations is None else str(t.practice_iterations),
+                         reached])
+        s = self.summary()
+        practice = s.get('practice', {})
+        rate = practice.get('success_rate')
+        rows.append(['mean',
+                     *(pct(_finite_or_none(s[k]['mean_error_pct'])) if k in s else '-'
+                       for k in STAGES),
+                     f"median {practice['median_iterations']:.0f}" if practice else '-',
+                     '-' if rate is None else f'{100 * rate:.0f}%'])
+        return rows
+
+    def markdown(self) -> str:
+        rows = self.table_rows()
+        lines = [f'# Reach error, {self.arm} ({self.mode}), {self.steps} babbling steps, '
+                 f'seed {self.seed}', '',
+                 f'Error in % of the workspace extent ({self.workspace_extent_m:.3f} m, '
+                 'largest side of the box of hand positions reached while babbling; '
+                 'simulator ground truth).', '',
+                 '| ' + ' | '.join(rows[0]) + ' |',
+                 '|' + '---|' * len(rows[0])]
+        lines += ['| ' + ' | '.join(r) + ' |' for r in rows[1:]]
+        s = self.summary()
+        lines.append('')
+        for stage in STAGES:
+            if stage in s:
+                e = s[stage]
+                lines.append(f'- {stage}: mean {e["mean_error_pct"]:.2f}%, median '
+                             f'{e["median_error_pct"]:.2f}%, p95 {e["p95_error_pct"]:.2f}% '
+                             f'({e["scored_targets"]} targets scored)')
+        if 'practice' in s:
+            p = s['practice']
+            rate = '-' if p['success_rate'] is None else f"{100 * p['success_rate']:.0f}%"
+            lines.append(f"- practice: median {p['median_iterations']:.0f} iterations, p90 "
+                         f"{p['p90_iterations']:.0f}, reached delta-hat: {rate}")
+        if self.phase_wall_s:
+            lines.append('- wall time per phase: ' + ', '.join(
+                f'{k} {v:.0f} s' for k, v in self.phase_wall_s.items()))
+        lines += [f'- note: {n}' for n in self.notes]
+        return '\n'.join(lines) + '\n'
+
+    def text_table(self) -> str:
+        rows = self.table_rows()
+        widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+        fmt = '  '.join(f'{{:>{w}}}' for w in widths)
+        out = [fmt.format(*rows[0]), '  '.join('-' * w for w in widths)]
+        out += [fmt.format(*r) for r in rows[1:-1]]
+        out += ['  '.join('-' * w for w in widths), fmt.format(*rows[-1])]
+        return '\n'.join(out)
+
+    def write(self, run_dir: str | Path) -> dict[str, Path]:
+        """results.json and results.md in `run_dir`, each written to a temp file and renamed."""
+        run_dir = Path(run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        out = {'json': run_dir / RESULTS_JSON, 'markdown': run_dir / RESULTS_MD}
+        atomic_write.write_text(out['json'], json.dumps(self.to_dict(), indent=2, default=_jsonable) + '\n')
+        atomic_write.write_text(out['markdown'], self.markdown())
+        return out
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f'not JSON serializable: {type(obj).__name__}')
+
+
+def distance_m(hand_xyz: np.ndarray, target_xyz: np.ndarray) -> float:
+    """Ground-truth distance hand-target, m."""
+    return float(np.linalg.norm(np.asarray(hand_xyz, dtype=np.float64)
+                                - np.asarray(target_xyz, dtype=np.float64)))
+
+
+# --- the procedure ---------------------------------------------------------------------------
+
+@dataclass
+class ReachOutcome:
+    """Ground truth after a movement: hand and target (3,) world m, and whether the arm
+    settled (False: scored at the timeout)."""
+
+    hand: np.ndarray
+    target: np.ndarray
+    settled: bool = True
+
+
+@dataclass
+class PracticeReport:
+    """The cerebellar stage on one target, as the corrector reported it, plus ground truth."""
+
+    hand: np.ndarray
+    target: np.ndarray
+    iterations: int
+    success: bool
+    curve_m: list[tuple[int, float]] = field(default_factory=list)  # ground truth per iteration
+
+
+class GraphPort(Protocol):
+    """What the procedure needs from the graph (blocking calls). `experiment_node` implements
+    it over services and topics; tests implement it in-process."""
+
+    def sim_time_ns(self) -> int: ...
+
+    def set_babble(self, on: bool) -> None: ...
+
+    def set_cerebellar(self, on: bool) -> None: ...
+
+    def prime_map(self) -> None:
+        """Have the controller create its (untrained) map, for the baseline."""
+
+    def babble(self, steps: int, workspace: WorkspaceTracker) -> int:
+        """Switch the map to babbling for `steps` movements and back to reaching, feeding
+        the hands reached into `workspace`; returns the number of steps completed."""
+
+    def save_map(self) -> str: ...
+
+    def reach(self, target: np.ndarray) -> ReachOutcome: ...
+
+    def practice(self, target: np.ndarray) -> PracticeReport: ...
+
+
+def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
+                   wall_clock: Callable[[], float], say: Callable[[str], None],
+                   previous: ExperimentResults | None = None) -> ExperimentResults:
+    """The phases of `cfg.stage` over `port`: untrained baseline (optional), babbling, basic
+    reaches (stages all, map); cerebellar practice (stages all, practice: continuing
+    `previous`, which must be of the same targets). targets (n, 3) world, m."""
+    clock = PhaseClock(wall_clock(), port.sim_time_ns())
+    if cfg.stage == 'practice':
+        if previous is None:
+            raise ValueError('stage practice continues a stage map run: no previous results')
+        known = np.array([t.target for t in previous.targets])
+        if known.shape != np.shape(targets) or not np.allclose(known, targets, atol=1e-9):
+            raise ValueError('the previous results are of other targets (another seed or arm?)')
+        results = previous
+        clock.phase = Phase.BASIC        # continue where stage map ended
+    else:
+        results = ExperimentResults(cfg.arm, cfg.steps, cfg.seed, 'graph', float('nan'),
+                                    [TargetResult(i, [float(x) for x in t])
+                                     for i, t in enumerate(targets)])
+    records = results.targets
+
+    def enter(phase: Phase) -> None:
+        clock.enter(phase, wall_clock(), port.sim_time_ns())
+        say(f'phase {phase.value}')
+
+    def reach_all(stage: str) -> None:
+        for rec, target in zip(records, targets):
+            out = port.reach(target)
+            setattr(rec, f'{stage}_m', distance_m(out.hand, out.target))
+            if not out.settled:
+                results.notes.append(f'{stage} reach of target {rec.index} scored before the '
+                                     f'arm settled ({cfg.reach_timeout_s:g} s sim timeout)')
+            say(f'{stage} target {rec.index + 1}/{len(records)}: '
+                f'{1000 * getattr(rec, f"{stage}_m"):.1f} mm')
+
+    if cfg.stage != 'practice':
+        port.set_cerebellar(False)
+        if cfg.score_untrained:
+            enter(Phase.UNTRAINED)
+            port.prime_map()
+            reach_all('untrained')
+        enter(Phase.BABBLE)
+        workspace = WorkspaceTracker()
+        results.babble_steps_seen = port.babble(cfg.steps, workspace)
+        results.workspace_extent_m = workspace.extent_m
+        results.workspace_extent_px = workspace.extent_px
+        say(f'babbling done: {results.babble_steps_seen} steps, workspace '
+            f'{results.workspace_extent_m:.3f} m; ' + port.save_map())
+        enter(Phase.BASIC)
+        reach_all('basic')
+    if cfg.stage != 'map':
+        enter(Phase.PRACTICE)
+        port.set_cerebellar(True)
+        for rec, target in zip(records, targets):
+            rep = port.practice(target)
+            rec.cerebellar_m = distance_m(rep.hand, rep.target)
+            rec.practice_iterations = rep.iterations
+            rec.practice_success = rep.success
+            rec.curve_m = list(rep.curve_m)
+            say(f'practice target {rec.index + 1}/{len(records)}: {rep.iterations} iterations, '
+                f'{"reached" if rep.success else "not reached"}, {1000 * rec.cerebellar_m:.1f} mm')
+        port.set_cerebellar(False)
+    enter(Phase.DONE)
+    # A continued run re-entered from 'basic' without running it: keep stage map's figure.
+    ran = [p for p in clock.wall_s if not (cfg.stage == 'practice' and p == Phase.BASIC.value)]
+    results.phase_wall_s.update({p: clock.wall_s[p] for p in ran})
+    results.phase_sim_s.update({p: clock.sim_s[p] for p in ran})
+    return results
+
+
+# --- fallback: the in-process experiment's summaries -----------------------------------------
+
+def write_inprocess_results(run_dir: str | Path, missing: list[str]) -> dict[str, Path]:
+    """results.json / results.md from the `softarm experiment --json` files in `run_dir`
+    (inprocess_<stage>.json), for when the graph cannot run; says plainly what is missing."""
+    run_dir = Path(run_dir)
+    stages = {p.stem.removeprefix('inprocess_'): json.loads(p.read_text())
+              for p in sorted(run_dir.glob('inprocess_*.json'))}
+    note = (f'in-process experiment (softarm experiment), NOT over the ROS graph: not there '
+            f'yet: {", ".join(missing)}')
+    data = {'mode': 'in-process', 'missing': missing, 'note': note, 'stages': stages}
+    lines = ['# Reach error (in-process fallback)', '', f'**{note}.**', '',
+             'Error in % of the workspace extent (simulator ground truth).', '',
+             '| stage | key | value |', '|---|---|---|']
+    for stage, result in stages.items():
+        for key, value in result.items():
+            if isinstance(value, (int, float, str)) and not isinstance(value, bool):
+                shown = f'{value:.4g}' if isinstance(value, float) else str(value)
+                lines.append(f'| {stage} | {key} | {shown} |')
+    if not stages:
+        lines.append('| - | - | no in-process result was written |')
+    lines += ['', 'Per-target errors and plots need the graph run (launch/demo.sh with every '
+              'node present).']
+    out = {'json': run_dir / RESULTS_JSON, 'markdown': run_dir / RESULTS_MD}
+    atomic_write.write_text(out['json'], json.dumps(data, indent=2, default=_jsonable) + '\n')
+    atomic_write.write_text(out['markdown'], '\n'.join(lines) + '\n')
+    return out

@@ -1,0 +1,1 @@
+"""The learning core: the sensory-motor map, the cerebellar stage, practice, reaching, babbling."""

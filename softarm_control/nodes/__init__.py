@@ -1,0 +1,1 @@
+"""The executables of the graph: one thin rclpy module per node."""

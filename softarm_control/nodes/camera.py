@@ -1,0 +1,190 @@
+"""`camera`: an OpenCV capture device or a video file as a ROS camera (real rigs).
+
+    camera --ros-args -r __node:=camera_left --params-file config/hardware.yaml
+
+Publishes `camera/<camera>/image_raw` (rgb8) and, with a calibration file (ROS
+camera_calibration YAML, `softarm_control.vision.calibration`), `camera/<camera>/camera_info` with
+the same stamp; with an extrinsics file, the latched `camera/<camera>/pose`. Frames are read
+in a thread of their own (a device read blocks), stamped with the node clock at capture.
+A frame whose size differs from the calibration is published without camera_info (a
+calibration for another size would be wrong), with a throttled warning.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, Image
+
+from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.vision.calibration import (
+    CalibrationError,
+    CameraCalibration,
+    Extrinsics,
+    load_calibration,
+    load_extrinsics,
+)
+from softarm_core.config import ConfigError
+from softarm_core.paths import config_dir
+from softarm_msgs import convert, names, qos
+from softarm_msgs.names import WORLD_FRAME
+
+WARN_PERIOD_S = 5.0
+
+
+@dataclass
+class CameraNodeConfig:
+    arm: str = 'softarm'          # shared key of every node (`/**`)
+    camera: str = 'camera'        # the <cam> of the topics
+    source: str = '0'             # a device index (digits) or a video file / stream URL
+    calibration_file: str = ''    # ROS camera_calibration YAML; relative: in config/
+    extrinsics_file: str = ''     # optical frame pose in world; relative: in config/
+    rate_hz: float = 0.0          # 0: as the source delivers (a file: its own frame rate)
+    loop: bool = False            # a video file starts over at its end
+    width: int = 0                # requested from a device; 0 = its default
+    height: int = 0
+    frame_id: str = ''            # '' = <camera>_optical
+
+    def validate(self) -> None:
+        names.image_raw(self.camera)   # raises for a bad camera name
+        if self.rate_hz < 0:
+            raise ConfigError(f'rate_hz: {self.rate_hz} must be >= 0')
+        if self.width < 0 or self.height < 0:
+            raise ConfigError(f'width, height: {self.width}, {self.height} must be >= 0')
+
+
+def resolve(path: str) -> Path:
+    """A config-relative path (as the other parameter files' file keys)."""
+    p = Path(path).expanduser()
+    return p if p.is_absolute() else config_dir() / p
+
+
+def open_source(cfg: CameraNodeConfig) -> cv2.VideoCapture:
+    """The opened capture, or FileNotFoundError naming the source."""
+    src: int | str = int(cfg.source) if cfg.source.isdigit() else cfg.source
+    if isinstance(src, str) and '://' not in src and not Path(src).expanduser().is_file():
+        raise FileNotFoundError(f'source: no such video file {src!r}')
+    cap = cv2.VideoCapture(src if isinstance(src, int) else str(Path(src).expanduser()))
+    if not cap.isOpened():
+        raise FileNotFoundError(f'source: cannot open {cfg.source!r} as a capture device or video')
+    if isinstance(src, int):
+        if cfg.width:
+            cap.set(cv2.CAP_PROP_FRAME_WIDTH, cfg.width)
+        if cfg.height:
+            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, cfg.height)
+    return cap
+
+
+class CameraNode(Node):
+    def __init__(self) -> None:
+        super().__init__('camera')
+        self.cfg = declare_config(self, CameraNodeConfig)
+        cfg = self.cfg
+        try:
+            self.calibration: CameraCalibration | None = \
+                load_calibration(resolve(cfg.calibration_file)) if cfg.calibration_file else None
+            extrinsics: Extrinsics | None = \
+                load_extrinsics(resolve(cfg.extrinsics_file)) if cfg.extrinsics_file else None
+        except CalibrationError as exc:
+            raise ConfigError(str(exc)) from None
+        if extrinsics is not None and extrinsics.camera_name not in ('', cfg.camera):
+            raise ConfigError(f'{cfg.extrinsics_file}: camera_name {extrinsics.camera_name!r} '
+                              f'is not this camera ({cfg.camera!r})')
+        self.frame_id = cfg.frame_id or names.optical_frame(cfg.camera)
+        self.cap = open_source(cfg)
+        self.is_file = not cfg.source.isdigit()
+        fps = self.cap.get(cv2.CAP_PROP_FPS)
+        # A file plays at its own rate unless told otherwise; a device paces itself.
+        self.period = 1.0 / cfg.rate_hz if cfg.rate_hz > 0 else \
+            (1.0 / fps if self.is_file and fps and fps > 0 else 0.0)
+        image_qos = qos_profile(qos.IMAGE)
+        self.image_pub = self.create_publisher(Image, names.image_raw(cfg.camera), image_qos)
+        self.info_pub = self.create_publisher(CameraInfo, names.camera_info(cfg.camera), image_qos)
+        if extrinsics is not None:
+            self.pose_pub = self.create_publisher(PoseStamped, names.camera_pose(cfg.camera),
+                                                  qos_profile(qos.LATCHED))
+            self.pose_pub.publish(convert.pose_to_msg(extrinsics.position, extrinsics.rotation,
+                                                      self.get_clock().now().nanoseconds, WORLD_FRAME))
+        if self.calibration is None:
+            self.get_logger().warning('no calibration_file: camera_info is not published '
+                                      '(the detector gives pixels only, no world points)')
+        self._warned: dict[str, float] = {}
+        self.frames = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._capture_loop, daemon=True)
+        self._thread.start()
+        self.get_logger().info(f'camera {cfg.camera}: {cfg.source!r} -> {names.image_raw(cfg.camera)}'
+                               f'{f" at {1 / self.period:.1f} Hz" if self.period else ""}')
+
+    def _capture_loop(self) -> None:
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            ok, bgr = self.cap.read()
+            if not ok:
+                if self.is_file and self.cfg.loop and self.frames > 0:
+                    self.cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+                    continue
+                if self.is_file:
+                    self.get_logger().info(f'end of {self.cfg.source!r} after {self.frames} frames')
+                    return
+                self._warn('read', f'camera {self.cfg.camera}: no frame from device {self.cfg.source}')
+                time.sleep(0.1)
+                continue
+            if not self.context.ok():
+                return   # shutting down: rclpy's context is gone under this thread
+            try:
+                self._publish(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+            except Exception:  # noqa: BLE001 - a publish racing the shutdown
+                if self._stop.is_set() or not self.context.ok():
+                    return
+                raise
+            if self.period:
+                next_t += self.period
+                delay = next_t - time.monotonic()
+                if delay > 0:
+                    self._stop.wait(delay)
+                else:
+                    next_t = time.monotonic()   # late: do not burst to catch up
+
+    def _publish(self, rgb) -> None:
+        stamp = self.get_clock().now().nanoseconds
+        self.image_pub.publish(convert.image_to_msg(rgb, stamp, self.frame_id))
+        self.frames += 1
+        cal = self.calibration
+        if cal is None:
+            return
+        h, w = rgb.shape[:2]
+        if (w, h) != (cal.width, cal.height):
+            self._warn('size', f'camera {self.cfg.camera}: frame {w}x{h} but calibration '
+                       f'{cal.width}x{cal.height}: camera_info not published')
+            return
+        info = convert.camera_info_to_msg(cal.k, cal.width, cal.height, stamp, self.frame_id,
+                                          cal.distortion, cal.distortion_model,
+                                          cal.rectification, cal.projection)
+        self.info_pub.publish(info)
+
+    def _warn(self, key: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self._warned.get(key, -WARN_PERIOD_S) >= WARN_PERIOD_S:
+            self._warned[key] = now
+            self.get_logger().warning(text)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.cap.release()
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run(CameraNode, args))
+
+
+if __name__ == '__main__':
+    main()

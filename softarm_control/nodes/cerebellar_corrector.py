@@ -1,0 +1,313 @@
+"""`cerebellar_corrector`: the cerebellar stage as a node (thin: messages in, loop calls, out).
+
+    cerebellar_corrector --ros-args --params-file config/<arm>.yaml [-p use_sim_time:=true]
+
+Inputs
+- `motor_command`: V_s from the sofm_controller.
+- `camera/<cam>/{target,hand,wrist}_px` for every configured camera (the map's space:
+  pixels normalized by each camera's `camera_info` size), `camera/<cam>/camera_info` and the
+  latched `camera/<cam>/pose` (calibration). delta and the task key are measured in the
+  images (pixels, RMS over cameras, against `workspace_extent_px`), or with two or more
+  cameras and `workspace_extent_m` > 0 between the triangulated points (world, m), as the
+  in-process experiment does for stereo; gamma as in `softarm_control.learning.wrist_geometry`.
+- `joint_states`: encoders (the wrist axis through the kinematic model) and speeds (rest).
+- `sofm_controller/babbling` (std_msgs/Bool, latched, optional): while true, pass-through.
+
+Output: V_s + v_c (eq. 10) on `joint_command` (`planar`, `limb3d`) or as `pressure_command`
+(`softarm`: `softarm_msgs.convert.motor_to_pressures` with `stiffness_kpa`, `max_kpa`).
+Disabled (service `cerebellar_corrector/enable`, std_srvs/SetBool), babbling, or without a
+workspace extent, every V_s is passed through unchanged. Each practice iteration and each
+task's outcome go to the log. With `memory_file` (a map file), the task memory is loaded at
+start and written back into that file after every stored task.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+from geometry_msgs.msg import PointStamped, PoseStamped
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, JointState
+from std_msgs.msg import Bool, Float64MultiArray
+from std_srvs.srv import SetBool
+
+from softarm_control.learning.cerebellum import Cerebellum
+from softarm_control.learning.movement import ServoPostureCommand
+from softarm_control.learning.practice_loop import CorrectorLoop, RestDetector
+from softarm_control.learning.task_memory import MemoryFileError, attach_to_map_file, load_memory
+from softarm_control.learning.wrist_geometry import WristAxisModel, WristGeometry
+from softarm_control.params.cerebellar_corrector import NODE_NAME, CerebellarCorrectorConfig
+from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.vision.observation import normalize_pixels
+from softarm_control.vision.stereo import CalibratedCamera
+from softarm_core.config import ConfigError
+from softarm_msgs import convert, names, qos
+from softarm_msgs.errors import MessageError
+
+PRESSURE_ARMS = ('softarm',)
+
+
+class CerebellarCorrectorNode(Node):
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        self.cfg = declare_config(self, CerebellarCorrectorConfig)
+        cfg = self.cfg
+        self._enabled = cfg.enabled
+        self._babbling = False
+        self._sizes: dict[str, tuple[int, int]] = {}
+        self._k: dict[str, np.ndarray] = {}
+        self._poses: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._pixels: dict[str, dict[str, tuple[np.ndarray, int]]] = {
+            obj: {} for obj in names.OBJECTS}
+        self._joint_names: list[str] | None = None
+        self._v_s: np.ndarray | None = None
+        self._loop: CorrectorLoop | None = None
+        self._cb = self._initial_cerebellum()
+
+        state_qos, command_qos = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
+        self._pressure = cfg.arm in PRESSURE_ARMS
+        topic = names.PRESSURE_COMMAND if self._pressure else names.JOINT_COMMAND
+        self._pub = self.create_publisher(Float64MultiArray, topic, command_qos)
+        self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor,
+                                 command_qos)
+        self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state_qos)
+        self.create_subscription(Bool, names.SOFM_BABBLING, self._on_babbling,
+                                 qos_profile(qos.LATCHED))
+        for cam in cfg.cameras:
+            self.create_subscription(CameraInfo, names.camera_info(cam),
+                                     lambda m, c=cam: self._on_camera_info(c, m),
+                                     qos_profile(qos.IMAGE))
+            self.create_subscription(PoseStamped, names.camera_pose(cam),
+                                     lambda m, c=cam: self._on_pose(c, m),
+                                     qos_profile(qos.LATCHED))
+            for obj in names.OBJECTS:
+                self.create_subscription(PointStamped, names.pixel_point(cam, obj),
+                                         lambda m, c=cam, o=obj: self._on_pixel(o, c, m),
+                                         state_qos)
+        self.create_service(SetBool, names.CEREBELLAR_ENABLE, self._on_enable)
+        self.create_timer(1.0 / cfg.control_rate_hz, self._on_tick)
+        self._last_msg: Float64MultiArray | None = None
+        if cfg.hold_rate_hz > 0:
+            self.create_timer(1.0 / cfg.hold_rate_hz, self._on_hold)
+        self.get_logger().info(
+            f'{cfg.arm}: {"enabled" if self._enabled else "disabled"}, variant '
+            f'{cfg.cerebellum.variant}, delta-hat {cfg.cerebellum.delta_hat:.2%}, output {topic}')
+
+    # --- setup ---------------------------------------------------------------------------
+
+    def _initial_cerebellum(self) -> Cerebellum | None:
+        """From memory_file (if it holds a memory), else built once the sizes are known."""
+        cfg = self.cfg
+        if not cfg.memory_file or not Path(cfg.memory_file).is_file():
+            return None
+        try:
+            cb = load_memory(cfg.memory_file, cfg.arm, cfg.cerebellum)
+        except MemoryFileError as exc:
+            raise ConfigError(f'memory_file: {exc}') from None
+        if cb is not None:
+            self.get_logger().info(f'loaded {len(cb.memory)} stored task(s) from {cfg.memory_file}')
+        return cb
+
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _ensure_loop(self) -> CorrectorLoop | None:
+        if self._loop is not None:
+            return self._loop
+        cfg = self.cfg
+        if self._v_s is None or any(c not in self._sizes for c in cfg.cameras):
+            return None
+        scale = np.array([s for c in cfg.cameras for s in self._sizes[c]], dtype=np.float64)
+        geometry = self._geometry()
+        world = len(cfg.cameras) >= 2 and cfg.workspace_extent_m > 0
+        if world and geometry is None:
+            return None     # delta is measured between triangulated points: wait for them
+        metric = geometry.world_point if world else None
+        extent = cfg.workspace_extent_m if world else cfg.workspace_extent_px
+        if self._cb is None:
+            if extent <= 0:
+                self.get_logger().error('no workspace extent (workspace_extent_px = 0 and no '
+                                        'task memory in memory_file): passing V_s through',
+                                        throttle_duration_sec=10.0)
+                return None
+            self._cb = Cerebellum(cfg.cerebellum, self._v_s.size, extent,
+                                  n_views=len(cfg.cameras), scale=scale, metric=metric)
+        else:
+            self._cb.scale, self._cb.metric = scale, metric
+        hold = None
+        if self._joint_names is not None and not self._pressure:
+            from softarm_sim.arms import model_path
+            hold = ServoPostureCommand.for_model(model_path(cfg.arm), self._joint_names)
+        self._loop = CorrectorLoop(
+            self._cb, geometry, cfg.movement, cfg.max_iterations, self.get_logger().info,
+            RestDetector(timeout_ns=int(cfg.movement.settle_timeout_s * 1e9)), hold)
+        return self._loop
+
+    def _geometry(self) -> WristGeometry | None:
+        cfg = self.cfg
+        if self._joint_names is None or any(c not in self._poses or c not in self._k
+                                            for c in cfg.cameras):
+            self.get_logger().warning('no calibration (camera_info + pose) or joint_states yet: '
+                                      'gamma = 0 until they arrive', throttle_duration_sec=10.0)
+            return None
+        from softarm_sim.arms import model_path
+        cams = [CalibratedCamera(k=self._k[c], position=self._poses[c][0],
+                                 rotation=self._poses[c][1]) for c in cfg.cameras]
+        try:
+            axis = WristAxisModel(model_path(cfg.arm), self._joint_names, cfg.wrist_joint)
+        except ValueError as exc:
+            raise ConfigError(f'wrist_joint: {exc}') from None
+        return WristGeometry(cams, [self._sizes[c] for c in cfg.cameras], axis)
+
+    # --- callbacks -----------------------------------------------------------------------
+
+    def _on_camera_info(self, cam: str, msg: CameraInfo) -> None:
+        try:
+            k, _d, width, height = convert.camera_info_from_msg(msg)
+        except MessageError as exc:
+            self.get_logger().warning(f'ignoring camera_info of {cam}: {exc}',
+                                      throttle_duration_sec=5.0)
+            return
+        self._sizes[cam], self._k[cam] = (width, height), k
+
+    def _on_pose(self, cam: str, msg: PoseStamped) -> None:
+        try:
+            self._poses[cam] = convert.pose_from_msg(msg)
+        except MessageError as exc:
+            self.get_logger().warning(f'ignoring pose of {cam}: {exc}', throttle_duration_sec=5.0)
+            return
+        if self._loop is not None and self._loop.geometry is None:
+            self._loop.geometry = self._geometry()
+
+    def _on_pixel(self, obj: str, cam: str, msg: PointStamped) -> None:
+        try:
+            self._pixels[obj][cam] = convert.pixel_from_msg(msg)
+        except MessageError as exc:
+            self.get_logger().warning(f'ignoring {obj} pixels of {cam}: {exc}',
+                                      throttle_duration_sec=5.0)
+            return
+        r = self._visual(obj)
+        loop = self._loop
+        if r is None or loop is None or not self._active():
+            return
+        now = self._now_ns()
+        if obj == 'target':
+            loop.on_target(r, now)
+        elif obj == 'hand':
+            loop.on_hand(r, now)
+        else:
+            loop.on_wrist(r)
+
+    def _visual(self, obj: str) -> np.ndarray | None:
+        """r of `obj` once every camera has a frame of it with one stamp."""
+        seen = self._pixels[obj]
+        if any(c not in seen or c not in self._sizes for c in self.cfg.cameras):
+            return None
+        if len({seen[c][1] for c in self.cfg.cameras}) != 1:
+            return None
+        uv = np.array([seen[c][0] for c in self.cfg.cameras])
+        return normalize_pixels(uv, [self._sizes[c] for c in self.cfg.cameras])
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        try:
+            names_ = self._joint_names or list(msg.name)
+            position, velocity = convert.joint_state_from_msg(msg, names_)
+        except MessageError as exc:
+            self.get_logger().warning(f'ignoring joint_states: {exc}', throttle_duration_sec=5.0)
+            return
+        first = self._joint_names is None
+        self._joint_names = names_
+        if self._loop is not None:
+            if first and self._loop.geometry is None:
+                self._loop.geometry = self._geometry()
+            self._loop.on_joint_states(position, velocity, self._now_ns())
+
+    def _on_motor(self, msg: Float64MultiArray) -> None:
+        n = self._v_s.size if self._v_s is not None else len(msg.data)
+        try:
+            v_s = convert.motor_from_msg(msg, n)
+        except MessageError as exc:
+            self.get_logger().warning(f'ignoring motor_command: {exc}', throttle_duration_sec=5.0)
+            return
+        self._v_s = v_s
+        if not self._active():
+            self._send(v_s)             # pass-through, unchanged
+            return
+        loop = self._ensure_loop()
+        if loop is None:
+            self._send(v_s)
+            return
+        loop.on_motor_command(v_s, self._now_ns())
+        if loop.target is None:
+            r = self._visual('target')
+            if r is not None:
+                loop.on_target(r, self._now_ns())
+        if loop.session is None:
+            self._send(v_s)             # no target seen: nothing to practise
+
+    def _on_babbling(self, msg: Bool) -> None:
+        self._babbling = bool(msg.data)
+        if self._babbling and self._loop is not None:
+            self._loop.reset()
+
+    def _on_enable(self, request: SetBool.Request, response: SetBool.Response):
+        self._enabled = bool(request.data)
+        if not self._enabled and self._loop is not None:
+            self._loop.reset()
+        response.success = True
+        response.message = 'enabled' if self._enabled else 'disabled: passing V_s through'
+        self.get_logger().info(response.message)
+        return response
+
+    def _active(self) -> bool:
+        return self._enabled and not self._babbling
+
+    def _on_tick(self) -> None:
+        loop = self._loop
+        if loop is None or not self._active() or loop.session is None:
+            return
+        before = len(loop.outcomes)
+        command = loop.tick(self._now_ns())
+        finished = len(loop.outcomes) != before
+        if command is not None and (loop.phase != 'done' or finished):
+            self._send(command)     # while practising every tick; once when a task ends
+        if finished and loop.outcomes[-1][0]:
+            self._persist()
+
+    def _persist(self) -> None:
+        path = self.cfg.memory_file
+        if not path or self._cb is None:
+            return
+        if not Path(path).is_file():
+            self.get_logger().warning(f'memory_file {path} is not a map file yet: task memory '
+                                      'not saved', throttle_duration_sec=30.0)
+            return
+        try:
+            attach_to_map_file(path, self._cb, self.cfg.arm)
+        except (MemoryFileError, OSError) as exc:
+            self.get_logger().error(f'saving the task memory to {path} failed: {exc}')
+
+    def _send(self, motor: np.ndarray) -> None:
+        try:
+            if self._pressure:
+                msg = convert.pressures_to_msg(convert.motor_to_pressures(
+                    motor, self.cfg.stiffness_kpa, self.cfg.max_kpa))
+            else:
+                msg = convert.motor_to_msg(motor)
+        except MessageError as exc:
+            self.get_logger().error(f'not sending the command: {exc}')
+            return
+        self._pub.publish(msg)
+        self._last_msg = msg
+
+    def _on_hold(self) -> None:
+        # The arm holds its posture only while commands keep coming (the servo bridge vents
+        # after its watchdog timeout), so the last command is repeated between movements.
+        if self._last_msg is not None:
+            self._pub.publish(self._last_msg)
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run(CerebellarCorrectorNode, args))

@@ -1,0 +1,545 @@
+"""The `experiment` node: drives the paper's experiment through the graph and scores it.
+
+It talks to the other nodes only through the contract (softarm_msgs.names): the services
+`sofm_controller/set_babble`, `sofm_controller/save`, `cerebellar_corrector/enable`, the
+target placement topic `sim/set_target`, and it listens to `motor_command` (babbling steps),
+the final command (`joint_command` or `pressure_command`: a movement has been commanded),
+`camera/<cam>/target_px` (the target has been seen), `joint_states` (settling, in message
+time) and the ground truth `sim/hand`, `sim/target` (scoring only). The phases, the scoring
+and the results files are `softarm_control.experiment.procedure`; this module is the GraphPort over
+DDS. The procedure runs in a worker thread with blocking waits while the executor spins;
+when it is done the node shuts the process down with exit code 0 (1 on failure).
+
+    experiment --ros-args --params-file config/planar.yaml -p use_sim_time:=true \
+        -p run_dir:=runs/x -p steps:=3000 -p targets:=20
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import Log
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from softarm_control.experiment.procedure import (
+    ExperimentConfig,
+    ExperimentResults,
+    PracticeReport,
+    ReachOutcome,
+    SettleDetector,
+    WorkspaceTracker,
+    distance_m,
+    run_experiment,
+)
+from softarm_control.experiment.progress import Progress
+from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_msgs import names, qos
+from softarm_msgs.convert import joint_state_from_msg, pixel_from_msg, point_from_msg, point_to_msg
+from softarm_msgs.errors import MessageError
+
+
+class GraphError(RuntimeError):
+    """The graph did not do what the experiment needs; the text says what and where."""
+
+
+class Stopped(Exception):
+    """The node is shutting down (Ctrl-C)."""
+
+
+#: How often a waiting worker looks again (the high-rate callbacks do not wake it).
+POLL_S = 0.02
+#: The corrector reports practice only in its log (DESIGN.md names no topic for it), so the
+#: experiment reads it where every ROS node's log goes, /rosout, as rqt_console would.
+ROSOUT = '/rosout'
+CORRECTOR = 'cerebellar_corrector'
+_NEW_TASK = re.compile(r'^new task')
+_ITERATION = re.compile(r'^practice iteration (\d+):')
+_OUTCOME = re.compile(r'^task (reached|failed):')
+
+
+class ExperimentNode(Node):
+    """GraphPort over DDS; see the module docstring."""
+
+    def __init__(self) -> None:
+        super().__init__('experiment')
+        self.cfg = declare_config(self, ExperimentConfig)
+        self.exit_code = 1
+        self._cv = threading.Condition()
+        self._stop = threading.Event()
+        # latest observations (guarded by _cv)
+        self._now_ns = 0                      # stamp of the newest joint_states (sim time)
+        self._last_state_wall = time.monotonic()
+        self._hand: tuple[np.ndarray, int] | None = None
+        self._target: tuple[np.ndarray, int] | None = None
+        self._target_px_ns: dict[str, int] = {}
+        self._hand_px: dict[str, np.ndarray] = {}
+        self._motor_count = 0
+        self._last_motor_wall = time.monotonic()
+        self._command: np.ndarray | None = None
+        self._command_ns = 0                  # message time of the last change of the command
+        self._settle: SettleDetector | None = None
+        self._settled = False
+        self._babble_workspace: WorkspaceTracker | None = None
+        self.babble_hand_px: dict[str, list[np.ndarray]] = {}
+        self._corrector_log: list[tuple[str, np.ndarray | None]] = []  # (line, hand then)
+
+        state, command = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
+        # sim/hand carries the simulator's time (the stamp of every joint_states): it is the
+        # experiment's clock. joint_states (settling) and sim/target (placement) come at the
+        # same high rate and are only subscribed while needed, to spare the CPU the graph runs on.
+        self.create_subscription(PointStamped, names.sim_point('hand'), self._on_hand, state)
+        self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor, command)
+        final = names.PRESSURE_COMMAND if self.cfg.arm == 'softarm' else names.JOINT_COMMAND
+        self.create_subscription(Float64MultiArray, final, self._on_final_command, command)
+        self._set_target = self.create_publisher(PointStamped, names.SIM_SET_TARGET, command)
+        self._babble_srv = self.create_client(SetBool, names.SOFM_SET_BABBLE)
+        self._enable_srv = self.create_client(SetBool, names.CEREBELLAR_ENABLE)
+        self._save_srv = self.create_client(Trigger, names.SOFM_SAVE)
+        # rosout is latched (transient local, depth 1000) by rcl: take only live lines.
+        self.create_subscription(Log, ROSOUT, self._on_log, qos_profile(qos.DIAGNOSTICS))
+        self._cameras: list[str] = []
+        self._notes: list[str] = []
+        self._jobs: list[tuple[Callable[[], object], list, threading.Event]] = []
+        self.create_timer(0.01, self._run_jobs)
+        self._worker = threading.Thread(target=self._main, name='experiment', daemon=True)
+        self._worker.start()
+
+    # --- callbacks (executor thread) -------------------------------------------------------
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        try:
+            _pos, vel = joint_state_from_msg(msg, list(msg.name))
+        except MessageError as exc:
+            self.get_logger().warning(f'ignoring joint_states: {exc}', throttle_duration_sec=5.0)
+            return
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        with self._cv:
+            self._now_ns = max(self._now_ns, stamp)
+            self._last_state_wall = time.monotonic()
+            if self._settle is not None and not self._settled:
+                # Settled only when the joints are still AND the command has not changed for
+                # the hold time: a command ramp (interpolated movement) is not a rest.
+                still = self._settle.update(stamp, vel)
+                self._settled = still and stamp - self._command_ns >= self._settle.hold_ns
+            # No notify at this rate (hundreds per second): the worker polls, see _wait.
+
+    def _on_hand(self, msg: PointStamped) -> None:
+        xyz, stamp = point_from_msg(msg)
+        with self._cv:
+            self._hand = (xyz, stamp)
+            self._now_ns = max(self._now_ns, stamp)
+            self._last_state_wall = time.monotonic()
+
+    def _on_target(self, msg: PointStamped) -> None:
+        xyz, stamp = point_from_msg(msg)
+        with self._cv:
+            self._target = (xyz, stamp)
+
+    def _on_target_px(self, cam: str, msg: PointStamped) -> None:
+        _uv, stamp = pixel_from_msg(msg)
+        with self._cv:
+            self._target_px_ns[cam] = max(stamp, self._target_px_ns.get(cam, 0))
+            self._cv.notify_all()
+
+    def _on_hand_px(self, cam: str, msg: PointStamped) -> None:
+        uv, _stamp = pixel_from_msg(msg)
+        with self._cv:
+            self._hand_px[cam] = uv
+
+    def _on_motor(self, _msg: Float64MultiArray) -> None:
+        with self._cv:
+            self._motor_count += 1
+            self._last_motor_wall = time.monotonic()
+            if self._babble_workspace is not None:
+                # The map commands the next movement once the previous one has settled: the
+                # hand now is a position reached while babbling.
+                if self._hand is not None:
+                    self._babble_workspace.add(self._hand[0])
+                if self._cameras and all(c in self._hand_px for c in self._cameras):
+                    self._babble_workspace.add_pixels(
+                        np.concatenate([self._hand_px[c] for c in self._cameras]))
+                for cam, uv in self._hand_px.items():
+                    self.babble_hand_px.setdefault(cam, []).append(uv)
+            self._cv.notify_all()
+
+    def _on_log(self, msg: Log) -> None:
+        if msg.name.rsplit('.', 1)[-1] != CORRECTOR:
+            return
+        with self._cv:
+            hand = None if self._hand is None else self._hand[0].copy()
+            self._corrector_log.append((msg.msg, hand))
+            self._cv.notify_all()
+
+    def _on_final_command(self, msg: Float64MultiArray) -> None:
+        data = np.asarray(msg.data, dtype=np.float64)
+        with self._cv:
+            if self._command is None or data.shape != self._command.shape \
+                    or not np.allclose(data, self._command, atol=1e-9):
+                self._command = data
+                self._command_ns = self._now_ns
+                self._settled = False
+            self._cv.notify_all()
+
+    # --- subscriptions made and destroyed in the executor's thread ---------------------------
+
+    def _in_executor(self, fn: Callable[[], object]) -> object:
+        """Run fn() in the executor's thread (between its waits) and return its result:
+        rclpy does not allow destroying a subscription the executor may be waiting on."""
+        done = threading.Event()
+        box: list[object] = []
+        with self._cv:
+            self._jobs.append((fn, box, done))
+        while not done.wait(0.05):
+            if self._stop.is_set() or not rclpy.ok(context=self.context):
+                raise Stopped()
+        if isinstance(box[0], BaseException):
+            raise box[0]
+        return box[0]
+
+    def _run_jobs(self) -> None:
+        with self._cv:
+            jobs, self._jobs = self._jobs, []
+        for fn, box, done in jobs:
+            try:
+                box.append(fn())
+            except Exception as exc:  # noqa: BLE001 - handed to the waiting worker
+                box.append(exc)
+            done.set()
+
+    def _subscribe(self, msg_type: type, topic: str, callback: Callable) -> object:
+        return self._in_executor(lambda: self.create_subscription(
+            msg_type, topic, callback, qos_profile(qos.STATE)))
+
+    def _unsubscribe(self, sub: object) -> None:
+        self._in_executor(lambda: self.destroy_subscription(sub))
+
+    # --- waiting ---------------------------------------------------------------------------
+
+    def _wait(self, ready: Callable[[], bool], what: str, sim_timeout_s: float | None = None,
+              watch_motor: bool = False) -> bool:
+        """Until ready() (called under the lock). False at the timeout: `sim_timeout_s` of
+        message time AND `min_wait_s` of wall time (the cameras' frames come at the renderer's
+        wall-clock pace, however fast the simulator runs). GraphError when the graph stalls (no
+        joint_states, or no motor_command if watch_motor, for stall_timeout_s wall)."""
+        with self._cv:
+            deadline = None if sim_timeout_s is None else self._now_ns + int(sim_timeout_s * 1e9)
+            wall_deadline = time.monotonic() + self.cfg.min_wait_s
+            while not ready():
+                if self._stop.is_set() or not rclpy.ok(context=self.context):
+                    raise Stopped()
+                wall = time.monotonic()
+                if deadline is not None and self._now_ns >= deadline and wall >= wall_deadline:
+                    return False
+                stall = self.cfg.stall_timeout_s
+                if wall - self._last_state_wall > stall:
+                    raise GraphError(f'{what}: no joint_states for {stall:.0f} s '
+                                     '(is the simulator or the bridge running?)')
+                if watch_motor and wall - self._last_motor_wall > stall:
+                    raise GraphError(f'{what}: no motor_command for {stall:.0f} s '
+                                     '(has sofm_controller stopped?)')
+                self._cv.wait(POLL_S)
+            return True
+
+    def _call(self, client, request, what: str):
+        if not client.wait_for_service(timeout_sec=self.cfg.service_timeout_s):
+            raise GraphError(f'service {client.srv_name} not available after '
+                             f'{self.cfg.service_timeout_s:.0f} s ({what})')
+        future = client.call_async(request)
+        deadline = time.monotonic() + self.cfg.service_timeout_s
+        while not future.done():
+            if self._stop.is_set():
+                raise Stopped()
+            if time.monotonic() > deadline:
+                raise GraphError(f'service {client.srv_name} did not answer ({what})')
+            time.sleep(0.01)
+        response = future.result()
+        if not response.success:
+            raise GraphError(f'service {client.srv_name} refused ({what}): {response.message}')
+        return response
+
+    # --- GraphPort ---------------------------------------------------------------------------
+
+    def sim_time_ns(self) -> int:
+        with self._cv:
+            return self._now_ns
+
+    def set_babble(self, on: bool) -> None:
+        self._call(self._babble_srv, SetBool.Request(data=on), f'babble {on}')
+
+    def set_cerebellar(self, on: bool) -> None:
+        self._call(self._enable_srv, SetBool.Request(data=on), f'cerebellar stage {on}')
+
+    def save_map(self) -> str:
+        return self._call(self._save_srv, Trigger.Request(), 'save the map').message
+
+    def prime_map(self) -> None:
+        """sofm_controller makes its map on its first babbling step: one random command,
+        then back to reach before that step can settle and be learned (it learns only from
+        a camera frame after the arm has settled)."""
+        with self._cv:
+            start = self._motor_count
+        self.set_babble(True)
+        try:
+            self._wait(lambda: self._motor_count > start, 'the controller making its map',
+                       watch_motor=True)
+        finally:
+            self.set_babble(False)
+
+    def babble(self, steps: int, workspace: WorkspaceTracker) -> int:
+        with self._cv:
+            start = self._motor_count
+            self._last_motor_wall = time.monotonic()
+            self._babble_workspace = workspace
+        bar = Progress(steps, 'babbling')
+        self.set_babble(True)       # after `start`: its first command must be counted
+        try:
+            while True:
+                with self._cv:
+                    done = self._motor_count - start
+                bar.update(min(done, steps), f'sim {self.sim_time_ns() / 1e9:.0f} s')
+                # Command k + 1 is sent once step k has settled and been learned (or skipped).
+                if done >= steps + 1:
+                    break
+                self._wait(lambda: self._motor_count - start > done, 'babbling', watch_motor=True)
+        finally:
+            with self._cv:
+                self._babble_workspace = None
+            bar.close()
+            self.set_babble(False)
+        return done - 1
+
+    def _place_target(self, target: np.ndarray) -> int:
+        """Move the simulator's target; returns the stamp of the first sim/target there."""
+        with self._cv:
+            self._target = None           # only a sample from this subscription counts
+        sub = self._subscribe(PointStamped, names.sim_point('target'), self._on_target)
+        try:
+            return self._await_target(target)
+        finally:
+            self._unsubscribe(sub)
+
+    def _await_target(self, target: np.ndarray) -> int:
+        tol = self.cfg.target_tolerance_m
+        sent_wall = -np.inf
+        begun = time.monotonic()
+        while True:
+            now = time.monotonic()
+            if now - sent_wall > 1.0:       # resend: a sample may be lost before matching
+                self._set_target.publish(point_to_msg(target, self.sim_time_ns(),
+                                                      names.WORLD_FRAME))
+                sent_wall = now
+            ok = self._wait(lambda: self._target is not None
+                            and float(np.linalg.norm(self._target[0] - target)) <= tol,
+                            'placing the target', sim_timeout_s=1.0)
+            if ok:
+                with self._cv:
+                    return self._target[1]
+            if time.monotonic() - begun > self.cfg.service_timeout_s:
+                raise GraphError(f'sim/target never reached {target.tolist()} '
+                                 '(does the simulator subscribe sim/set_target?)')
+
+    def reach(self, target: np.ndarray) -> ReachOutcome:
+        self._await_answer(np.asarray(target, dtype=np.float64))
+        return self._settled_outcome()
+
+    def _await_answer(self, target: np.ndarray) -> None:
+        """Place the target, then wait until the map has answered a frame that shows it."""
+        placed_ns = self._place_target(target)
+        cams = self._cameras
+        # The map answers the target it sees: wait for a frame showing the target where it
+        # now is in every camera, then for a command issued after that frame.
+        seen = self._wait(lambda: all(self._target_px_ns.get(c, -1) >= placed_ns for c in cams),
+                          'seeing the placed target (camera/*/target_px)',
+                          sim_timeout_s=self.cfg.reach_timeout_s)
+        if not seen:
+            self._notes.append(f'target {target.tolist()} not seen by every camera in time')
+        # Two answers after that frame: the first may still be the answer to an older frame
+        # that was in flight; the second answers a frame that shows the new target.
+        with self._cv:
+            seen_count = self._motor_count
+        self._wait(lambda: self._motor_count >= seen_count + 2, 'the map answering the target',
+                   sim_timeout_s=self.cfg.reach_timeout_s)
+
+    def practice(self, target: np.ndarray) -> PracticeReport:
+        """Place the target and follow the corrector's report of the task: 'new task', then
+        'practice iteration N' lines (the ground-truth hand at each is the learning curve),
+        then 'task reached' or 'task failed'; score once the arm has settled."""
+        target = np.asarray(target, dtype=np.float64)
+        # The target is placed with the stage off and the map's answer to it awaited, so
+        # that when the stage comes on, the V_s starting the task surely answers this target
+        # (an answer to an older frame still in flight would start it from elsewhere).
+        self.set_cerebellar(False)
+        self._await_answer(target)
+        with self._cv:
+            first = len(self._corrector_log)
+        self.set_cerebellar(True)
+        begun: list[int] = []
+
+        def outcome() -> bool:
+            lines = self._corrector_log[first:]
+            if not begun:
+                i = next((k for k, (line, _) in enumerate(lines) if _NEW_TASK.match(line)), None)
+                if i is None:
+                    return False
+                begun.append(first + i)
+            return any(_OUTCOME.match(line) for line, _ in self._corrector_log[begun[0]:])
+
+        # The timeout is on silence: every line the corrector logs shows it is practising.
+        done = False
+        while True:
+            with self._cv:
+                heard = len(self._corrector_log)
+            if self._wait(lambda: outcome() or len(self._corrector_log) > heard,
+                          'practice (cerebellar_corrector log on /rosout)',
+                          sim_timeout_s=self.cfg.practice_timeout_s):
+                with self._cv:
+                    done = outcome()
+                if done:
+                    break
+            else:
+                break
+        with self._cv:
+            lines = self._corrector_log[begun[0]:] if begun else []
+        curve, success = [], False
+        for line, hand in lines:
+            m = _ITERATION.match(line)
+            if m and hand is not None:
+                curve.append((int(m.group(1)), distance_m(hand, target)))
+            m = _OUTCOME.match(line)
+            if m:
+                success = m.group(1) == 'reached'
+                break
+        if not done:
+            self._notes.append(f'practice of target {target.tolist()}: the corrector fell '
+                               f'silent for {self.cfg.practice_timeout_s:g} s sim without an '
+                               'outcome; scored where the arm was')
+        out = self._settled_outcome()
+        return PracticeReport(out.hand, out.target, curve[-1][0] if curve else 0, success,
+                              curve)
+
+    def _settled_outcome(self) -> ReachOutcome:
+        with self._cv:
+            self._settle = SettleDetector(self.cfg.settle_velocity,
+                                          int(self.cfg.settle_hold_s * 1e9))
+            self._settle.arm(self._now_ns)
+            self._settled = False
+        sub = self._subscribe(JointState, names.JOINT_STATES, self._on_joint_states)
+        try:
+            settled = self._wait(lambda: self._settled, 'settling',
+                                 sim_timeout_s=self.cfg.reach_timeout_s)
+        finally:
+            self._unsubscribe(sub)
+        with self._cv:
+            self._settle = None
+            return ReachOutcome(self._hand[0].copy(), self._target[0].copy(), settled)
+
+    # --- the procedure -----------------------------------------------------------------------
+
+    def _discover_cameras(self) -> list[str]:
+        """Cameras whose target_px the detector publishes (the graph, not a config copy)."""
+        deadline = time.monotonic() + self.cfg.service_timeout_s
+        while time.monotonic() < deadline:
+            cams = sorted({t.split('/')[2] for t, _ in self.get_topic_names_and_types()
+                           if t.startswith('/camera/') and t.endswith('/target_px')})
+            if cams:
+                return cams
+            time.sleep(0.2)
+        raise GraphError('no camera/<cam>/target_px topic: is target_detector running?')
+
+    def _map_cameras(self) -> list[str] | None:
+        """The order of cameras in the map's r: the one the arm's parameter file gives the
+        controller (the map file does not record camera names)."""
+        from softarm_control.params.sofm_controller import load_controller_config
+        from softarm_core.config import ConfigError
+        try:
+            return list(load_controller_config(self.cfg.arm).cameras)
+        except (ConfigError, FileNotFoundError, ImportError) as exc:
+            # Only the lattice plot needs it: never lose a finished experiment over it.
+            self.get_logger().warning(f'camera order of the map unknown ({exc}); using sorted')
+            return None
+
+    def _main(self) -> None:
+        try:
+            self.exit_code = self._experiment()
+        except Stopped:
+            self.exit_code = 130
+        except (GraphError, ValueError, RuntimeError) as exc:
+            self.get_logger().error(f'experiment failed: {exc}')
+            self.exit_code = 1
+        except Exception:  # noqa: BLE001 - report, then end the process
+            self.get_logger().error('experiment failed:\n' + traceback.format_exc())
+            self.exit_code = 1
+        finally:
+            if not self._stop.is_set():
+                rclpy.try_shutdown(context=self.context)
+
+    def _experiment(self) -> int:
+        from softarm_control.experiment.plots import write_plots
+        from softarm_control.experiment.scoring import make_test_targets, seed_streams
+        from softarm_sim.arms import load_arm_config, make_arm
+
+        cfg = self.cfg
+        log = self.get_logger()
+        self._cameras = self._discover_cameras()
+        for cam in self._cameras:
+            self._subscribe(PointStamped, names.pixel_point(cam, 'target'),
+                            lambda m, c=cam: self._on_target_px(c, m))
+            self._subscribe(PointStamped, names.pixel_point(cam, 'hand'),
+                            lambda m, c=cam: self._on_hand_px(c, m))
+        self._wait(lambda: self._hand is not None, 'waiting for sim/hand')
+        log.info(f'cameras {self._cameras}; making {cfg.targets} test targets (seed {cfg.seed})')
+        scratch = make_arm(cfg.arm, load_arm_config(cfg.arm))
+        try:
+            targets = make_test_targets(scratch, cfg.targets, seed_streams(cfg.seed)['targets'])
+            cameras = {c: scratch.camera(c) for c in self._cameras}
+        finally:
+            getattr(scratch, 'close', lambda: None)()
+        previous = ExperimentResults.read(cfg.run_dir) if cfg.stage == 'practice' else None
+        results = run_experiment(cfg, self, targets, time.monotonic, log.info, previous)
+        results.notes += self._notes
+        with self._cv:
+            hand_px = {c: np.array(v).reshape(-1, 2) for c, v in self.babble_hand_px.items()}
+        paths = list(results.write(cfg.run_dir).values())
+        paths += write_plots(results, Path(cfg.run_dir), cameras, map_file=cfg.map_file or None,
+                             map_cameras=self._map_cameras(), babble_hand_px=hand_px,
+                             lattice=cfg.stage != 'practice',   # drawn after babbling
+                             warn=log.warning)
+        print(results.text_table(), flush=True)
+        if results.workspace_extent_px is not None:
+            log.info(f'workspace extent in the cameras: {results.workspace_extent_px:.1f} px')
+        log.info('wrote ' + ', '.join(str(p) for p in paths))
+        return 0
+
+    def close(self) -> None:
+        self._stop.set()
+        self._worker.join(timeout=5.0)
+
+
+def main(args: list[str] | None = None) -> int:
+    holder: list[ExperimentNode] = []
+
+    def make() -> ExperimentNode:
+        node = ExperimentNode()
+        holder.append(node)
+        return node
+
+    code = run(make, args)
+    if code == 0 and holder:
+        code = holder[0].exit_code
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

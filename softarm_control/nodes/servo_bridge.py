@@ -1,0 +1,121 @@
+"""`servo_bridge`: pressure_command in, drive frames out; encoder frames in, joint_states out.
+
+Thin: parameters (`config/hardware.yaml`, section `servo_bridge`, see `BridgeConfig`) and
+messages are translated to calls of `ServoBridge` (the rules) run by `SerialLink` (the port
+thread). joint_states is published from the port thread, once per encoder frame, so it
+comes at the drive's rate; diagnostics every `diagnostics_period_s` and on every error.
+
+    servo_bridge --ros-args --params-file config/hardware.yaml -p port:=/tmp/softarm_drive
+"""
+
+from __future__ import annotations
+
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from softarm_control.drive.bridge import (
+    BridgeConfig,
+    CommandRejected,
+    Event,
+    JointReading,
+    ServoBridge,
+)
+from softarm_control.drive.serial_link import SerialLink
+from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_core.config import ConfigError
+from softarm_core.drive_calibration import (
+    CalibrationError,
+    load_calibration,
+    resolve_calibration_path,
+)
+from softarm_msgs import names, qos
+from softarm_msgs.convert import header, joint_state_to_msg, pressures_from_msg
+from softarm_msgs.errors import MessageError
+
+_LEVELS = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
+
+
+class ServoBridgeNode(Node):
+    def __init__(self) -> None:
+        super().__init__('servo_bridge')
+        self.cfg = declare_config(self, BridgeConfig)
+        try:
+            cal = load_calibration(resolve_calibration_path(self.cfg.calibration_file))
+        except CalibrationError as exc:
+            raise ConfigError(f'calibration_file: {exc}') from None
+        self.bridge = ServoBridge(self.cfg, cal)
+        self._joint_pub = self.create_publisher(JointState, names.JOINT_STATES,
+                                                qos_profile(qos.STATE))
+        self._diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
+                                               qos_profile(qos.DIAGNOSTICS))
+        self.create_subscription(Float64MultiArray, names.PRESSURE_COMMAND, self._on_command,
+                                 qos_profile(qos.COMMAND))
+        self.create_timer(self.cfg.diagnostics_period_s, self._publish_diagnostics)
+        self.link = SerialLink(self.bridge, self._on_reading, self._on_event)
+        self.link.start()
+        self.get_logger().info(
+            f'drive on {self.cfg.port} at {self.cfg.baud} baud, joints {list(cal.joint_names)}, '
+            f'limits [{self.cfg.min_kpa:g}, {self.cfg.max_kpa:g}] kPa, watchdog '
+            f'{self.cfg.watchdog_timeout_s * 1e3:.0f} ms -> {self.cfg.safe_vent_kpa:g} kPa')
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        try:
+            pressures = pressures_from_msg(msg, self.bridge.cal.n_joints)
+        except MessageError as exc:
+            self.link.reject(str(exc))
+            self._warn_rejected(str(exc))
+            return
+        try:
+            self.link.command(pressures)
+        except CommandRejected as exc:
+            self._warn_rejected(str(exc))
+
+    def _warn_rejected(self, reason: str) -> None:
+        self.get_logger().warning(f'pressure_command rejected, not sent to the drive: {reason}',
+                                  throttle_duration_sec=self.cfg.warn_throttle_s)
+
+    def _on_reading(self, reading: JointReading) -> None:
+        msg = joint_state_to_msg(self.bridge.cal.joint_names, reading.position, reading.velocity,
+                                 self.get_clock().now().nanoseconds)
+        try:
+            self._joint_pub.publish(msg)
+        except RuntimeError:  # the context went down under the port thread at shutdown
+            pass
+
+    def _on_event(self, event: Event) -> None:
+        # One call site per severity: rclpy refuses to change a call site's severity.
+        if event.level == 'info':
+            self.get_logger().info(event.text)
+        elif event.level == 'warn':
+            self.get_logger().warning(event.text)
+        else:
+            self.get_logger().error(event.text)
+            self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        d = self.link.diagnostic()
+        status = DiagnosticStatus(level=_LEVELS[d.level], name='servo_bridge: drive link',
+                                  message=d.message, hardware_id=self.cfg.port,
+                                  values=[KeyValue(key=k, value=v) for k, v in d.values.items()])
+        msg = DiagnosticArray(header=header(self.get_clock().now().nanoseconds, ''),
+                              status=[status])
+        try:
+            self._diag_pub.publish(msg)
+        except RuntimeError:
+            pass
+
+    def close(self) -> None:
+        """Vent to the safe pressure and close the port (called by `run` on every exit)."""
+        self.link.stop()
+
+
+def main() -> None:
+    sys.exit(run(ServoBridgeNode))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,250 @@
+"""`softarm_sim`: the MuJoCo arm as a ROS 2 node (thin: messages in, SimRunner calls, messages out).
+
+    softarm_sim --ros-args --params-file config/<arm>.yaml
+
+Subscribes `pressure_command` (softarm) or `joint_command` (planar, limb3d), and
+`sim/set_target` (PointStamped in `world`). Publishes `joint_states`, ground truth
+`sim/<object>` (same stamp as each joint_states), `clock`, `camera/<cam>/image_raw` and
+`camera_info` (at `camera_rate_hz` of simulated time, if `publish_cameras`),
+`camera/<cam>/pose` (latched) and `diagnostics`. Services `sim/reset` and
+`sim/random_target` (std_srvs/Trigger). Bad commands are rejected with a throttled warning
+and never reach the physics.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, PoseStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_core.config import ConfigError
+from softarm_msgs import convert, names, qos
+from softarm_msgs.errors import MessageError
+from softarm_sim.arms import ARMS, ArmConfig, make_arm, reachable_targets
+from softarm_sim.sim_runner import ArmState, SimRunner
+
+
+@dataclass
+class SimNodeConfig:
+    """Parameters of the `softarm_sim` node (YAML section `softarm_sim`)."""
+
+    arm: str = 'planar'                  # shared key of every node (`/**`)
+    speed_factor: float = 1.0            # simulated / wall time; 0 = as fast as possible
+    joint_state_rate_hz: float = 250.0   # joint_states (and sim/*, clock) per simulated s
+    camera_rate_hz: float = 10.0         # frames per simulated s, every camera
+    publish_cameras: bool = True
+    diagnostics_period_s: float = 1.0    # wall s
+    target_seed: int = 1                 # stream of sim/random_target
+    warn_throttle_s: float = 2.0         # at most one warning per kind of bad input per this
+    model: ArmConfig = field(default_factory=ArmConfig)
+
+    def validate(self) -> None:
+        if self.arm not in ARMS:
+            raise ConfigError(f'arm: {self.arm!r} is not one of {list(ARMS)}')
+        if self.speed_factor < 0:
+            raise ConfigError(f'speed_factor: {self.speed_factor} must be >= 0 '
+                              '(0 = as fast as possible)')
+        for key in ('joint_state_rate_hz', 'camera_rate_hz', 'diagnostics_period_s'):
+            if getattr(self, key) <= 0:
+                raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__('softarm_sim')
+        self.cfg = declare_config(self, SimNodeConfig)
+        cfg = self.cfg
+        self.arm = make_arm(cfg.arm, cfg.model)
+        self._scratch = make_arm(cfg.arm, cfg.model)       # for sim/random_target
+        self._target_rng = np.random.default_rng(cfg.target_seed)
+        self._rejected = 0
+        self._last_warning: dict[str, float] = {}   # per input topic, monotonic s
+        self._reject_lock = threading.Lock()
+
+        state_qos = qos_profile(qos.STATE)
+        self._joint_pub = self.create_publisher(JointState, names.JOINT_STATES, state_qos)
+        self._sim_pubs = {o: self.create_publisher(PointStamped, names.sim_point(o), state_qos)
+                          for o in names.OBJECTS}
+        self._clock_pub = self.create_publisher(Clock, names.CLOCK, qos_profile(qos.CLOCK))
+        self._diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
+                                               qos_profile(qos.DIAGNOSTICS))
+        image_qos = qos_profile(qos.IMAGE)
+        self._image_pubs = {}
+        self._info_pubs = {}
+        if cfg.publish_cameras:
+            for cam in self.arm.camera_names:
+                self._image_pubs[cam] = self.create_publisher(Image, names.image_raw(cam),
+                                                              image_qos)
+                self._info_pubs[cam] = self.create_publisher(CameraInfo, names.camera_info(cam),
+                                                             image_qos)
+        latched = qos_profile(qos.LATCHED)
+        self._pose_pubs = {cam: self.create_publisher(PoseStamped, names.camera_pose(cam), latched)
+                           for cam in self.arm.camera_names}
+
+        if cfg.arm == 'softarm':
+            self.create_subscription(Float64MultiArray, names.PRESSURE_COMMAND,
+                                     self._on_pressures, qos_profile(qos.COMMAND))
+        else:
+            self.create_subscription(Float64MultiArray, names.JOINT_COMMAND,
+                                     self._on_joint_command, qos_profile(qos.COMMAND))
+        self.create_subscription(PointStamped, names.SIM_SET_TARGET, self._on_set_target,
+                                 qos_profile(qos.COMMAND))
+        self.create_service(Trigger, names.SIM_RESET, self._on_reset)
+        self.create_service(Trigger, names.SIM_RANDOM_TARGET, self._on_random_target)
+
+        self.runner = SimRunner(self.arm, speed_factor=cfg.speed_factor,
+                                state_rate_hz=cfg.joint_state_rate_hz,
+                                camera_rate_hz=cfg.camera_rate_hz,
+                                publish_cameras=cfg.publish_cameras,
+                                on_state=self._publish_state, on_frames=self._publish_frames)
+        self._cameras = self.runner.camera_models()
+        self._publish_poses()
+        self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics)
+        self.runner.start()
+        self.get_logger().info(
+            f'{cfg.arm}: joints {list(self.arm.joint_names)}, '
+            f'cameras {list(self.arm.camera_names)}, '
+            f'speed_factor {cfg.speed_factor}, joint_states every {self.runner.steps_per_state} '
+            f'steps, cameras {"at %g Hz" % cfg.camera_rate_hz if cfg.publish_cameras else "off"}')
+
+    # --- commands ----------------------------------------------------------------------
+
+    def _reject(self, what: str, exc: Exception) -> None:
+        now = time.monotonic()
+        with self._reject_lock:
+            self._rejected += 1
+            last = self._last_warning.get(what)
+            if last is not None and now - last < self.cfg.warn_throttle_s:
+                return
+            self._last_warning[what] = now
+            count = self._rejected
+        self.get_logger().warning(
+            f'rejected {what} (never applied; {count} rejected so far): {exc}')
+
+    def _on_joint_command(self, msg: Float64MultiArray) -> None:
+        try:
+            motor = convert.motor_from_msg(msg, self.arm.n_motors, field='joint_command')
+            self.runner.with_arm(lambda arm: arm.apply_motor(motor))
+        except MessageError as exc:
+            self._reject(names.JOINT_COMMAND, exc)
+
+    def _on_pressures(self, msg: Float64MultiArray) -> None:
+        try:
+            pressures = convert.pressures_from_msg(msg, self.arm.n_motors)
+            self.runner.with_arm(lambda arm: arm.apply_pressures(pressures))
+        except MessageError as exc:
+            self._reject(names.PRESSURE_COMMAND, exc)
+
+    def _on_set_target(self, msg: PointStamped) -> None:
+        try:
+            if msg.header.frame_id not in ('', names.WORLD_FRAME):
+                raise MessageError(f'header.frame_id {msg.header.frame_id!r}: '
+                                   f'targets are placed in {names.WORLD_FRAME!r}')
+            xyz, _stamp = convert.point_from_msg(msg)
+            self.runner.with_arm(lambda arm: arm.place_target(xyz))
+        except MessageError as exc:
+            self._reject(names.SIM_SET_TARGET, exc)
+
+    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.runner.reset()
+        response.success = True
+        response.message = (f'{self.cfg.arm} reset to its home posture '
+                            f'at t = {self.runner.stamp_ns} ns')
+        return response
+
+    def _on_random_target(self, _request: Trigger.Request,
+                          response: Trigger.Response) -> Trigger.Response:
+        try:
+            point = reachable_targets(self._scratch, 1, self._target_rng)[0]
+        except RuntimeError as exc:
+            response.success = False
+            response.message = str(exc)
+            return response
+        self.runner.with_arm(lambda arm: arm.place_target(point))
+        response.success = True
+        response.message = 'target at ' + ' '.join(f'{v:.4f}' for v in point)
+        return response
+
+    # --- publishing (physics and render threads) ---------------------------------------
+
+    def _publish_state(self, state: ArmState) -> None:
+        stamp = state.stamp_ns
+        self._joint_pub.publish(convert.joint_state_to_msg(
+            self.arm.joint_names, state.position, state.velocity, stamp, effort=state.effort))
+        for obj, pub in self._sim_pubs.items():
+            pub.publish(convert.point_to_msg(state.markers[obj], stamp, names.WORLD_FRAME))
+        self._clock_pub.publish(convert.clock_msg(stamp))
+
+    def _publish_frames(self, stamp_ns: int, frames: dict[str, np.ndarray]) -> None:
+        for cam, rgb in frames.items():
+            frame_id = names.optical_frame(cam)
+            model = self._cameras[cam]
+            self._image_pubs[cam].publish(convert.image_to_msg(rgb, stamp_ns, frame_id))
+            self._info_pubs[cam].publish(convert.camera_info_to_msg(
+                model.k, model.width, model.height, stamp_ns, frame_id))
+
+    def _publish_poses(self) -> None:
+        stamp = self.runner.stamp_ns
+        for cam, model in self._cameras.items():
+            self._pose_pubs[cam].publish(convert.pose_to_msg(model.position, model.rotation, stamp,
+                                                             names.WORLD_FRAME))
+
+    def _publish_diagnostics(self) -> None:
+        s = self.runner.stats
+        n_cams = len(self.arm.camera_names)
+        ok = self.runner.alive()
+        level = DiagnosticStatus.OK if ok else DiagnosticStatus.ERROR
+        message = 'running' if ok else f'simulation stopped: {self.runner.error!r}'
+        if not ok:
+            self.get_logger().error(message, throttle_duration_sec=10.0)
+        speed_ok = self.cfg.speed_factor == 0 or s.real_time_factor >= 0.9 * self.cfg.speed_factor
+        if ok and not speed_ok:
+            level, message = DiagnosticStatus.WARN, 'slower than speed_factor'
+        values = {
+            'arm': self.cfg.arm,
+            'sim_time_s': f'{s.sim_time_s:.3f}',
+            'real_time_factor': f'{s.real_time_factor:.3f}',
+            'joint_states_hz': f'{s.state_rate_hz:.1f}',
+            'frames': str(s.frames),
+            'frames_dropped': str(s.frames_dropped),
+            'ms_per_camera_frame': f'{s.ms_per_camera_frame(n_cams):.1f}',
+            'pacer_lag_resets': str(s.lag_resets),
+            'commands_rejected': str(self._rejected),
+        }
+        status = DiagnosticStatus(level=level, name='softarm_sim', message=message,
+                                  hardware_id=f'mujoco/{self.cfg.arm}',
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header = convert.header(self.runner.stamp_ns, '')
+        self._diag_pub.publish(msg)
+
+    def close(self) -> None:
+        self.runner.stop()
+        self.arm.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    code = run(SimNode, args)
+    # Everything is closed and rclpy is shut down by now. What is left is interpreter
+    # finalization, where the C libraries' exit-time destructors (Mesa EGL after the render
+    # thread's context, Fast DDS) segfaulted about one exit in three under a loaded test
+    # suite ("no Python frame" in the fault handler's dump). Leave without it.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,309 @@
+"""`sofm_controller`: the sensory-motor map as a node (thin: messages in, map calls, messages out).
+
+    sofm_controller --ros-args --params-file config/<arm>.yaml [-p use_sim_time:=true]
+
+Modes (service `sofm_controller/set_babble`, std_srvs/SetBool: true = babble, false = reach):
+
+- babble: publish a random command on `motor_command` (one message per babbling step), wait
+  until the arm has settled on `joint_states` (every joint slower than `settle_velocity` for
+  `settle_hold_s`, after it was seen moving, all in the node's clock: sim time with
+  use_sim_time), then take `camera/<cam>/hand_px` of every camera with an image stamp newer
+  than the settle point, and learn (`SensoryMotorMap.train_step`). A settle that takes longer
+  than `settle_timeout_s` is taken as settled (counted in the log); a hand not seen in every
+  camera within `observe_timeout_s` skips the update (counted).
+- reach: answer the newest complete set of `camera/<cam>/target_px` (every camera, the same
+  image stamp) with V_s (plus the local Jacobian term if the map has one) on `motor_command`.
+
+Per DESIGN.md only `motor_command` is this node's output; the cerebellar_corrector passes it
+to `joint_command` / `pressure_command`. For testing without the corrector, `direct_output:
+true` also publishes each command on `joint_command` (position-servo arms only: the softarm
+simulator takes `pressure_command` and ignores it).
+
+Services `sofm_controller/save` and `sofm_controller/load` (std_srvs/Trigger) write / read
+`map_file`; a `map_file` that exists at start is loaded. Pixel coordinates are normalized by
+each camera's `camera_info` size (the map is trained on normalized r).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+from geometry_msgs.msg import PointStamped
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from softarm_control.learning.babbling import random_motor
+from softarm_control.learning.sofm import MapDims, MapFileError, SensoryMotorMap
+from softarm_control.params.sofm_controller import SofmControllerConfig
+from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.vision.observation import normalize_pixels
+from softarm_core.config import ConfigError
+from softarm_msgs import convert, names, qos
+from softarm_msgs.errors import MessageError
+
+
+class BabbleStep:
+    """Where one babbling step is: commanded -> moving -> settled -> learned (times in ns)."""
+
+    def __init__(self, motor: np.ndarray, sent_ns: int) -> None:
+        self.motor = motor
+        self.sent_ns = sent_ns
+        self.moved = False
+        self.still_since_ns: int | None = None
+        self.settled_ns: int | None = None
+        self.theta: np.ndarray | None = None
+        self.timed_out = False
+
+
+class SofmControllerNode(Node):
+    def __init__(self) -> None:
+        super().__init__('sofm_controller')
+        self.cfg = declare_config(self, SofmControllerConfig)
+        cfg = self.cfg
+        self._rng = np.random.default_rng(cfg.babble_seed)
+        self._babbling = cfg.mode == 'babble'
+        self._map: SensoryMotorMap | None = None
+        self._joint_names: list[str] | None = None
+        self._theta: np.ndarray | None = None
+        self._sizes: dict[str, tuple[int, int]] = {}
+        self._hand: dict[str, tuple[np.ndarray, int]] = {}
+        self._target: dict[str, tuple[np.ndarray, int]] = {}
+        self._answered_stamp: int | None = None
+        self._step: BabbleStep | None = None
+        self._counts = {'steps': 0, 'updates': 0, 'unseen': 0, 'unsettled': 0}
+        if cfg.map_file and Path(cfg.map_file).is_file():
+            try:
+                self._map = SensoryMotorMap.load(cfg.map_file, arm=cfg.arm)
+            except MapFileError as exc:
+                raise ConfigError(f'map_file: {exc}') from None
+            self.get_logger().info(f'loaded {self._describe()} from {cfg.map_file}')
+
+        state_qos, command_qos = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
+        self._motor_pub = self.create_publisher(Float64MultiArray, names.MOTOR_COMMAND,
+                                                command_qos)
+        self._joint_pub = self.create_publisher(Float64MultiArray, names.JOINT_COMMAND,
+                                                command_qos) if cfg.direct_output else None
+        self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state_qos)
+        for cam in cfg.cameras:
+            self.create_subscription(CameraInfo, names.camera_info(cam),
+                                     lambda m, c=cam: self._on_camera_info(c, m),
+                                     qos_profile(qos.IMAGE))
+            self.create_subscription(PointStamped, names.pixel_point(cam, 'hand'),
+                                     lambda m, c=cam: self._on_pixel(self._hand, c, m), state_qos)
+            self.create_subscription(PointStamped, names.pixel_point(cam, 'target'),
+                                     lambda m, c=cam: self._on_target(c, m), state_qos)
+        self.create_service(SetBool, names.SOFM_SET_BABBLE, self._on_set_babble)
+        self.create_service(Trigger, names.SOFM_SAVE, self._on_save)
+        self.create_service(Trigger, names.SOFM_LOAD, self._on_load)
+        self.get_logger().info(
+            f'{cfg.arm}: mode {cfg.mode}, cameras {list(cfg.cameras)}, lattice '
+            f'{list(cfg.map.lattice)}, direct_output {cfg.direct_output}')
+
+    # Workaround (as in softarm_control.nodes.sim) until base_node.declare_config stops calling the
+
+    # --- helpers -----------------------------------------------------------------------------
+
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _describe(self) -> str:
+        m = self._map
+        return 'no map yet' if m is None else (
+            f'map {"x".join(map(str, m.shape))} ({m.n_neurons} neurons, '
+            f'{"llm" if m.jacobians is not None else "basic"}, {m.t} steps learned)')
+
+    def _ensure_map(self) -> SensoryMotorMap | None:
+        """The map; a fresh one once joint_states told the joint count."""
+        if self._map is None and self._joint_names is not None:
+            n = len(self._joint_names)
+            dims = MapDims(self.cfg.arm, 2 * len(self.cfg.cameras), n, n)
+            self._map = SensoryMotorMap(self.cfg.map, dims)
+            self.get_logger().info(f'new {self._describe()}')
+        return self._map
+
+    def _visual(self, pixels: dict[str, tuple[np.ndarray, int]]) -> np.ndarray | None:
+        """r from per-camera pixels, or None while a camera's size is unknown."""
+        if any(cam not in self._sizes for cam in self.cfg.cameras):
+            self.get_logger().warning('waiting for camera_info of every camera',
+                                      throttle_duration_sec=5.0)
+            return None
+        uv = np.array([pixels[cam][0] for cam in self.cfg.cameras])
+        return normalize_pixels(uv, [self._sizes[cam] for cam in self.cfg.cameras])
+
+    def _publish(self, motor: np.ndarray) -> None:
+        msg = convert.motor_to_msg(motor)
+        self._motor_pub.publish(msg)
+        if self._joint_pub is not None:
+            self._joint_pub.publish(msg)
+
+    # --- callbacks ---------------------------------------------------------------------------
+
+    def _on_camera_info(self, cam: str, msg: CameraInfo) -> None:
+        try:
+            _k, _d, width, height = convert.camera_info_from_msg(msg)
+        except MessageError as exc:
+            self.get_logger().warning(f'ignoring camera_info of {cam}: {exc}',
+                                      throttle_duration_sec=5.0)
+            return
+        self._sizes[cam] = (width, height)
+
+    def _on_pixel(self, store: dict, cam: str, msg: PointStamped) -> bool:
+        try:
+            store[cam] = convert.pixel_from_msg(msg)
+        except MessageError as exc:
+            self.get_logger().warning(f'ignoring pixels of {cam}: {exc}',
+                                      throttle_duration_sec=5.0)
+            return False
+        if store is self._hand and self._babbling:
+            self._advance_babble()
+        return True
+
+    def _on_target(self, cam: str, msg: PointStamped) -> None:
+        if not self._on_pixel(self._target, cam, msg) or self._babbling:
+            return
+        stamps = {self._target[c][1] for c in self.cfg.cameras if c in self._target}
+        if len(stamps) != 1 or len(self._target) < len(self.cfg.cameras):
+            return                      # not every camera has seen this frame yet
+        stamp = stamps.pop()
+        if stamp == self._answered_stamp:
+            return
+        smap = self._map
+        r = self._visual(self._target)
+        if smap is None or r is None:
+            self.get_logger().warning('target seen but no map yet (babble or load one)',
+                                      throttle_duration_sec=5.0)
+            return
+        theta = self._theta if smap.config.reach_posture_weight > 0 else None
+        self._publish(smap.reach(r, theta))
+        self._answered_stamp = stamp
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        try:
+            names_ = self._joint_names or list(msg.name)
+            position, velocity = convert.joint_state_from_msg(msg, names_)
+        except MessageError as exc:
+            self.get_logger().warning(f'ignoring joint_states: {exc}', throttle_duration_sec=5.0)
+            return
+        self._joint_names = names_
+        self._theta = position
+        if not self._babbling:
+            return
+        now = self._now_ns()
+        step = self._step
+        if step is None:
+            self._start_babble_step(now)
+            return
+        if step.settled_ns is not None:
+            self._advance_babble()
+            return
+        cfg = self.cfg
+        slow = bool(np.all(np.abs(velocity) < cfg.settle_velocity))
+        if not slow:
+            step.moved, step.still_since_ns = True, None
+        elif step.still_since_ns is None and step.moved:
+            step.still_since_ns = now
+        held = step.still_since_ns is not None and \
+            now - step.still_since_ns >= int(cfg.settle_hold_s * 1e9)
+        if held or now - step.sent_ns >= int(cfg.settle_timeout_s * 1e9):
+            step.timed_out = not held
+            step.settled_ns, step.theta = now, position
+
+    def _start_babble_step(self, now: int) -> None:
+        if self._ensure_map() is None:
+            return
+        motor = random_motor(self._rng, len(self._joint_names or ()))
+        self._step = BabbleStep(motor, now)
+        self._hand.clear()
+        self._publish(motor)
+
+    def _advance_babble(self) -> None:
+        """Learn once every camera has a hand pixel from after the settle point."""
+        step, cfg = self._step, self.cfg
+        if step is None or step.settled_ns is None:
+            return
+        fresh = all(cam in self._hand and self._hand[cam][1] > step.settled_ns
+                    for cam in cfg.cameras)
+        now = self._now_ns()
+        if fresh:
+            r = self._visual(self._hand)
+            if r is None:
+                return
+            assert self._map is not None and step.theta is not None
+            self._map.train_step(r, step.theta, step.motor)
+            self._counts['updates'] += 1
+        elif now - step.settled_ns < int(cfg.observe_timeout_s * 1e9):
+            return                       # wait for the cameras
+        else:
+            self._counts['unseen'] += 1
+            last = {cam: self._hand[cam][1] - step.settled_ns for cam in cfg.cameras
+                    if cam in self._hand}
+            self.get_logger().debug(f'hand not seen by every camera within observe_timeout_s '
+                                    f'of settling (newest stamps - settle point, ns: {last})')
+        self._counts['unsettled'] += step.timed_out
+        self._counts['steps'] += 1
+        self._step = None
+        n = self._counts['steps']
+        if n % cfg.progress_every == 0:
+            self.get_logger().info(
+                f'babbling: {n} steps, {self._counts["updates"]} updates, hand unseen '
+                f'{self._counts["unseen"]}, settle timeouts {self._counts["unsettled"]}; '
+                f'{self._describe()}')
+        if cfg.autosave_every and n % cfg.autosave_every == 0 and cfg.map_file:
+            self._save()
+        self._start_babble_step(now)
+
+    # --- services ----------------------------------------------------------------------------
+
+    def _on_set_babble(self, request: SetBool.Request, response: SetBool.Response):
+        self._babbling = bool(request.data)
+        self._step = None
+        response.success = True
+        response.message = f'{"babble" if self._babbling else "reach"}; {self._describe()}'
+        self.get_logger().info(f'mode: {response.message}')
+        return response
+
+    def _save(self) -> str:
+        if self._map is None:
+            raise MapFileError('nothing to save: no map yet')
+        if not self.cfg.map_file:
+            raise MapFileError('parameter map_file is empty')
+        return str(self._map.save(self.cfg.map_file))
+
+    def _on_save(self, _request: Trigger.Request, response: Trigger.Response):
+        try:
+            response.message = self._save()
+            response.success = True
+            self.get_logger().info(f'saved {self._describe()} to {response.message}')
+        except (MapFileError, OSError) as exc:
+            response.success, response.message = False, str(exc)
+            self.get_logger().error(f'save failed: {exc}')
+        return response
+
+    def _on_load(self, _request: Trigger.Request, response: Trigger.Response):
+        try:
+            if not self.cfg.map_file:
+                raise MapFileError('parameter map_file is empty')
+            smap = SensoryMotorMap.load(self.cfg.map_file, arm=self.cfg.arm)
+            n_joints = len(self._joint_names) if self._joint_names else smap.dims.n_joints
+            if smap.dims.n_visual != 2 * len(self.cfg.cameras) or smap.dims.n_joints != n_joints:
+                raise MapFileError(f'{self.cfg.map_file}: map dimensions {smap.dims} do not fit '
+                                   f'{len(self.cfg.cameras)} camera(s) and {n_joints} joints')
+            self._map, self._step = smap, None
+            response.success, response.message = True, f'loaded {self._describe()}'
+            self.get_logger().info(response.message)
+        except MapFileError as exc:
+            response.success, response.message = False, str(exc)
+            self.get_logger().error(f'load failed: {exc}')
+        return response
+
+
+def main(args: list[str] | None = None) -> int:
+    return run(SofmControllerNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

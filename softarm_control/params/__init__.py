@@ -1,0 +1,1 @@
+"""Every node's parameters as a typed dataclass, one module per node."""

@@ -1,0 +1,52 @@
+"""The `sofm_controller` section of config/<arm>.yaml, shared by the node and the experiment.
+
+    sofm_controller:
+      ros__parameters:
+        map: {lattice: [20, 20], theta_weight: 0.3, llm: false, ...}   # MapConfig
+        cameras: [overhead]
+        ...
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+from softarm_control.learning.sofm import MapConfig
+from softarm_core.config import ConfigError, load_arm_node_config
+
+NODE_NAME = 'sofm_controller'
+
+
+@dataclass
+class SofmControllerConfig:
+    arm: str = 'planar'
+    map: MapConfig = field(default_factory=MapConfig)
+    cameras: list[str] = field(default_factory=lambda: ['overhead'])  # order of r
+    mode: Literal['babble', 'reach'] = 'reach'   # at start; service set_babble switches
+    map_file: str = ''              # save / load services; loaded at start if it exists
+    babble_seed: int = 1
+    direct_output: bool = False     # also publish on joint_command (testing without corrector)
+    settle_velocity: float = 0.02   # rad/s: settled when every joint is slower ...
+    settle_hold_s: float = 0.1      # ... for this long (node clock: sim time if use_sim_time)
+    settle_timeout_s: float = 3.0   # then learn anyway from where the arm is
+    observe_timeout_s: float = 1.0  # hand pixels of every camera after settling, else skip
+    progress_every: int = 100       # babbling steps between log lines
+    autosave_every: int = 0         # babbling steps between saves to map_file; 0 = never
+
+    def validate(self) -> None:
+        if not self.cameras:
+            raise ConfigError('cameras: at least one camera is needed')
+        for key in ('settle_velocity', 'settle_hold_s', 'settle_timeout_s', 'observe_timeout_s'):
+            if not getattr(self, key) > 0:
+                raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
+        if self.progress_every < 1:
+            raise ConfigError(f'progress_every: {self.progress_every} must be >= 1')
+        if self.autosave_every < 0:
+            raise ConfigError(f'autosave_every: {self.autosave_every} must be >= 0')
+
+
+def load_controller_config(arm: str, path: str | Path | None = None) -> SofmControllerConfig:
+    """The controller config of `arm` from config/<arm>.yaml (or `path`), validated."""
+    return load_arm_node_config(SofmControllerConfig, arm, NODE_NAME, path)

@@ -1,0 +1,1 @@
+"""Seeing the arm: marker detection, calibration, stereo, frame sync, the observation r."""

@@ -1,0 +1,1 @@
+"""Test helpers: real processes in an isolated ROS domain, and malformed bags."""

@@ -1,0 +1,281 @@
+"""bag_record -> bag -> bag_replay over real DDS with real processes.
+
+A talker publishes contract topics with its send time in each header; the recorder writes
+them, the player republishes them to a probe. Checked: every message arrives, byte for
+byte, in order, and with the original relative timing (within 5 ms for 95% of messages,
+the rest within 25 ms: see the test). A SIGKILLed recorder
+leaves a readable bag that lost at most its last second.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message
+from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import JointState
+
+from helpers.ros_graph import RosGraph
+from softarm_control.bags.storage import BagReader, message_class, typestore
+from softarm_control.ros.runtime import qos_profile
+from softarm_msgs import names
+from softarm_msgs.convert import stamp_to_ns
+from softarm_msgs.qos import LATCHED, QosSpec
+
+pytestmark = pytest.mark.integration
+
+N_JOINT = 150        # 100 Hz
+N_MOTOR = 15         # 10 Hz
+N_IMAGE = 5          # ~3 Hz 640x480, best effort like the contract's images
+CAM = 'cam0'
+TOLERANCE_S = 0.005
+
+TALKER = textwrap.dedent('''
+    import sys, time
+    import numpy as np
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import Image, JointState
+    from std_msgs.msg import Float64MultiArray
+    from softarm_control.ros.runtime import qos_profile
+    from softarm_msgs import convert, names, qos
+
+    n_joint, forever, n_subs = int(sys.argv[1]), sys.argv[2] == 'forever', int(sys.argv[3])
+    wanted = sys.argv[4:]   # the topics the recorder was given (none: all of them)
+    from softarm_control.ros.runtime import use_large_frame_transport
+    use_large_frame_transport()   # full-size frames, as the simulator publishes them
+    rclpy.init()
+    node = rclpy.create_node('talker')
+    js = node.create_publisher(JointState, names.JOINT_STATES, qos_profile(qos.STATE))
+    mc = node.create_publisher(Float64MultiArray, names.MOTOR_COMMAND, qos_profile(qos.COMMAND))
+    im = node.create_publisher(Image, names.image_raw('cam0'), qos_profile(qos.IMAGE))
+    po = node.create_publisher(PoseStamped, names.camera_pose('cam0'), qos_profile(qos.LATCHED))
+    po.publish(convert.pose_to_msg(np.zeros(3), np.eye(3), time.monotonic_ns(), 'world'))
+    # Start once the recorder (and the live probe) listen to everything: the recorder
+    # subscribes when it sees publishers.
+    deadline = time.monotonic() + 20
+    listened = [p for p in (js, mc, im, po) if p.topic_name.lstrip('/') in wanted] if wanted \
+        else [js, mc, im, po]
+    while min(p.get_subscription_count() for p in listened) < n_subs:
+        if time.monotonic() > deadline:
+            sys.exit('no recorder subscribed')
+        time.sleep(0.02)
+    time.sleep(0.3)
+    print('start', flush=True)
+    t0 = time.monotonic()
+    i = 0
+    while forever or i < n_joint:
+        due = t0 + i * 0.01
+        time.sleep(max(0.0, due - time.monotonic()))
+        now = time.monotonic_ns()
+        js.publish(convert.joint_state_to_msg(['a', 'b'], [float(i), 0.5], [0.0, 0.0], now))
+        if i % 10 == 5:
+            mc.publish(convert.motor_to_msg(np.array([(i % 100) / 100.0, 0.25])))
+        if i % 30 == 15:
+            rgb = np.full((480, 640, 3), i % 256, dtype=np.uint8)
+            im.publish(convert.image_to_msg(rgb, now, 'cam0_optical'))
+        i += 1
+    print('done', i, flush=True)
+    time.sleep(1.0)
+''')
+
+
+def _wait_log(graph: RosGraph, name: str, text: str, timeout: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout
+    while text not in graph.log(name):
+        graph.assert_alive()
+        if time.monotonic() > deadline:
+            raise AssertionError(f'{name} never printed {text!r}\n{graph.logs()}')
+        time.sleep(0.05)
+
+
+def _wait_exit(graph: RosGraph, name: str, timeout: float = 30.0) -> int:
+    proc = graph.procs[name]
+    try:
+        return proc.wait(timeout=timeout)
+    except Exception:
+        raise AssertionError(f'{name} did not exit\n{graph.logs()}') from None
+
+
+TOPICS = [names.JOINT_STATES, names.MOTOR_COMMAND, names.image_raw(CAM), names.camera_pose(CAM)]
+
+
+def _record(graph: RosGraph, bag: Path, storage: str, n_joint: int, forever: bool = False,
+            n_subs: int = 1, topics: tuple[str, ...] = ()) -> None:
+    graph.start('bag_record', '-o', str(bag), '-s', storage, *topics, name='record')
+    time.sleep(0.5)
+    graph.start(sys.executable, '-c', TALKER, str(n_joint), 'forever' if forever else 'n',
+                str(n_subs), *topics, name='talker')
+    _wait_log(graph, 'talker', 'start')
+
+
+class RawListener:
+    """Raw subscriptions of the probe to TOPICS: (middleware receive time s, topic, bytes)."""
+
+    # Deep histories: the probe shares a loaded machine, it must not be what drops.
+    SPECS = {names.JOINT_STATES: QosSpec(depth=1000), names.MOTOR_COMMAND: QosSpec(depth=1000),
+             names.image_raw(CAM): QosSpec(depth=100, reliable=False),
+             names.camera_pose(CAM): LATCHED}
+
+    def __init__(self, graph: RosGraph, types: dict[str, str]) -> None:
+        self.node = graph.probe.node
+        self.got: list[tuple[float, str, bytes]] = []
+        # The middleware's receive time (wall clock): the probe's executor delay is not
+        # what is being measured.
+        self.subs = [self.node.create_subscription(
+            message_class(types[t]), t,
+            lambda data, info, t=t: self.got.append((info['received_timestamp'] / 1e9, t, data)),
+            qos_profile(self.SPECS[t]), raw=True) for t in TOPICS]
+
+    def close(self) -> list[tuple[float, str, bytes]]:
+        for sub in self.subs:
+            self.node.destroy_subscription(sub)
+        return self.got
+
+    @staticmethod
+    def times(got: list[tuple[float, str, bytes]], order: list[tuple[str, bytes]]) -> np.ndarray:
+        """Receive time of each (topic, bytes) of `order` (per-topic order is checked first)."""
+        per_topic = {t: iter([r for r, tt, _ in got if tt == t]) for t in TOPICS}
+        return np.array([next(per_topic[t]) for t, _ in order])
+
+
+def _relative_errors(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """|difference| of two time series up to a constant offset (their median offset), s."""
+    d = (a - a[0]) - (b - b[0])
+    return np.abs(d - np.median(d))
+
+
+@pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
+def test_record_then_replay_round_trip(ros_graph: RosGraph, tmp_path: Path, storage: str):
+    bag = tmp_path / 'session'
+    types = {names.JOINT_STATES: 'sensor_msgs/msg/JointState',
+             names.MOTOR_COMMAND: 'std_msgs/msg/Float64MultiArray',
+             names.image_raw(CAM): 'sensor_msgs/msg/Image',
+             names.camera_pose(CAM): 'geometry_msgs/msg/PoseStamped'}
+    live = RawListener(ros_graph, types)  # what the graph saw live
+    _record(ros_graph, bag, storage, N_JOINT, n_subs=2)
+    _wait_log(ros_graph, 'talker', 'done')
+    assert ros_graph.stop('record') == 0, ros_graph.logs()   # it drains its queues first
+    ros_graph.stop('talker')
+    live_got = live.close()
+
+    with BagReader(bag) as reader:
+        assert {t: i.count for t, i in reader.topics.items()} == {
+            names.JOINT_STATES: N_JOINT, names.MOTOR_COMMAND: N_MOTOR,
+            names.image_raw(CAM): N_IMAGE, names.camera_pose(CAM): 1}, reader.topics
+        assert {t: i.msgtype for t, i in reader.topics.items()} == types
+        recorded = list(reader.messages())
+    store = typestore()
+    with AnyReader([bag], default_typestore=store) as anyreader:
+        # Every stored type hash is the one rclpy's type support puts on the wire.
+        for conn in anyreader.connections:
+            assert conn.digest == store.hash_rihs01(conn.msgtype)
+        assert sum(1 for _ in anyreader.messages()) == len(recorded)
+    positions = [deserialize_message(m.data, JointState).position[0]
+                 for m in recorded if m.topic == names.JOINT_STATES]
+    assert positions == [float(i) for i in range(N_JOINT)], 'recorded in order, none lost'
+
+    replayed = RawListener(ros_graph, types)
+    # The player waits until it sees a subscriber, then a little more: the probe's side of
+    # the match can lag on a loaded machine, and a volatile sample sent before it is lost.
+    ros_graph.start('bag_replay', str(bag), '--wait-for-subscribers', '10', '--delay', '1.5',
+                    name='replay')
+    assert _wait_exit(ros_graph, 'replay') == 0, ros_graph.logs()
+    time.sleep(0.3)
+    got = replayed.close()
+
+    def per_topic(items) -> dict[str, int]:
+        items = list(items)
+        return {t: items.count(t) for t in TOPICS}
+    assert per_topic(t for _, t, _ in got) == per_topic(m.topic for m in recorded), \
+        ros_graph.log('replay')
+    for topic in TOPICS:
+        want = [m.data for m in recorded if m.topic == topic]
+        assert [d for _, t, d in got if t == topic] == want, f'{topic}: bytes or order differ'
+        assert [d for _, t, d in live_got if t == topic] == want, f'{topic}: live differs'
+    # Relative timing, latched pose left out (it arrives whenever a subscriber matches):
+    # replayed against the bag's stamps, and replayed against what the probe saw live.
+    timed = [(m.topic, m.data) for m in recorded if m.topic != names.camera_pose(CAM)]
+    t_bag = np.array([m.timestamp_ns for m in recorded
+                      if m.topic != names.camera_pose(CAM)]) / 1e9
+    t_replay = RawListener.times(got, timed)
+    t_live = RawListener.times(live_got, timed)
+    errs_bag = _relative_errors(t_replay, t_bag)
+    errs_live = _relative_errors(t_replay, t_live)
+    print(f'timing error (ms): replay vs bag max {errs_bag.max() * 1e3:.2f}, '
+          f'p95 {np.percentile(errs_bag, 95) * 1e3:.2f}; replay vs live max '
+          f'{errs_live.max() * 1e3:.2f}, p95 {np.percentile(errs_live, 95) * 1e3:.2f}; '
+          f'{ros_graph.log("replay").strip()}')
+    # On this shared 2-core machine a process is sometimes preempted for a few ms; the
+    # 5 ms criterion is asserted for 95% of the messages, and a hard bound catches any
+    # systematic error (a wrong rate drifts by 18 ms per percent over this bag).
+    for what, errs in (('bag', errs_bag), ('live', errs_live)):
+        assert np.mean(errs < TOLERANCE_S) >= 0.95, \
+            f'replay vs {what}: only {np.mean(errs < TOLERANCE_S):.1%} within 5 ms'
+        assert errs.max() < 5 * TOLERANCE_S, f'replay vs {what}: {errs.max() * 1e3:.1f} ms off'
+
+
+@pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
+def test_sigkilled_recorder_loses_at_most_the_last_second(ros_graph: RosGraph, tmp_path: Path,
+                                                          storage: str):
+    bag = tmp_path / 'crash'
+    _record(ros_graph, bag, storage, 0, forever=True)
+    time.sleep(2.6)
+    killed_at = time.monotonic_ns()
+    ros_graph.stop('record', sig=signal.SIGKILL)
+    ros_graph.stop('talker')
+    with BagReader(bag) as reader:
+        stamps = [stamp_to_ns(deserialize_message(m.data, JointState).header.stamp)
+                  for m in reader.messages([names.JOINT_STATES])]
+        positions = [deserialize_message(m.data, JointState).position[0]
+                     for m in reader.messages([names.JOINT_STATES])]
+    with AnyReader([bag], default_typestore=typestore()) as anyreader:
+        assert sum(1 for _ in anyreader.messages()) >= len(stamps)
+    assert positions == [float(i) for i in range(len(positions))], 'no gap before the crash'
+    lost_s = (killed_at - stamps[-1]) / 1e9
+    assert lost_s <= 1.0, f'lost the last {lost_s:.2f} s'
+
+
+def test_records_only_the_topics_given(ros_graph: RosGraph, tmp_path: Path):
+    bag = tmp_path / 'some'
+    _record(ros_graph, bag, 'sqlite3', 30, topics=(names.JOINT_STATES, '/' + names.MOTOR_COMMAND))
+    _wait_log(ros_graph, 'talker', 'done')
+    assert ros_graph.stop('record') == 0
+    with BagReader(bag) as reader:
+        assert {t: i.count for t, i in reader.topics.items()} == {
+            names.JOINT_STATES: 30, names.MOTOR_COMMAND: 3}
+
+
+def test_refuses_to_overwrite(ros_graph: RosGraph, tmp_path: Path):
+    (tmp_path / 'exists').mkdir()
+    proc = ros_graph.start('bag_record', '-o', str(tmp_path / 'exists'), name='record')
+    assert proc.wait(timeout=20) != 0
+    assert 'exists already, not overwriting' in ros_graph.log('record')
+
+
+def test_replay_clock_follows_the_bag(ros_graph: RosGraph):
+    from rosgraph_msgs.msg import Clock
+
+    from helpers.bad_bags import FIXTURE
+    from softarm_msgs.qos import CLOCK
+    got: list[int] = []
+    node = ros_graph.probe.node
+    sub = node.create_subscription(Clock, names.CLOCK,
+                                   lambda m: got.append(stamp_to_ns(m.clock)), qos_profile(CLOCK))
+    ros_graph.start('bag_replay', str(FIXTURE), '--clock', '50', '--rate', '20', '--topics',
+                    names.JOINT_STATES, '--wait-for-subscribers', '10', name='replay')
+    assert _wait_exit(ros_graph, 'replay') == 0, ros_graph.logs()
+    node.destroy_subscription(sub)
+    with BagReader(FIXTURE) as reader:
+        start, end = reader.start_ns, reader.end_ns
+        duration_s = (end - start) / 1e9
+    assert got == sorted(got), 'sim time never goes back'
+    assert start <= got[0] and got[-1] < end
+    # 50 Hz of wall time over duration / 20, plus one per message: most of them arrive.
+    assert len(got) > 0.5 * 50 * duration_s / 20, len(got)

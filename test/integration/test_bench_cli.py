@@ -1,0 +1,67 @@
+"""`softarm bench --quick` end to end (real processes: the latency section runs the graph)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.integration
+
+ROW_KEYS = ('mean_pct', 'median_pct', 'p95_pct', 'mean_mm', 'median_mm', 'p95_mm')
+
+
+def _numbers(obj, path=''):
+    """Every (path, number) in a JSON tree."""
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            yield from _numbers(v, f'{path}/{k}')
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            yield from _numbers(v, f'{path}[{i}]')
+    elif isinstance(obj, (int, float)) and not isinstance(obj, bool):
+        yield path, obj
+
+
+def test_quick_writes_report_json_and_plots(tmp_path: Path) -> None:
+    out = tmp_path / 'bench'
+    proc = subprocess.run([sys.executable, '-m', 'softarm_control.cli.main', 'bench', '--quick',
+                           '--out', str(out)], capture_output=True, text=True, timeout=400)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert '[bench' in proc.stderr                      # progress on stderr
+    for name in ('results.json', 'report.md', 'learning_curves.png', 'throughput.png',
+                 'scaling.png'):
+        assert (out / name).stat().st_size > 0, name
+    assert not (out.parent / 'latest.md').exists()      # only the default location updates it
+
+    res = json.loads((out / 'results.json').read_text())
+    for key in ('machine', 'sizes', 'accuracy', 'learning_curves', 'compute', 'scaling',
+                'wall_s'):
+        assert key in res, key
+    assert {'cpu', 'cores', 'versions'} <= set(res['machine'])
+    for arm in ('planar', 'limb3d', 'softarm'):
+        for vision in ('projected', 'rendered'):
+            rows = res['accuracy'][f'{arm}/{vision}']['rows']
+            assert {'basic', 'llm'} <= set(rows)
+            assert any(k.startswith('cerebellar/') for k in rows)
+            for name, row in rows.items():
+                for key in ROW_KEYS:
+                    assert isinstance(row[key], float), (arm, vision, name, key)
+            curve = res['learning_curves'][f'{arm}/{vision}']
+            assert len(curve['steps']) == len(curve['basic_mean_pct']) >= 2
+    compute = res['compute']
+    for key in ('throughput', 'winner', 'input_dim', 'detector', 'cameras', 'latency'):
+        assert compute[key], key
+    assert {'ours_updates_per_s', 'minisom_updates_per_s', 'speedup'} <= set(compute['throughput'][0])
+    lat = compute['latency']
+    assert lat['available'] is True or lat['reason']
+    assert all(isinstance(s['exponent'], float) for s in res['scaling'])
+    for path, value in _numbers(res):
+        assert math.isfinite(value), path
+
+    report = (out / 'report.md').read_text()
+    assert '| arm | vision | method |' in report and 'Machine:' in report

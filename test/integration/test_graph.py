@@ -1,0 +1,209 @@
+"""The whole graph as users run it: launch/sim.sh and launch/demo.sh, real processes over DDS.
+
+- demo.sh on `planar` and `softarm` with small sizes (120 babbling steps, 3 targets, at most
+  20 practice movements each, 320x240 frames) and the cameras in the loop: every topic
+  of the contract flows (watched by a probe in the script's ROS domain), reach error with the
+  trained map beats the untrained map and the cerebellar stage lowers it further, and when
+  the script ends no process it started is left.
+- sim.sh: a node killed from outside makes it stop the others and name the dead one and its
+  log; SIGINT leaves no process.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from geometry_msgs.msg import PointStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Float64MultiArray
+
+from helpers.ros_graph import next_domain_id
+from softarm_control.ros.graph_probe import GraphProbe
+from softarm_msgs import names, qos
+
+pytestmark = pytest.mark.integration
+
+ROOT = Path(__file__).resolve().parents[2]
+CAMERAS = {'planar': ['overhead'], 'softarm': ['left', 'right']}
+# Small sizes for 2 cores: smaller frames (rendering and shipping them is the cost of the
+# camera loop) and at most 20 practice movements per target.
+SMALL = """
+softarm_sim:
+  ros__parameters:
+    model:
+      camera_width: 320
+      camera_height: 240
+cerebellar_corrector:
+  ros__parameters:
+    max_iterations: 20
+"""
+STEPS, TARGETS = 120, 3
+
+
+class Script:
+    """A launch script as a subprocess; collects its stderr lines and the pids it started."""
+
+    def __init__(self, args: list[str], env: dict[str, str]) -> None:
+        self.lines: list[str] = []
+        self.proc = subprocess.Popen(args, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True,
+                                     start_new_session=True)
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip('\n'))
+
+    @property
+    def text(self) -> str:
+        return '\n'.join(self.lines)
+
+    def pids(self) -> dict[str, int]:
+        return {m[1]: int(m[2]) for m in re.finditer(r'started (\S+) \(pid (\d+)\)', self.text)}
+
+    def wait_for_line(self, pattern: str, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while not re.search(pattern, self.text):
+            if self.proc.poll() is not None or time.monotonic() > deadline:
+                raise AssertionError(f'no line matching {pattern!r}; output:\n{self.text}')
+            time.sleep(0.1)
+
+    def wait(self, timeout: float) -> int:
+        try:
+            code = self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            try:   # how the script stands with signals (blocked, ignored, caught)
+                status = Path(f'/proc/{self.proc.pid}/status').read_text()
+                sig = '\n'.join(line for line in status.splitlines() if line.startswith('Sig'))
+            except OSError:
+                sig = ''
+            self.kill()
+            raise AssertionError(f'script still running after {timeout} s:\n{self.text}\n{sig}')
+        self._reader.join(timeout=5)
+        return code
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGINT)
+            try:
+                self.proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+        for pid in self.pids().values():      # whatever the script failed to stop
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:   # an unreaped zombie is not a running process
+        return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
+def _env(domain: int) -> dict[str, str]:
+    return {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'PYTHONUNBUFFERED': '1'}
+
+
+def _flowing_topics(arm: str) -> dict[str, tuple[type, object]]:
+    final = names.PRESSURE_COMMAND if arm == 'softarm' else names.JOINT_COMMAND
+    topics = {names.JOINT_STATES: (JointState, qos.STATE), names.CLOCK: (Clock, qos.CLOCK),
+              names.sim_point('hand'): (PointStamped, qos.STATE),
+              names.MOTOR_COMMAND: (Float64MultiArray, qos.COMMAND),
+              final: (Float64MultiArray, qos.COMMAND)}
+    for cam in CAMERAS[arm]:
+        topics[names.image_raw(cam)] = (Image, qos.IMAGE)
+        topics[names.pixel_point(cam, 'hand')] = (PointStamped, qos.STATE)
+    return topics
+
+
+@pytest.fixture
+def script_cleanup():
+    started: list[Script] = []
+    yield started
+    for s in started:
+        s.kill()
+
+
+@pytest.mark.parametrize('arm', ['planar', 'softarm'])
+def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cleanup):
+    small = tmp_path / 'small.yaml'
+    small.write_text(SMALL)
+    domain = next_domain_id()
+    run_dir = tmp_path / 'run'
+    demo = Script(['launch/demo.sh', '--arm', arm, '--steps', str(STEPS), '--targets',
+                   str(TARGETS), '--seed', '3', '--speed', '4', '--params', str(small),
+                   '--run-dir', str(run_dir)], _env(domain))
+    script_cleanup.append(demo)
+    demo.wait_for_line(r'started experiment', timeout=120)
+    assert 'NOT THERE YET' not in demo.text
+    # Every topic flows while the experiment runs (babbling: commands, frames, detections).
+    with GraphProbe(domain) as probe:
+        demo.wait_for_line(r'phase babble', timeout=120)
+        probe.wait_for_messages(_flowing_topics(arm), timeout=60)
+    code = demo.wait(timeout=240)
+    assert code == 0, demo.text
+    pids = demo.pids()
+    assert set(pids) >= {'softarm_sim', 'target_detector', 'sofm_controller',
+                         'cerebellar_corrector', 'experiment'}
+    assert not [n for n, p in pids.items() if _alive(p)], 'processes left after demo.sh'
+
+    results = json.loads((run_dir / 'results.json').read_text())
+    s = results['summary']
+    table = (run_dir / 'results.md').read_text()
+    practice = '\n'.join(line for line in (run_dir / 'cerebellar_corrector.log').read_text()
+                         .splitlines() if 'task' in line)
+    assert s['untrained']['scored_targets'] == s['basic']['scored_targets'] == TARGETS, table
+    assert s['basic']['mean_error_pct'] < s['untrained']['mean_error_pct'], table
+    assert s['cerebellar']['mean_error_pct'] < s['basic']['mean_error_pct'], \
+        f'{table}\ncorrector:\n{practice}'
+    for name in ('results.md', 'map.npz', 'lattice.png', 'errors.png', 'learning_curve.png'):
+        assert (run_dir / name).is_file(), name
+
+
+def _start_sim(tmp_path: Path, nodes: list[str]) -> Script:
+    return Script(['launch/sim.sh', 'planar', '--only', *nodes, '--grace', '5',
+                   '--run-dir', str(tmp_path / 'run')], _env(next_domain_id()))
+
+
+def test_sim_sh_stops_everything_when_a_node_dies(tmp_path, script_cleanup):
+    sim = _start_sim(tmp_path, ['softarm_sim', 'target_detector'])
+    script_cleanup.append(sim)
+    sim.wait_for_line('graph up', timeout=90)
+    pids = sim.pids()
+    os.kill(pids['target_detector'], signal.SIGKILL)
+    code = sim.wait(timeout=30)
+    assert code == 1, sim.text
+    log = tmp_path / 'run' / 'target_detector.log'
+    assert f'FAILED: target_detector exited with code 137 (pid {pids["target_detector"]}); ' \
+           f'its log: {log}' in sim.text
+    assert not _alive(pids['softarm_sim']), 'sim.sh left the simulator running'
+
+
+def test_sigint_to_sim_sh_leaves_no_process(tmp_path, script_cleanup):
+    sim = _start_sim(tmp_path, ['softarm_sim', 'target_detector'])
+    script_cleanup.append(sim)
+    sim.wait_for_line('graph up', timeout=90)
+    pids = sim.pids()
+    sim.proc.send_signal(signal.SIGINT)         # the script only, as a terminal's Ctrl-C would
+    code = sim.wait(timeout=30)
+    assert code == 130, sim.text
+    assert 'got SIGINT: stopping' in sim.text
+    assert not [n for n, p in pids.items() if _alive(p)]
+    assert 'SIGKILL' not in sim.text, 'a node needed SIGKILL: it ignores SIGINT'

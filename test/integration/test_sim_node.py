@@ -1,0 +1,181 @@
+"""The softarm_sim node over real DDS: topics, rates, services, bad commands."""
+
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PointStamped, PoseStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
+
+from softarm_control.ros.runtime import qos_profile
+from softarm_core.paths import arm_config
+from softarm_msgs import convert, names, qos
+
+pytestmark = pytest.mark.integration
+
+
+def _start(ros_graph, arm, *params):
+    args = ['softarm_sim', '--ros-args', '--params-file', str(arm_config(arm))]
+    for p in params:
+        args += ['-p', f'softarm_sim:{p}']   # node-qualified: beats the file's section
+    ros_graph.start(*args, name='softarm_sim')
+    ros_graph.wait_for_topics([names.JOINT_STATES, names.CLOCK, names.sim_point('hand')],
+                              timeout=30)
+
+
+def _collect_many(probe, topics, duration):
+    """{topic: [(t, msg)]} received in parallel for `duration` s."""
+    got = {topic: [] for topic in topics}
+    subs = [probe.node.create_subscription(
+        msg_type, topic, lambda m, topic=topic: got[topic].append((time.monotonic(), m)),
+        qos_profile(spec)) for topic, (msg_type, spec) in topics.items()]
+    time.sleep(duration)
+    for sub in subs:
+        probe.node.destroy_subscription(sub)
+    return got
+
+
+def _positions(probe):
+    msg = probe.wait_for_message(names.JOINT_STATES, JointState, timeout=5)
+    return np.array(msg.position)
+
+
+def _wait_positions(probe, predicate, timeout=10.0):
+    """Joint positions once they satisfy `predicate` and the arm is at rest."""
+    deadline = time.monotonic() + timeout
+    q = None
+    while time.monotonic() < deadline:
+        msg = probe.wait_for_message(names.JOINT_STATES, JointState, timeout=5)
+        q, v = np.array(msg.position), np.array(msg.velocity)
+        if predicate(q) and np.abs(v).max() < 1e-3:
+            return q
+        time.sleep(0.05)
+    raise AssertionError(f'joint positions never satisfied the condition at rest (last {q})')
+
+
+def test_planar_node_topics_rates_services_and_bad_commands(ros_graph):
+    _start(ros_graph, 'planar', 'camera_rate_hz:=10.0')
+    probe = ros_graph.probe
+    ros_graph.wait_for_topics([names.image_raw('overhead'), names.camera_info('overhead'),
+                               names.camera_pose('overhead'), names.DIAGNOSTICS], timeout=10)
+    topics = {
+        names.JOINT_STATES: (JointState, qos.STATE),
+        names.sim_point('hand'): (PointStamped, qos.STATE),
+        names.CLOCK: (Clock, qos.CLOCK),
+    }
+    got = _collect_many(probe, topics, 2.0)
+    js = got[names.JOINT_STATES]
+    assert len(js) > 10, f'{len(js)} joint_states in 2 s'
+    rate = (len(js) - 1) / (js[-1][0] - js[0][0])
+    assert rate >= 100.0, f'joint_states at {rate:.0f} Hz'
+    assert list(js[0][1].name) == ['shoulder', 'elbow', 'wrist']
+    js_stamps = {convert.stamp_to_ns(m.header.stamp) for _, m in js}
+    hand_stamps = {convert.stamp_to_ns(m.header.stamp) for _, m in got[names.sim_point('hand')]}
+    assert len(js_stamps & hand_stamps) >= 0.9 * len(js_stamps)   # ground truth, same stamps
+    assert got[names.CLOCK], 'no clock'
+    # images flow (best effort: a loaded machine may drop some, so no rate is asserted here;
+    # bench_sim measures the rendering rate)
+    image = probe.wait_for_message(names.image_raw('overhead'), Image, qos=qos.IMAGE, timeout=15)
+    rgb = convert.image_from_msg(image)
+    assert rgb.shape == (480, 640, 3)
+    assert image.header.frame_id == names.optical_frame('overhead')
+    assert convert.stamp_to_ns(image.header.stamp) % 4_000_000 == 0   # a state's stamp
+    info = probe.wait_for_message(names.camera_info('overhead'), CameraInfo, qos=qos.IMAGE)
+    k, _d, w, h = convert.camera_info_from_msg(info)
+    assert (w, h) == (640, 480) and k[0, 0] > 0
+    pose = probe.wait_for_message(names.camera_pose('overhead'), PoseStamped, qos=qos.LATCHED)
+    position, rotation = convert.pose_from_msg(pose)
+    assert position[2] > 1.0 and rotation[2, 2] < -0.99            # overhead, looking down
+
+    # a good joint command moves the arm
+    cmd = probe.publisher(names.JOINT_COMMAND, Float64MultiArray, qos.COMMAND)
+    probe.wait_for_subscribers(names.JOINT_COMMAND)
+    cmd.publish(convert.motor_to_msg(np.array([0.9, 0.2, 0.5])))
+    q = _wait_positions(probe, lambda q: abs(q[0] - (-1.5708 + 0.9 * 3.1416)) < 0.02)
+
+    # bad commands (wrong length, NaN, out of range) never reach the physics
+    bad_len = convert.motor_to_msg(np.array([0.1, 0.1]))
+    nan = convert.motor_to_msg(np.array([0.1, 0.1, 0.1]))
+    nan.data = [0.1, float('nan'), 0.1]
+    out_of_range = convert.motor_to_msg(np.array([0.1, 0.1, 0.1]))
+    out_of_range.data = [0.1, 1.5, 0.1]
+    for msg in (bad_len, nan, out_of_range):
+        cmd.publish(msg)
+    time.sleep(1.0)
+    np.testing.assert_allclose(_positions(probe), q, atol=2e-3)
+    diag = probe.wait_for_message(
+        names.DIAGNOSTICS, DiagnosticArray, qos=qos.DIAGNOSTICS, timeout=5,
+        condition=lambda m: {kv.key: kv.value for kv in m.status[0].values}
+        .get('commands_rejected') == '3')
+    assert diag.status[0].level != DiagnosticStatus.ERROR   # WARN: slow on a loaded machine
+    assert 'rejected joint_command' in ros_graph.log('softarm_sim')
+
+    # services
+    reply = probe.call(names.SIM_RANDOM_TARGET, Trigger)
+    assert reply.success, reply.message
+    placed = np.array([float(v) for v in reply.message.split()[-3:]])
+    target = probe.wait_for_message(
+        names.sim_point('target'), PointStamped,
+        condition=lambda m: np.allclose(convert.point_from_msg(m)[0], placed, atol=1e-3))
+    assert target.header.frame_id == names.WORLD_FRAME
+    set_target = probe.publisher(names.SIM_SET_TARGET, PointStamped, qos.COMMAND)
+    probe.wait_for_subscribers(names.SIM_SET_TARGET)
+    set_target.publish(convert.point_to_msg(np.array([0.2, 0.3, 0.09]), 0, names.WORLD_FRAME))
+    probe.wait_for_message(names.sim_point('target'), PointStamped,
+                           condition=lambda m: np.allclose(convert.point_from_msg(m)[0],
+                                                           [0.2, 0.3, 0.09]))
+    before = convert.stamp_to_ns(probe.wait_for_message(names.CLOCK, Clock, qos=qos.CLOCK).clock)
+    reply = probe.call(names.SIM_RESET, Trigger)
+    assert reply.success
+    _wait_positions(probe, lambda q: np.allclose(q, [0.0, 1.3, 0.0], atol=0.02))
+    after = convert.stamp_to_ns(probe.wait_for_message(names.CLOCK, Clock, qos=qos.CLOCK).clock)
+    assert after > before                                          # sim time never jumps back
+    ros_graph.assert_alive()
+
+
+def test_softarm_node_takes_pressures_and_rejects_bad_layouts(ros_graph):
+    _start(ros_graph, 'softarm', 'publish_cameras:=false')
+    probe = ros_graph.probe
+    js = probe.wait_for_message(names.JOINT_STATES, JointState)
+    assert list(js.name) == ['shoulder_yaw', 'shoulder_pitch', 'elbow', 'wrist_pitch',
+                             'wrist_roll']
+    cmd = probe.publisher(names.PRESSURE_COMMAND, Float64MultiArray, qos.COMMAND)
+    probe.wait_for_subscribers(names.PRESSURE_COMMAND)
+    # a 4x2 layout, an over-limit pressure and a wrong label: all rejected
+    cmd.publish(convert.pressures_to_msg(np.full((4, 2), 200.0)))
+    over = np.full((5, 2), 200.0)
+    over[0, 0] = 900.0
+    cmd.publish(convert.pressures_to_msg(over))
+    mislabeled = convert.pressures_to_msg(np.full((5, 2), 200.0))
+    mislabeled.layout.dim[1] = MultiArrayDimension(label='side', size=2, stride=2)
+    cmd.publish(mislabeled)
+    time.sleep(1.0)
+    q0 = _positions(probe)
+    assert abs(q0[0]) < 0.02                                       # yaw still centred
+    probe.wait_for_message(
+        names.DIAGNOSTICS, DiagnosticArray, qos=qos.DIAGNOSTICS, timeout=5,
+        condition=lambda m: {kv.key: kv.value for kv in m.status[0].values}
+        .get('commands_rejected') == '3')
+    # one warning per topic and throttle period, naming what is wrong
+    assert 'rejected pressure_command' in ros_graph.log('softarm_sim')
+    assert 'sizes 4x2, expected 5x2' in ros_graph.log('softarm_sim')
+    # a good command: yaw agonist up, antagonist down -> positive yaw
+    good = np.full((5, 2), 200.0)
+    good[0] = [320.0, 80.0]
+    cmd.publish(convert.pressures_to_msg(good))
+    _wait_positions(probe, lambda q: q[0] > 0.3)
+    ros_graph.assert_alive()
+
+
+def test_ctrl_c_stops_the_node_cleanly_while_it_runs_flat_out(ros_graph):
+    # speed_factor 0: the physics thread publishes continuously while rclpy shuts down
+    _start(ros_graph, 'planar', 'speed_factor:=0.0')
+    ros_graph.probe.wait_for_message(names.JOINT_STATES, JointState)
+    t0 = time.monotonic()
+    code = ros_graph.stop('softarm_sim', timeout=8.0)     # SIGINT, SIGKILL after 8 s
+    assert code == 0, ros_graph.log('softarm_sim')
+    assert time.monotonic() - t0 < 5.0

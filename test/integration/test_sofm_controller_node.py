@@ -1,0 +1,97 @@
+"""The sofm_controller node over real DDS: sim + detector + controller (direct_output).
+
+Babbling moves the simulated planar arm, the map learns from the detector's hand pixels,
+save / load work, and in reach mode the node answers the target with V_s of the saved map.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+
+import numpy as np
+import pytest
+import yaml
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from softarm_control.learning.sofm import SensoryMotorMap
+from softarm_control.ros.runtime import qos_profile
+from softarm_core.paths import arm_config
+from softarm_msgs import convert, names, qos
+
+pytestmark = pytest.mark.integration
+
+
+def _overrides(graph, node: str, params: dict) -> str:
+    path = graph.log_dir / f'{node}_overrides.yaml'
+    path.write_text(yaml.safe_dump({node: {'ros__parameters': params}}))
+    return str(path)
+
+
+def _motor_commands(probe, topic: str, n: int, timeout: float) -> list[np.ndarray]:
+    got: list[np.ndarray] = []
+    sub = probe.node.create_subscription(
+        Float64MultiArray, topic, lambda m: got.append(convert.motor_from_msg(m, 3)),
+        qos_profile(qos.COMMAND))
+    deadline = time.monotonic() + timeout
+    try:
+        while len(got) < n and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        probe.node.destroy_subscription(sub)
+    return got
+
+
+def test_babble_save_load_reach_over_dds(ros_graph, tmp_path):
+    map_file = tmp_path / 'map.npz'
+    cfg = str(arm_config('planar'))
+    ros_graph.start('softarm_sim', '--ros-args', '--params-file', cfg, name='softarm_sim')
+    ros_graph.start('target_detector', '--ros-args', '--params-file', cfg,
+                    '-p', 'use_sim_time:=true', name='target_detector')
+    ros_graph.start('sofm_controller', '--ros-args', '--params-file', cfg, '--params-file',
+                    _overrides(ros_graph, 'sofm_controller', {
+                        'mode': 'babble', 'direct_output': True, 'map_file': str(map_file),
+                        'progress_every': 2, 'use_sim_time': True,
+                        'map': {'lattice': [4, 4], 'steps': 20}}),
+                    name='sofm_controller')
+    ros_graph.wait_for_topics([names.MOTOR_COMMAND, names.JOINT_COMMAND,
+                               names.pixel_point('overhead', 'hand')], timeout=60)
+    probe = ros_graph.probe
+
+    # babbling: distinct random commands, each also sent to the arm, which follows them
+    commands = _motor_commands(probe, names.JOINT_COMMAND, 3, timeout=60)
+    assert len(commands) == 3, ros_graph.logs()
+    assert all(np.ptp(np.array(commands), axis=0) > 0)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        learned = re.findall(r'babbling: (\d+) steps, (\d+) updates', ros_graph.log('sofm_controller'))
+        if learned and int(learned[-1][1]) >= 2:
+            break
+        time.sleep(0.2)
+    else:
+        raise AssertionError(f'no babbling progress\n{ros_graph.logs()}')
+
+    # reach mode (learning stops), save: the answers to the target come from the saved map
+    reply = probe.call(names.SOFM_SET_BABBLE, SetBool, SetBool.Request(data=False), timeout=10)
+    assert reply.success and 'reach' in reply.message
+    saved = probe.call(names.SOFM_SAVE, Trigger, timeout=10)
+    assert saved.success, saved.message
+    smap = SensoryMotorMap.load(map_file, arm='planar')
+    assert smap.shape == (4, 4) and smap.t >= 2
+    placed = probe.call(names.SIM_RANDOM_TARGET, Trigger, timeout=10)
+    assert placed.success, placed.message
+    time.sleep(1.0)     # answers to the old target position drain
+    answers = _motor_commands(probe, names.MOTOR_COMMAND, 3, timeout=30)
+    assert len(answers) == 3, ros_graph.logs()
+    # each answer is V_s of a neuron of the saved map (not a random babbling command); the
+    # winner may change between frames as the moving arm occludes part of the target ring
+    for answer in answers:
+        assert min(np.abs(smap.motors - answer).max(axis=1)) < 1e-9, answer
+
+    loaded = probe.call(names.SOFM_LOAD, Trigger, timeout=10)
+    assert loaded.success and '4x4' in loaded.message, loaded.message
+    map_file.write_bytes(b'broken')
+    bad = probe.call(names.SOFM_LOAD, Trigger, timeout=10)
+    assert not bad.success and 'not a map file' in bad.message
+    ros_graph.assert_alive()

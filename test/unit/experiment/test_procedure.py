@@ -1,0 +1,239 @@
+"""The experiment's pure logic: phases, settling in message time, workspace, results files."""
+
+import json
+
+import numpy as np
+import pytest
+
+from softarm_control.experiment.procedure import (
+    ExperimentConfig,
+    ExperimentResults,
+    Phase,
+    PhaseClock,
+    PhaseError,
+    PracticeReport,
+    ReachOutcome,
+    SettleDetector,
+    TargetResult,
+    WorkspaceTracker,
+    distance_m,
+    run_experiment,
+)
+from softarm_core.config import ConfigError, from_params
+
+
+def test_phases_go_forward_and_may_skip_only_optional_ones():
+    clock = PhaseClock(wall_s=0.0, sim_ns=0)
+    clock.enter(Phase.BABBLE, 1.0, 1_000_000_000)           # untrained skipped: optional
+    clock.enter(Phase.BASIC, 11.0, 101_000_000_000)
+    with pytest.raises(PhaseError, match="'basic' to 'babble'"):
+        clock.enter(Phase.BABBLE, 12.0, 0)
+    clock.enter(Phase.DONE, 15.0, 131_000_000_000)          # practice skipped: optional
+    assert clock.wall_s == {'babble': 10.0, 'basic': 4.0}
+    assert clock.sim_s == {'babble': 100.0, 'basic': 30.0}
+
+
+def test_babble_cannot_be_skipped():
+    clock = PhaseClock(0.0, 0)
+    with pytest.raises(PhaseError):
+        clock.enter(Phase.BASIC, 1.0, 0)
+
+
+def test_settle_needs_slow_joints_for_the_hold_time_in_message_time():
+    det = SettleDetector(velocity=0.02, hold_ns=200_000_000)
+    det.arm(since_ns=1_000_000_000)
+    slow, fast = np.array([0.001, -0.01]), np.array([0.0, 0.5])
+    assert not det.update(500_000_000, slow)                 # before the command: ignored
+    assert not det.update(1_000_000_000, slow)
+    assert not det.update(1_100_000_000, slow)
+    assert not det.update(1_150_000_000, fast)                # moving again: restart the hold
+    assert not det.update(1_200_000_000, slow)
+    assert not det.update(1_350_000_000, slow)
+    assert det.update(1_400_000_000, slow)
+    # Independent of wall time: the same stamps fed instantly give the same answer.
+    det.arm(since_ns=2_000_000_000)
+    assert not det.update(2_100_000_000, slow)
+    assert det.update(2_300_000_000, slow)
+
+
+def test_workspace_extent_is_the_largest_side_of_the_box():
+    ws = WorkspaceTracker()
+    with pytest.raises(ValueError):
+        _ = ws.extent_m
+    for p in ([0, 0, 0], [0.3, 0.1, 0], [0.1, -0.2, 0.05], [np.nan, 0, 0]):
+        ws.add(np.array(p, dtype=float))
+    assert len(ws) == 3                                        # the NaN sample is dropped
+    assert ws.extent_m == pytest.approx(0.3)
+
+
+def test_config_validation_names_the_key():
+    with pytest.raises(ConfigError, match='run_dir'):
+        from_params(ExperimentConfig, {})
+    with pytest.raises(ConfigError, match='steps'):
+        from_params(ExperimentConfig, {'run_dir': '/tmp/x', 'steps': 0})
+    with pytest.raises(ConfigError, match='arm'):
+        from_params(ExperimentConfig, {'run_dir': '/tmp/x', 'arm': 'octopus'})
+    with pytest.raises(ConfigError, match='unknown'):
+        from_params(ExperimentConfig, {'run_dir': '/tmp/x', 'stepz': 10})
+
+
+def _results() -> ExperimentResults:
+    targets = [
+        TargetResult(0, [0.1, 0.2, 0.0], untrained_m=0.2, basic_m=0.02, cerebellar_m=0.002,
+                     practice_iterations=12, practice_success=True,
+                     curve_m=[(1, 0.015), (2, 0.008), (12, 0.002)]),
+        TargetResult(1, [0.3, 0.0, 0.0], untrained_m=0.4, basic_m=0.04, cerebellar_m=0.01,
+                     practice_iterations=100, practice_success=False),
+    ]
+    return ExperimentResults('planar', 300, 1, 'graph', workspace_extent_m=1.0, targets=targets,
+                             phase_wall_s={'babble': 30.0, 'basic': 5.0})
+
+
+def test_summary_in_percent_of_the_extent():
+    s = _results().summary()
+    assert s['untrained']['mean_error_pct'] == pytest.approx(30.0)
+    assert s['basic']['mean_error_pct'] == pytest.approx(3.0)
+    assert s['cerebellar']['median_error_pct'] == pytest.approx(0.6)
+    assert s['practice']['median_iterations'] == pytest.approx(56.0)
+    assert s['practice']['success_rate'] == pytest.approx(0.5)
+    assert s['wall_s'] == pytest.approx(35.0)
+
+
+def test_a_stage_that_did_not_run_is_absent_not_zero():
+    r = _results()
+    for t in r.targets:
+        t.cerebellar_m = None
+        t.practice_iterations = None
+        t.practice_success = None
+    s = r.summary()
+    assert 'cerebellar' not in s and 'practice' not in s
+    assert '| 0 | 20.00 | 2.00 | - | - | - |' in r.markdown()
+
+
+def test_write_json_and_markdown(tmp_path):
+    paths = _results().write(tmp_path / 'run')
+    data = json.loads(paths['json'].read_text())
+    assert data['summary']['basic']['mean_error_pct'] == pytest.approx(3.0)
+    assert data['targets'][1]['cerebellar_error_pct'] == pytest.approx(1.0)
+    md = paths['markdown'].read_text()
+    assert md.startswith('# Reach error, planar (graph)')
+    assert '| mean | 30.00 | 3.00 | 0.60 | median 56 | 50% |' in md
+    assert not list((tmp_path / 'run').glob('.*tmp'))          # no temp files left
+    table = _results().text_table()
+    assert 'cerebellar %' in table.splitlines()[0]
+
+
+def test_distance():
+    assert distance_m(np.array([0.0, 3.0, 4.0]), np.zeros(3)) == pytest.approx(5.0)
+
+
+class FakePort:
+    """An in-process stand-in for the graph: a 'map' whose reach error shrinks with babbling,
+    and a corrector that halves the error each practice iteration. Records the call order."""
+
+    def __init__(self):
+        self.calls = []
+        self.t_ns = 0
+        self.trained = 0
+
+    def sim_time_ns(self):
+        self.t_ns += 1_000_000_000
+        return self.t_ns
+
+    def set_babble(self, on):
+        self.calls.append(('babble', on))
+
+    def set_cerebellar(self, on):
+        self.calls.append(('cerebellar', on))
+
+    def prime_map(self):
+        self.calls.append(('prime',))
+
+    def babble(self, steps, workspace):
+        self.calls.append(('babble', True))
+        rng = np.random.default_rng(0)
+        for _ in range(steps):
+            p = rng.uniform(-0.5, 0.5, 2)
+            workspace.add(np.append(p, 0.0))
+            workspace.add_pixels(100 * p + 200)
+        self.trained = steps
+        self.calls += [('steps', steps), ('babble', False)]
+        return steps
+
+    def save_map(self):
+        self.calls.append(('save',))
+        return 'saved'
+
+    def _error(self):
+        return 0.2 / (1 + self.trained / 10)
+
+    def reach(self, target):
+        self.calls.append(('reach',))
+        return ReachOutcome(target + np.array([self._error(), 0, 0]), target)
+
+    def practice(self, target):
+        self.calls.append(('practice',))
+        errs = [self._error() / 2 ** k for k in range(1, 6)]
+        return PracticeReport(target + np.array([errs[-1], 0, 0]), target, 5, True,
+                              list(enumerate(errs, 1)))
+
+
+def test_procedure_runs_the_phases_in_order_and_scores_them():
+    cfg = ExperimentConfig(steps=90, targets=2, run_dir='/unused')
+    port = FakePort()
+    said = []
+    wall = iter(range(100))
+    res = run_experiment(cfg, port, np.array([[0.1, 0, 0], [0.2, 0, 0]]),
+                         lambda: float(next(wall)), said.append)
+    assert port.calls == [('cerebellar', False), ('prime',), ('reach',), ('reach',),
+                          ('babble', True), ('steps', 90), ('babble', False), ('save',),
+                          ('reach',), ('reach',), ('cerebellar', True), ('practice',),
+                          ('practice',), ('cerebellar', False)]
+    s = res.summary()
+    extent = res.workspace_extent_m
+    assert 0.8 < extent <= 1.0
+    assert s['untrained']['mean_error_pct'] == pytest.approx(100 * 0.2 / extent)
+    assert s['basic']['mean_error_pct'] == pytest.approx(100 * 0.02 / extent)
+    assert s['cerebellar']['mean_error_pct'] == pytest.approx(100 * 0.02 / 32 / extent)
+    assert s['practice'] == {'median_iterations': 5.0, 'p90_iterations': 5.0, 'success_rate': 1.0}
+    assert list(res.phase_wall_s) == ['untrained', 'babble', 'basic', 'practice']
+    assert res.curve_pct(res.targets[0])[0] == (1, pytest.approx(100 * 0.01 / extent))
+    assert 'phase babble' in said
+    assert 80 < res.workspace_extent_px <= 100
+
+
+def test_procedure_without_baseline_and_practice():
+    cfg = ExperimentConfig(steps=10, targets=1, run_dir='/unused', score_untrained=False,
+                           stage='map')
+    port = FakePort()
+    res = run_experiment(cfg, port, np.zeros((1, 3)), lambda: 0.0, lambda s: None)
+    assert ('practice',) not in port.calls and ('prime',) not in port.calls
+    assert port.calls.count(('reach',)) == 1
+    assert set(res.summary()) >= {'basic'} and 'cerebellar' not in res.summary()
+
+
+def test_stage_practice_continues_the_results_of_stage_map(tmp_path):
+    targets = np.array([[0.1, 0, 0], [0.2, 0, 0]])
+    port = FakePort()
+    first = run_experiment(ExperimentConfig(steps=30, targets=2, run_dir=str(tmp_path),
+                                            stage='map'), port, targets, lambda: 1.0,
+                           lambda s: None)
+    first.write(tmp_path)
+    again = ExperimentResults.read(tmp_path)
+    assert again.to_dict() == first.to_dict()
+    port.calls.clear()
+    cfg = ExperimentConfig(steps=30, targets=2, run_dir=str(tmp_path), stage='practice')
+    wall = iter(range(100))
+    res = run_experiment(cfg, port, targets, lambda: float(next(wall)), lambda s: None,
+                         previous=again)
+    assert port.calls == [('cerebellar', True), ('practice',), ('practice',),
+                          ('cerebellar', False)]
+    s = res.summary()
+    assert s['basic']['mean_error_pct'] == pytest.approx(first.summary()['basic']['mean_error_pct'])
+    assert s['cerebellar']['mean_error_pct'] < s['basic']['mean_error_pct']
+    assert list(res.phase_wall_s) == ['untrained', 'babble', 'basic', 'practice']
+    assert res.phase_wall_s['basic'] == first.phase_wall_s['basic']
+    with pytest.raises(ValueError, match='other targets'):
+        run_experiment(cfg, port, targets + 1, lambda: 2.0, lambda s: None, previous=again)
+    with pytest.raises(ValueError, match='no results'):
+        ExperimentResults.read(tmp_path / 'nothing')

@@ -2,7 +2,10 @@
 
 Every `*_from_msg` validates what it reads and raises `MessageError` naming the field that
 is wrong (layout, length, NaN/inf, unknown joint names, encoding). Every `*_to_msg` validates
-what it is given in the same way, so a bad array never goes on the wire.
+what it is given in the same way, so a bad array never goes on the wire. Commands
+(`motor_from_msg`, `pressures_from_msg`) are read as ROS users send them: plain `data` of the
+right length with an empty layout (forward_command_controller's convention), or with our
+layout; a layout that contradicts is an error.
 
 Times are integer nanoseconds internally (`stamp_ns`), never floats, so stamps survive a
 round trip exactly.
@@ -120,16 +123,14 @@ def pressures_to_msg(pressures_kpa: np.ndarray) -> Float64MultiArray:
 
 
 def pressures_from_msg(msg: Float64MultiArray, n_joints: int) -> np.ndarray:
-    """Shape (n_joints, 2) kPa; the layout must be `joint` x `chamber` with matching sizes."""
-    dims = msg.layout.dim
-    labels = tuple(d.label for d in dims)
-    if labels != PRESSURE_DIMS:
-        raise MessageError(f'pressure_command.layout.dim: labels {labels}, expected {PRESSURE_DIMS}')
-    if dims[0].size != n_joints or dims[1].size != 2:
-        raise MessageError(f'pressure_command.layout.dim: sizes {dims[0].size}x{dims[1].size}, '
-                           f'expected {n_joints}x2')
-    if msg.layout.data_offset != 0:
-        raise MessageError('pressure_command.layout.data_offset: must be 0')
+    """`pressure_command` -> shape (n_joints, 2), gauge kPa, columns (agonist, antagonist).
+
+    Accepted as ROS users send it (like ros2_control's forward_command_controller): plain
+    `data` of length 2 * n_joints, row-major (j0 agonist, j0 antagonist, j1 agonist, ...),
+    with an empty layout; or with our layout `joint` x `chamber` (labels may be empty, the
+    sizes must match). A layout that contradicts, a wrong length or NaN/inf raise.
+    """
+    _check_layout('pressure_command', msg, PRESSURE_DIMS, (n_joints, 2))
     data = finite_array('pressure_command.data', msg.data, (n_joints * 2,))
     return data.reshape(n_joints, 2)
 
@@ -145,14 +146,36 @@ def motor_to_msg(motor: np.ndarray) -> Float64MultiArray:
 
 
 def motor_from_msg(msg: Float64MultiArray, n_motors: int, field: str = 'motor_command') -> np.ndarray:
-    """Shape (n_motors,) in [0, 1]; used for both motor_command and joint_command."""
-    dims = msg.layout.dim
-    if len(dims) != 1 or dims[0].label != MOTOR_DIM or dims[0].size != n_motors:
-        got = [(d.label, d.size) for d in dims]
-        raise MessageError(f'{field}.layout.dim: {got}, expected [({MOTOR_DIM!r}, {n_motors})]')
+    """`motor_command` / `joint_command` -> shape (n_motors,), normalized motor units in [0, 1]
+    (paper eq. 3: 0 = agonist fully relaxed, 1 = fully contracted), one per joint in the order
+    of `joint_states.name`.
+
+    Accepted as ROS users send it (like forward_command_controller): plain `data` of length
+    n_motors with an empty layout, or with our layout (one dimension `motor`, or unlabeled, of
+    size n_motors). A contradicting layout, a wrong length, NaN/inf or values outside [0, 1]
+    raise.
+    """
+    _check_layout(field, msg, (MOTOR_DIM,), (n_motors,))
     arr = finite_array(f'{field}.data', msg.data, (n_motors,))
     check_unit_interval(f'{field}.data', arr)
     return arr
+
+
+def _check_layout(field: str, msg: Float64MultiArray, labels: tuple[str, ...],
+                  sizes: tuple[int, ...]) -> None:
+    """MessageError unless `msg.layout` is empty or says `labels` x `sizes` (labels may be '')."""
+    dims = msg.layout.dim
+    want = [(label, size) for label, size in zip(labels, sizes)]
+    if msg.layout.data_offset != 0:
+        raise MessageError(f'{field}.layout.data_offset: {msg.layout.data_offset}, must be 0')
+    if not dims:
+        return  # plain data: the length alone is checked (by the caller)
+    got = [(d.label, int(d.size)) for d in dims]
+    if len(dims) != len(labels) or any(
+            (label not in ('', want_label)) or size != want_size
+            for (label, size), (want_label, want_size) in zip(got, want)):
+        raise MessageError(f'{field}.layout.dim: {got} contradicts the expected {want} '
+                           '(or send an empty layout with the data in that order)')
 
 
 def check_unit_interval(field: str, arr: np.ndarray) -> None:

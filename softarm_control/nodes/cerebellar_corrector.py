@@ -3,7 +3,8 @@
     cerebellar_corrector --ros-args --params-file config/<arm>.yaml [-p use_sim_time:=true]
 
 Inputs
-- `motor_command`: V_s from the sofm_controller.
+- `motor_command`: V_s from the sofm_controller, normalized motor units in [0, 1] per joint
+  (plain `data` with an empty layout is accepted too).
 - `camera/<cam>/{target,hand,wrist}_px` for every configured camera (the map's space:
   pixels normalized by each camera's `camera_info` size), `camera/<cam>/camera_info` and the
   latched `camera/<cam>/pose` (calibration). delta and the task key are measured in the

@@ -4,6 +4,9 @@ Thin: parameters (`config/hardware.yaml`, section `servo_bridge`, see `BridgeCon
 messages are translated to calls of `ServoBridge` (the rules) run by `SerialLink` (the port
 thread). joint_states is published from the port thread, once per encoder frame, so it
 comes at the drive's rate; diagnostics every `diagnostics_period_s` and on every error.
+`pressure_command`: gauge kPa, (agonist, antagonist) per joint, as plain `data` of length
+2 x joints (empty layout, like forward_command_controller) or with the `joint` x `chamber`
+layout; a bad one is rejected with a throttled warning and never sent to the drive.
 
     servo_bridge --ros-args --params-file config/hardware.yaml -p port:=/tmp/softarm_drive
 """

@@ -2,8 +2,11 @@
 
     softarm_sim --ros-args --params-file config/<arm>.yaml
 
-Subscribes `pressure_command` (softarm) or `joint_command` (planar, limb3d), and
-`sim/set_target` (PointStamped in `world`). Publishes `joint_states`, ground truth
+Subscribes `pressure_command` (softarm; gauge kPa, (agonist, antagonist) per joint) or
+`joint_command` (planar, limb3d; normalized motor units in [0, 1] per joint, in the order of
+`joint_states.name`), both as plain `data` of the right length (empty layout, like
+forward_command_controller) or with our layout; and `sim/set_target` (PointStamped in `world`).
+Publishes `joint_states`, ground truth
 `sim/<object>` (same stamp as each joint_states), `clock`, `camera/<cam>/image_raw` and
 `camera_info` (at `camera_rate_hz` of simulated time, if `publish_cameras`),
 `camera/<cam>/pose` (latched) and `diagnostics`. Services `sim/reset` and

@@ -95,22 +95,29 @@ def test_planar_node_topics_rates_services_and_bad_commands(ros_graph):
     cmd = probe.publisher(names.JOINT_COMMAND, Float64MultiArray, qos.COMMAND)
     probe.wait_for_subscribers(names.JOINT_COMMAND)
     cmd.publish(convert.motor_to_msg(np.array([0.9, 0.2, 0.5])))
-    q = _wait_positions(probe, lambda q: abs(q[0] - (-1.5708 + 0.9 * 3.1416)) < 0.02)
+    _wait_positions(probe, lambda q: abs(q[0] - (-1.5708 + 0.9 * 3.1416)) < 0.02)
+    # ... and so does one as a ROS user types it (plain data, empty layout, like
+    # forward_command_controller): `ros2 topic pub /joint_command ... "{data: [0.8, 0.2, 0.7]}"`
+    cmd.publish(Float64MultiArray(data=[0.8, 0.2, 0.7]))
+    q = _wait_positions(probe, lambda q: abs(q[0] - (-1.5708 + 0.8 * 3.1416)) < 0.02)
 
-    # bad commands (wrong length, NaN, out of range) never reach the physics
+    # bad commands (wrong length, NaN, out of range; with our layout or plain) never reach
+    # the physics
     bad_len = convert.motor_to_msg(np.array([0.1, 0.1]))
     nan = convert.motor_to_msg(np.array([0.1, 0.1, 0.1]))
     nan.data = [0.1, float('nan'), 0.1]
     out_of_range = convert.motor_to_msg(np.array([0.1, 0.1, 0.1]))
     out_of_range.data = [0.1, 1.5, 0.1]
-    for msg in (bad_len, nan, out_of_range):
+    plain_len = Float64MultiArray(data=[0.1, 0.1])
+    plain_nan = Float64MultiArray(data=[0.1, float('nan'), 0.1])
+    for msg in (bad_len, nan, out_of_range, plain_len, plain_nan):
         cmd.publish(msg)
     time.sleep(1.0)
     np.testing.assert_allclose(_positions(probe), q, atol=2e-3)
     diag = probe.wait_for_message(
         names.DIAGNOSTICS, DiagnosticArray, qos=qos.DIAGNOSTICS, timeout=5,
         condition=lambda m: {kv.key: kv.value for kv in m.status[0].values}
-        .get('commands_rejected') == '3')
+        .get('commands_rejected') == '5')
     assert diag.status[0].level != DiagnosticStatus.ERROR   # WARN: slow on a loaded machine
     assert 'rejected joint_command' in ros_graph.log('softarm_sim')
 
@@ -153,21 +160,28 @@ def test_softarm_node_takes_pressures_and_rejects_bad_layouts(ros_graph):
     mislabeled = convert.pressures_to_msg(np.full((5, 2), 200.0))
     mislabeled.layout.dim[1] = MultiArrayDimension(label='side', size=2, stride=2)
     cmd.publish(mislabeled)
+    # plain data (empty layout) of the wrong length, and with a NaN
+    cmd.publish(Float64MultiArray(data=[200.0] * 9))
+    cmd.publish(Float64MultiArray(data=[200.0] * 9 + [float('nan')]))
     time.sleep(1.0)
     q0 = _positions(probe)
     assert abs(q0[0]) < 0.02                                       # yaw still centred
     probe.wait_for_message(
         names.DIAGNOSTICS, DiagnosticArray, qos=qos.DIAGNOSTICS, timeout=5,
         condition=lambda m: {kv.key: kv.value for kv in m.status[0].values}
-        .get('commands_rejected') == '3')
+        .get('commands_rejected') == '5')
     # one warning per topic and throttle period, naming what is wrong
     assert 'rejected pressure_command' in ros_graph.log('softarm_sim')
-    assert 'sizes 4x2, expected 5x2' in ros_graph.log('softarm_sim')
+    assert "contradicts the expected [('joint', 5), ('chamber', 2)]" in ros_graph.log('softarm_sim')
     # a good command: yaw agonist up, antagonist down -> positive yaw
     good = np.full((5, 2), 200.0)
     good[0] = [320.0, 80.0]
     cmd.publish(convert.pressures_to_msg(good))
     _wait_positions(probe, lambda q: q[0] > 0.3)
+    # the same as plain data in kPa, row-major (joint, chamber), mirrored: negative yaw
+    mirrored = good[:, ::-1]
+    cmd.publish(Float64MultiArray(data=mirrored.ravel().tolist()))
+    _wait_positions(probe, lambda q: q[0] < -0.3)
     ros_graph.assert_alive()
 
 

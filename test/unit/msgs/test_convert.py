@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.typesys import Stores, get_typestore
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from softarm_msgs import convert as cv
 from softarm_msgs import names
@@ -98,10 +99,10 @@ def test_pressure_cdr_keeps_layout():
 
 def test_pressure_errors():
     msg = cv.pressures_to_msg(np.zeros((5, 2)))
-    with pytest.raises(MessageError, match='sizes 5x2, expected 4x2'):
+    with pytest.raises(MessageError, match=r"contradicts the expected \[\('joint', 4\), \('chamber', 2\)\]"):
         cv.pressures_from_msg(msg, 4)
     msg.layout.dim[0].label = 'dof'
-    with pytest.raises(MessageError, match='labels'):
+    with pytest.raises(MessageError, match=r"layout.dim: \[\('dof', 5\)"):
         cv.pressures_from_msg(msg, 5)
     msg = cv.pressures_to_msg(np.zeros((5, 2)))
     msg.data = msg.data[:-1]
@@ -123,12 +124,71 @@ def test_motor_errors():
     with pytest.raises(MessageError, match=r'motor_command.data\[1\] = 1.5 is outside'):
         cv.motor_to_msg([0.5, 1.5])
     msg = cv.motor_to_msg([0.5, 0.5, 0.5])
-    with pytest.raises(MessageError, match=r"expected \[\('motor', 4\)\]"):
+    with pytest.raises(MessageError, match=r"contradicts the expected \[\('motor', 4\)\]"):
         cv.motor_from_msg(msg, 4)
     with pytest.raises(MessageError, match='joint_command'):
         cv.motor_from_msg(msg, 2, field='joint_command')
     msg.data = [0.5, float('inf'), 0.5]
     with pytest.raises(MessageError, match='inf'):
+        cv.motor_from_msg(msg, 3)
+
+
+def plain(data) -> Float64MultiArray:
+    """A command as `ros2 topic pub ... "{data: [...]}"` sends it: empty layout."""
+    return Float64MultiArray(data=[float(x) for x in data])
+
+
+def test_plain_data_commands_are_accepted_in_the_documented_order():
+    # forward_command_controller convention: no layout, the length is what counts.
+    np.testing.assert_array_equal(cv.motor_from_msg(plain([0.8, 0.2, 0.7]), 3, field='joint_command'),
+                                  [0.8, 0.2, 0.7])
+    p = cv.pressures_from_msg(plain([100, 200, 300, 400]), 2)
+    np.testing.assert_array_equal(p, [[100, 200], [300, 400]])  # rows joints, cols (ago, ant)
+    # Unlabeled dimensions of the right sizes are no contradiction either.
+    msg = cv.pressures_to_msg(p)
+    for d in msg.layout.dim:
+        d.label = ''
+    np.testing.assert_array_equal(cv.pressures_from_msg(msg, 2), p)
+
+
+@pytest.mark.parametrize('data, n, match', [
+    ([0.5, 0.5], 3, 'joint_command.data: expected shape 3, got 2'),
+    ([0.5, 0.5, 0.5, 0.5], 3, 'expected shape 3, got 4'),
+    ([0.5, float('nan'), 0.5], 3, 'NaN or inf'),
+    ([0.5, float('inf'), 0.5], 3, 'NaN or inf'),
+    ([0.5, 1.2, 0.5], 3, r'joint_command.data\[1\] = 1.2 is outside the normalized range'),
+    ([], 3, 'expected shape 3, got 0'),
+])
+def test_plain_joint_command_errors(data, n, match):
+    with pytest.raises(MessageError, match=match):
+        cv.motor_from_msg(plain(data), n, field='joint_command')
+
+
+def test_plain_pressure_command_errors():
+    with pytest.raises(MessageError, match='pressure_command.data: expected shape 10, got 9'):
+        cv.pressures_from_msg(plain([1.0] * 9), 5)
+    with pytest.raises(MessageError, match='NaN or inf'):
+        cv.pressures_from_msg(plain([1.0] * 9 + [float('-inf')]), 5)
+    # A layout that says something else than the data's documented shape is refused, even
+    # when the number of values matches.
+    msg = plain([1.0] * 10)
+    msg.layout.dim = [MultiArrayDimension(label='chamber', size=2, stride=10),
+                      MultiArrayDimension(label='joint', size=5, stride=5)]
+    with pytest.raises(MessageError, match='contradicts'):
+        cv.pressures_from_msg(msg, 5)
+    msg.layout.dim = [MultiArrayDimension(label='', size=10, stride=10)]
+    with pytest.raises(MessageError, match='contradicts'):
+        cv.pressures_from_msg(msg, 5)
+    msg = plain([1.0] * 10)
+    msg.layout.data_offset = 2
+    with pytest.raises(MessageError, match='data_offset: 2, must be 0'):
+        cv.pressures_from_msg(msg, 5)
+
+
+def test_motor_layout_of_another_size_contradicts():
+    msg = plain([0.5, 0.5, 0.5])
+    msg.layout.dim = [MultiArrayDimension(label='motor', size=2, stride=2)]
+    with pytest.raises(MessageError, match='contradicts'):
         cv.motor_from_msg(msg, 3)
 
 

@@ -31,7 +31,7 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.ros.runtime import declare_config, health, qos_profile, run
 from softarm_core.config import ConfigError
 from softarm_msgs import convert, names, qos
 from softarm_msgs.errors import MessageError
@@ -76,24 +76,23 @@ class SimNode(Node):
         self._last_warning: dict[str, float] = {}   # per input topic, monotonic s
         self._reject_lock = threading.Lock()
 
-        state_qos = qos_profile(qos.STATE)
-        self._joint_pub = self.create_publisher(JointState, names.JOINT_STATES, state_qos)
-        self._sim_pubs = {o: self.create_publisher(PointStamped, names.sim_point(o), state_qos)
+        # Guarded publishers: a failed publish is counted and warned about, and the physics
+        # and render threads go on (it used to end the physics thread: a simulator alive but
+        # publishing nothing).
+        self.health = health(self)
+        pub = self.health.publisher
+        self._joint_pub = pub(JointState, names.JOINT_STATES, qos.STATE)
+        self._sim_pubs = {o: pub(PointStamped, names.sim_point(o), qos.STATE)
                           for o in names.OBJECTS}
-        self._clock_pub = self.create_publisher(Clock, names.CLOCK, qos_profile(qos.CLOCK))
-        self._diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
-                                               qos_profile(qos.DIAGNOSTICS))
-        image_qos = qos_profile(qos.IMAGE)
+        self._clock_pub = pub(Clock, names.CLOCK, qos.CLOCK)
+        self._diag_pub = pub(DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
         self._image_pubs = {}
         self._info_pubs = {}
         if cfg.publish_cameras:
             for cam in self.arm.camera_names:
-                self._image_pubs[cam] = self.create_publisher(Image, names.image_raw(cam),
-                                                              image_qos)
-                self._info_pubs[cam] = self.create_publisher(CameraInfo, names.camera_info(cam),
-                                                             image_qos)
-        latched = qos_profile(qos.LATCHED)
-        self._pose_pubs = {cam: self.create_publisher(PoseStamped, names.camera_pose(cam), latched)
+                self._image_pubs[cam] = pub(Image, names.image_raw(cam), qos.IMAGE)
+                self._info_pubs[cam] = pub(CameraInfo, names.camera_info(cam), qos.IMAGE)
+        self._pose_pubs = {cam: pub(PoseStamped, names.camera_pose(cam), qos.LATCHED)
                            for cam in self.arm.camera_names}
 
         if cfg.arm == 'softarm':
@@ -116,6 +115,10 @@ class SimNode(Node):
         self._publish_poses()
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics)
         self.runner.start()
+        # A physics or render thread that ended on an error will not come back: the process
+        # ends (runtime.run), and the launch script stops the graph and names it.
+        self.health.watch(lambda: None if self.runner.alive()
+                          else f'simulation stopped: {self.runner.error!r}')
         self.get_logger().info(
             f'{cfg.arm}: joints {list(self.arm.joint_names)}, '
             f'cameras {list(self.arm.camera_names)}, '
@@ -210,10 +213,11 @@ class SimNode(Node):
         ok = self.runner.alive()
         level = DiagnosticStatus.OK if ok else DiagnosticStatus.ERROR
         message = 'running' if ok else f'simulation stopped: {self.runner.error!r}'
-        if not ok:
-            self.get_logger().error(message, throttle_duration_sec=10.0)
         speed_ok = self.cfg.speed_factor == 0 or s.real_time_factor >= 0.9 * self.cfg.speed_factor
-        if ok and not speed_ok:
+        published = self.health.diagnostic_values()
+        if ok and published['publish_failing'] != '-':
+            level, message = DiagnosticStatus.WARN, f'publish failing: {published["publish_failing"]}'
+        elif ok and not speed_ok:
             level, message = DiagnosticStatus.WARN, 'slower than speed_factor'
         values = {
             'arm': self.cfg.arm,
@@ -225,6 +229,7 @@ class SimNode(Node):
             'ms_per_camera_frame': f'{s.ms_per_camera_frame(n_cams):.1f}',
             'pacer_lag_resets': str(s.lag_resets),
             'commands_rejected': str(self._rejected),
+            **published,
         }
         status = DiagnosticStatus(level=level, name='softarm_sim', message=message,
                                   hardware_id=f'mujoco/{self.cfg.arm}',

@@ -4,6 +4,13 @@ A node module is thin: it builds its config with `declare_config`, creates its a
 object, and translates messages. `run` gives each node the same life cycle (ros2/demos style):
 init, spin, clean exit on Ctrl-C and on external shutdown, and a one-line error, not a
 traceback, for a bad parameter.
+
+`NodeHealth` (one per node, `health(node)`) is how a node survives a failed publish and how
+it dies when it must: a publish that fails is counted and warned about (throttled), and the
+loop that published goes on; a node whose core has stopped for good (a publisher failing for
+`publish_give_up_s` without one success, a watched thread that died, or `stop_for_good`)
+makes `run` end the process with EXIT_CORE_STOPPED, so that the launch scripts stop the
+graph and name it, instead of a process alive but dead.
 """
 
 from __future__ import annotations
@@ -12,13 +19,18 @@ import os
 import signal
 import sys
 import threading
+import time
+import weakref
 from collections.abc import Callable
-from typing import TypeVar
+from typing import Any, Generic, TypeVar
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
@@ -28,6 +40,12 @@ from softarm_msgs.errors import MessageError
 from softarm_msgs.qos import QosSpec
 
 T = TypeVar('T')
+MsgT = TypeVar('MsgT')
+
+#: Exit code of a node whose core stopped for good (a bad parameter is 2, Ctrl-C 0).
+EXIT_CORE_STOPPED = 3
+#: How often `run` looks at the stop flag and the node's health, wall s.
+POLL_S = 0.1
 
 
 def qos_profile(spec: QosSpec) -> QoSProfile:
@@ -77,6 +95,153 @@ def use_large_frame_transport() -> None:
         os.environ['FASTDDS_DEFAULT_PROFILES_FILE'] = str(profile)
 
 
+class Throttle:
+    """At most one `due(key)` per `period_s` of wall time for each key (rclpy's
+    `throttle_duration_sec` throttles per call site, so one topic's warnings would hide
+    another's). Thread-safe."""
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self._last: dict[str, float] = {}
+        self._lock = threading.Lock()
+
+    def due(self, key: str) -> bool:
+        now = time.monotonic()
+        with self._lock:
+            last = self._last.get(key)
+            if last is not None and now - last < self.period_s:
+                return False
+            self._last[key] = now
+            return True
+
+
+class NodeHealth:
+    """Publish failures and the fatal stop of one node; see the module docstring.
+
+    Thread-safe: physics, render and serial threads publish through it as well as callbacks.
+    """
+
+    def __init__(self, node: Node, warn_period_s: float = 5.0,
+                 publish_give_up_s: float = 3.0) -> None:
+        self._node = weakref.ref(node)
+        self._logger = node.get_logger()
+        self.warn_period_s = warn_period_s
+        self.publish_give_up_s = publish_give_up_s
+        self._throttle = Throttle(warn_period_s)
+        self._lock = threading.Lock()
+        self.publish_failures: dict[str, int] = {}     # topic -> failed publishes so far
+        self._failing_since: dict[str, float] = {}     # topic -> monotonic s of the first
+        #                                                failure since its last success
+        self._watches: list[Callable[[], str | None]] = []
+        self._stopped: str | None = None
+
+    # --- publishing --------------------------------------------------------------------
+
+    def publisher(self, msg_type: type[MsgT], topic: str, spec: QosSpec | QoSProfile,
+                  **kwargs: Any) -> GuardedPublisher[MsgT]:
+        """`node.create_publisher` with the contract's QoS, guarded (see GuardedPublisher)."""
+        node = self._node()
+        assert node is not None
+        profile = qos_profile(spec) if isinstance(spec, QosSpec) else spec
+        return GuardedPublisher(node.create_publisher(msg_type, topic, profile, **kwargs), self,
+                                node.context)
+
+    def published(self, topic: str) -> None:
+        if topic in self._failing_since:
+            with self._lock:
+                self._failing_since.pop(topic, None)
+
+    def publish_failed(self, topic: str, exc: BaseException) -> None:
+        now = time.monotonic()
+        with self._lock:
+            count = self.publish_failures[topic] = self.publish_failures.get(topic, 0) + 1
+            since = self._failing_since.setdefault(topic, now)
+        if now - since >= self.publish_give_up_s:
+            self.stop_for_good(f'publishing {topic} failed for {now - since:.1f} s without '
+                               f'one success ({count} failures): {exc}')
+        elif self._throttle.due(topic):
+            self._logger.warning(f'publishing {topic} failed ({count} so far; going on): {exc}')
+
+    @property
+    def total_publish_failures(self) -> int:
+        with self._lock:
+            return sum(self.publish_failures.values())
+
+    def diagnostic_values(self) -> dict[str, str]:
+        """Key/values for the node's diagnostics."""
+        with self._lock:
+            failing = sorted(self._failing_since)
+            total = sum(self.publish_failures.values())
+        return {'publish_failures': str(total), 'publish_failing': ' '.join(failing) or '-'}
+
+    # --- the fatal stop ----------------------------------------------------------------
+
+    def watch(self, check: Callable[[], str | None]) -> None:
+        """`check()` is called by `run` every POLL_S from the spin thread; a string it returns
+        is the reason the node's core stopped for good (e.g. 'physics thread died: ...')."""
+        self._watches.append(check)
+
+    def stop_for_good(self, reason: str) -> None:
+        """The core of the node has stopped and will not come back: `run` ends the process
+        with EXIT_CORE_STOPPED within POLL_S. Callable from any thread; the first reason
+        stays."""
+        with self._lock:
+            if self._stopped is not None:
+                return
+            self._stopped = reason
+        self._logger.error(f'stopping for good: {reason}')
+
+    @property
+    def stopped(self) -> str | None:
+        """Why the core stopped for good, or None while it runs (runs the watches)."""
+        if self._stopped is None:
+            for check in self._watches:
+                reason = check()
+                if reason is not None:
+                    self.stop_for_good(reason)
+                    break
+        return self._stopped
+
+
+class GuardedPublisher(Generic[MsgT]):
+    """A publisher whose `publish` never raises for a failed publish (rclpy RCLError, e.g. Fast
+    DDS's 'cannot publish data', ros2/rmw_fastrtps#313): it is counted in the node's health
+    and `publish` returns False. While the node shuts down (context gone) it returns False
+    without counting. Everything else is the wrapped rclpy Publisher's."""
+
+    def __init__(self, pub: Publisher, health_: NodeHealth, context: Context) -> None:
+        self._pub = pub
+        self._health = health_
+        self._context = context
+        self.topic = pub.topic_name
+
+    def publish(self, msg: MsgT | bytes) -> bool:
+        try:
+            self._pub.publish(msg)
+        except RCLError as exc:
+            if self._context.ok():
+                self._health.publish_failed(self.topic, exc)
+            return False
+        self._health.published(self.topic)
+        return True
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._pub, name)
+
+
+_HEALTH: weakref.WeakKeyDictionary[Node, NodeHealth] = weakref.WeakKeyDictionary()
+_HEALTH_LOCK = threading.Lock()
+
+
+def health(node: Node) -> NodeHealth:
+    """The node's NodeHealth (made on first use, default periods)."""
+    with _HEALTH_LOCK:
+        found = _HEALTH.get(node)
+        if found is None:
+            found = _HEALTH[node] = NodeHealth(node)
+        return found
+
+
 def run(make_node: Callable[[], Node], args: list[str] | None = None,
         threads: int = 1) -> int:
     """Init rclpy, spin the node made by `make_node`, shut down cleanly. Returns an exit code.
@@ -86,34 +251,50 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
     inside `publish`, which deadlocked. Here a signal only asks the spin loop to stop; then
     the node's `close()` stops its threads, and only then is the context shut down.
     A signal that comes while the node is still being built interrupts the build.
+    A node whose core stopped for good (`NodeHealth`) ends with EXIT_CORE_STOPPED. The last
+    line on stderr says how the node ended: `[name] stopped by SIGINT` (SIGTERM), `[name]
+    error: core stopped for good: <reason>`, or `[name] error: <bad parameter>`.
     """
     use_large_frame_transport()
     rclpy.init(args=args if args is not None else sys.argv,
                signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
+    got: list[int] = []
     node = None
     executor = None
     built = False
 
-    def on_signal(_signum: int, _frame: object) -> None:
+    def on_signal(signum: int, _frame: object) -> None:
+        got.append(signum)
         stop.set()
         if not built:
             raise KeyboardInterrupt
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     code = 0
+    last_line = ''
     try:
         node = make_node()
         built = True
         executor = (MultiThreadedExecutor(num_threads=threads) if threads > 1
                     else SingleThreadedExecutor())
         executor.add_node(node)
-        # Short waits so that the stop flag is seen within 0.1 s of a signal.
+        watched = health(node)
+        next_look = 0.0
+        # Short waits so that the stop flag is seen within POLL_S of a signal.
         while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_once(timeout_sec=POLL_S)
+            now = time.monotonic()
+            if now < next_look:
+                continue
+            next_look = now + POLL_S
+            reason = watched.stopped
+            if reason is not None:
+                last_line = f'error: core stopped for good: {reason}'
+                code = EXIT_CORE_STOPPED
+                break
     except (ConfigError, MessageError, FileNotFoundError) as exc:
-        name = node.get_name() if node is not None else getattr(make_node, '__name__', 'node')
-        print(f'[{name}] error: {exc}', file=sys.stderr, flush=True)
+        last_line = f'error: {exc}'
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -125,9 +306,14 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
             close()
         if executor is not None:
             executor.shutdown(timeout_sec=1.0)
+        name = node.get_name() if node is not None else getattr(make_node, '__name__', 'node')
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+    if not last_line and got:
+        last_line = f'stopped by {signal.Signals(got[0]).name}'
+    if last_line:
+        print(f'[{name}] {last_line}', file=sys.stderr, flush=True)
     return code

@@ -13,7 +13,9 @@
 # then stops every process it started and says which one failed and where its log is.
 #   --emulate      no hardware: `softarm emulate-drive --link PATH` (the MuJoCo SoftArm behind
 #                  the documented drive protocol on a pseudo-terminal) and the bridge on PATH;
-#                  PATH is --port if given, else <run dir>/drive
+#                  PATH is --port if given, else <run dir>/drive; the cameras are emulated
+#                  too (source emulated: MuJoCo renderings of the emulator's arm, shared
+#                  through <run dir>/scene) with the settings of config/hardware_emulated.yaml
 #   --no-camera    do not start the `camera` node (images come from elsewhere)
 #   --only NODE... start a subset (for a graph spread over several hosts)
 set -euo pipefail
@@ -59,7 +61,9 @@ for n in "${nodes[@]}"; do
 done
 if [ "$emulate" = 1 ]; then
   [ -n "$port" ] || port="$SA_RUN_DIR/drive"
-  sa_start emulate-drive softarm emulate-drive --link "$port" --stats "$SA_RUN_DIR/drive_stats.json"
+  scene="$SA_RUN_DIR/scene"
+  sa_start emulate-drive softarm emulate-drive --link "$port" --stats "$SA_RUN_DIR/drive_stats.json" \
+    --scene "$scene"
   # The emulator creates the link once its pseudo-terminal is open.
   for _ in $(seq 1 $(( SA_TIMEOUT * 10 ))); do
     [ -e "$port" ] && break
@@ -69,6 +73,9 @@ if [ "$emulate" = 1 ]; then
   done
   [ -e "$port" ] || { sa_report_failure emulate-drive "did not create $port within $SA_TIMEOUT s"; exit 1; }
   sa_say "emulated drive on $port"
+  # Before any --params file: the user's files still override the emulated cameras' settings.
+  SA_EXTRA_PARAMS=(--params-file "$SA_ROOT/config/hardware_emulated.yaml"
+                   ${SA_EXTRA_PARAMS[@]+"${SA_EXTRA_PARAMS[@]}"})
 elif [ -n "$port" ] && [ ! -e "$port" ]; then
   sa_die "--port $port: no such device (is the drive connected? or use --emulate)"
 fi
@@ -87,7 +94,11 @@ sa_say "hardware: ${procs[*]}"
 for n in "${procs[@]}"; do
   case "$n" in
     servo_bridge) sa_start_node servo_bridge hardware "port='$port'" ;;
-    camera_*) sa_start_named "$n" camera hardware ;;
+    camera_*) if [ "$emulate" = 1 ]; then
+                sa_start_named "$n" camera hardware "scene_file='$scene'"
+              else
+                sa_start_named "$n" camera hardware
+              fi ;;
     *) sa_start_node "$n" hardware ;;
   esac
 done

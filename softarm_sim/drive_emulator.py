@@ -16,6 +16,9 @@ Faults, on request (programmatic API, and the CLI's flags and signals):
 - `hang_up(s)`: closes the pty and removes the symlink, recreates both after s seconds
   (a new pty, as when a USB adapter is unplugged and plugged back).
 
+With a `scene` writer the emulator also shares the arm's exact state at a wall-clock rate
+for emulated cameras (`softarm_sim.emulated_camera`), whatever the serial line does.
+
 Every command the drive receives is kept in `received` and, with `record`, appended as a
 JSON line ({"t": monotonic s, "pty": generation, "kind": ..., "kpa": [[ago, ant], ...]}) so a
 test in another process can check what reached the wire.
@@ -40,6 +43,7 @@ import numpy as np
 from softarm_core import drive_protocol as dp
 from softarm_core.arm_api import Arm
 from softarm_core.drive_calibration import DriveCalibration
+from softarm_sim.emulated_camera import SceneWriter
 
 
 @dataclass
@@ -91,7 +95,8 @@ class DriveEmulator:
 
     def __init__(self, arm: Arm, cal: DriveCalibration, link: str | Path,
                  cfg: EmulatorConfig | None = None, record: str | Path | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 scene: SceneWriter | None = None) -> None:
         self.cfg = cfg or EmulatorConfig()
         self.cfg.validate()
         missing = sorted(set(cal.joint_names) ^ set(arm.joint_names))
@@ -101,6 +106,7 @@ class DriveEmulator:
         self.arm = arm
         self.cal = cal
         self.link = Path(link)
+        self.scene = scene   # the state emulated cameras render (softarm_sim.emulated_camera)
         self.stats = EmulatorStats()
         self.received: list[Received] = []
         self.faults = 0
@@ -160,6 +166,8 @@ class DriveEmulator:
 
     def shutdown(self) -> None:
         self.close()
+        if self.scene is not None:
+            self.scene.remove()
         if self._record is not None:
             self._record.close()
             self._record = None
@@ -215,6 +223,8 @@ class DriveEmulator:
     def _tick(self, stalled: bool) -> None:
         now = self._clock()
         self._advance_physics(now)
+        if self.scene is not None:   # cameras see the arm whatever the line does
+            self.scene.maybe_write(self.arm.data, self.arm.time_ns, now)
         if stalled or not self.is_open:
             self._next_report = max(self._next_report, now)
             self._last_host = now   # a silent line is not the host's fault

@@ -1,4 +1,5 @@
-"""Shared fixtures: `ros_graph` starts real processes in an isolated ROS domain."""
+"""Shared fixtures: `ros_graph` starts real processes in an isolated ROS domain; `script_cleanup`
+stops the launch scripts a test started."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from hypothesis import HealthCheck, settings
 os.environ.setdefault('MUJOCO_GL', 'egl')
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
+from helpers.launch_script import Script  # noqa: E402
 from helpers.ros_graph import RosGraph  # noqa: E402
 from softarm_control.ros.runtime import use_large_frame_transport  # noqa: E402
 
@@ -31,3 +33,12 @@ def ros_graph(tmp_path: Path):
         yield graph
     finally:
         graph.close()
+
+
+@pytest.fixture
+def script_cleanup():
+    """Append the launch Scripts a test starts; each is stopped (process group) at teardown."""
+    started: list[Script] = []
+    yield started
+    for s in started:
+        s.kill()

@@ -5,6 +5,9 @@ stands in for `softarm_sim` in the graph. Faults on request: `--drop-rate`, `--c
 from the start; SIGUSR1 hangs the line up for `--hangup-for` s, SIGUSR2 stalls the drive
 for `--stall-for` s (`kill -USR1 <pid>`). `--record FILE` appends every command the drive
 received as a JSON line; `--stats FILE` is rewritten (atomically) every second and at exit.
+`--scene FILE` shares the arm's exact state (`softarm_sim.emulated_camera`) for the
+emulated cameras (`camera` node, `source:=emulated scene_file:=FILE`) and the emulated
+experiment's ground truth.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from softarm_core.drive_calibration import (
     resolve_calibration_path,
 )
 from softarm_sim.drive_emulator import DriveEmulator, EmulatorConfig
+from softarm_sim.emulated_camera import SceneWriter
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,6 +49,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--seed', type=int, default=0, help='fault-injection seed')
     parser.add_argument('--record', type=Path, help='append received commands (JSON lines)')
     parser.add_argument('--stats', type=Path, help='write emulator counters (JSON)')
+    parser.add_argument('--scene', type=Path,
+                        help="share the arm's state here for emulated cameras "
+                             '(camera node source:=emulated scene_file:=PATH)')
+    parser.add_argument('--scene-rate', type=float, default=100.0,
+                        help='scene file rewrites per wall second')
 
 
 def _write_stats(path: Path, stats: dict) -> None:
@@ -65,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
         if not hasattr(arm, 'pressures_kpa'):
             raise ValueError(f'arm {args.arm!r} has position servos; the drive emulates '
                              'pressure valves (use --arm softarm)')
-        emulator = DriveEmulator(arm, cal, args.link, cfg, record=args.record)
+        scene = SceneWriter(args.scene, args.scene_rate) if args.scene else None
+        emulator = DriveEmulator(arm, cal, args.link, cfg, record=args.record, scene=scene)
     except (CalibrationError, ValueError, FileNotFoundError) as exc:
         print(f'emulate-drive: error: {exc}', file=sys.stderr)
         return 2

@@ -1,4 +1,4 @@
-"""`camera`: an OpenCV capture device or a video file as a ROS camera (real rigs).
+"""`camera`: an OpenCV capture device, a video file or an emulated camera as a ROS camera.
 
     camera --ros-args -r __node:=camera_left --params-file config/hardware.yaml
 
@@ -8,6 +8,14 @@ the same stamp; with an extrinsics file, the latched `camera/<camera>/pose`. Fra
 in a thread of their own (a device read blocks), stamped with the node clock at capture.
 A frame whose size differs from the calibration is published without camera_info (a
 calibration for another size would be wrong), with a throttled warning.
+
+`source: emulated` is the camera of the emulated drive (`softarm emulate-drive --scene
+FILE`): camera `camera` of the arm's MuJoCo model renders the arm's state from `scene_file`
+at `rate_hz` wall-clock frames per second (`softarm_sim.emulated_camera`). Rendering runs
+here rather than in the emulator so the drive's 100 Hz loop never waits for a GL frame and
+each camera is its own process, as real cameras are; the node publishes exactly what it
+publishes for a device (same stamps, calibration files, warnings), so the graph downstream
+cannot tell an emulated camera from a real one.
 """
 
 from __future__ import annotations
@@ -19,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
+import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
@@ -37,13 +46,16 @@ from softarm_msgs import convert, names, qos
 from softarm_msgs.names import WORLD_FRAME
 
 WARN_PERIOD_S = 5.0
+EMULATED = 'emulated'
 
 
 @dataclass
 class CameraNodeConfig:
     arm: str = 'softarm'          # shared key of every node (`/**`)
     camera: str = 'camera'        # the <cam> of the topics
-    source: str = '0'             # a device index (digits) or a video file / stream URL
+    source: str = '0'             # a device index (digits), a video file / stream URL, or
+                                  # `emulated` (MuJoCo rendering of the emulated drive's arm)
+    scene_file: str = ''          # emulated: the emulator's --scene file
     calibration_file: str = ''    # ROS camera_calibration YAML; relative: in config/
     extrinsics_file: str = ''     # optical frame pose in world; relative: in config/
     rate_hz: float = 0.0          # 0: as the source delivers (a file: its own frame rate)
@@ -58,6 +70,13 @@ class CameraNodeConfig:
             raise ConfigError(f'rate_hz: {self.rate_hz} must be >= 0')
         if self.width < 0 or self.height < 0:
             raise ConfigError(f'width, height: {self.width}, {self.height} must be >= 0')
+        if self.source == EMULATED:
+            if not self.scene_file:
+                raise ConfigError('source emulated: scene_file must name the emulator\'s '
+                                  '--scene file')
+            if not (self.rate_hz > 0 and self.width > 0 and self.height > 0):
+                raise ConfigError('source emulated: rate_hz, width and height must be > 0 '
+                                  '(an emulated camera paces itself at rate_hz)')
 
 
 def resolve(path: str) -> Path:
@@ -66,8 +85,38 @@ def resolve(path: str) -> Path:
     return p if p.is_absolute() else config_dir() / p
 
 
-def open_source(cfg: CameraNodeConfig) -> cv2.VideoCapture:
+class _Emulated:
+    """The subset of cv2.VideoCapture the capture loop uses, over an EmulatedCamera (RGB)."""
+
+    def __init__(self, cfg: CameraNodeConfig) -> None:
+        from softarm_sim.emulated_camera import EmulatedCamera
+        try:
+            self.camera = EmulatedCamera(cfg.arm, cfg.camera, Path(cfg.scene_file).expanduser(),
+                                         cfg.width, cfg.height)
+        except ValueError as exc:
+            raise ConfigError(f'source emulated: {exc}') from None
+        self.error = ''
+
+    def read(self) -> tuple[bool, np.ndarray | None]:
+        from softarm_sim.emulated_camera import SceneFileError
+        try:
+            rgb, _ = self.camera.read()
+        except SceneFileError as exc:   # the emulator not (yet, or no longer) running
+            self.error = str(exc)
+            return False, None
+        return True, rgb
+
+    def get(self, prop: int) -> float:
+        return 0.0
+
+    def release(self) -> None:
+        self.camera.close()
+
+
+def open_source(cfg: CameraNodeConfig) -> cv2.VideoCapture | _Emulated:
     """The opened capture, or FileNotFoundError naming the source."""
+    if cfg.source == EMULATED:
+        return _Emulated(cfg)
     src: int | str = int(cfg.source) if cfg.source.isdigit() else cfg.source
     if isinstance(src, str) and '://' not in src and not Path(src).expanduser().is_file():
         raise FileNotFoundError(f'source: no such video file {src!r}')
@@ -99,7 +148,8 @@ class CameraNode(Node):
                               f'is not this camera ({cfg.camera!r})')
         self.frame_id = cfg.frame_id or names.optical_frame(cfg.camera)
         self.cap = open_source(cfg)
-        self.is_file = not cfg.source.isdigit()
+        self.emulated = cfg.source == EMULATED
+        self.is_file = not cfg.source.isdigit() and not self.emulated
         fps = self.cap.get(cv2.CAP_PROP_FPS)
         # A file plays at its own rate unless told otherwise; a device paces itself.
         self.period = 1.0 / cfg.rate_hz if cfg.rate_hz > 0 else \
@@ -124,9 +174,16 @@ class CameraNode(Node):
                                f'{f" at {1 / self.period:.1f} Hz" if self.period else ""}')
 
     def _capture_loop(self) -> None:
+        try:
+            self._capture_frames()
+        finally:
+            if self.emulated:   # its GL context belongs to this thread
+                self.cap.release()
+
+    def _capture_frames(self) -> None:
         next_t = time.monotonic()
         while not self._stop.is_set():
-            ok, bgr = self.cap.read()
+            ok, frame = self.cap.read()
             if not ok:
                 if self.is_file and self.cfg.loop and self.frames > 0:
                     self.cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
@@ -134,13 +191,14 @@ class CameraNode(Node):
                 if self.is_file:
                     self.get_logger().info(f'end of {self.cfg.source!r} after {self.frames} frames')
                     return
-                self._warn('read', f'camera {self.cfg.camera}: no frame from device {self.cfg.source}')
+                why = self.cap.error if self.emulated else f'device {self.cfg.source}'
+                self._warn('read', f'camera {self.cfg.camera}: no frame from {why}')
                 time.sleep(0.1)
                 continue
             if not self.context.ok():
                 return   # shutting down: rclpy's context is gone under this thread
             try:
-                self._publish(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+                self._publish(frame if self.emulated else cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
             except Exception:  # noqa: BLE001 - a publish racing the shutdown
                 if self._stop.is_set() or not self.context.ok():
                     return
@@ -179,7 +237,8 @@ class CameraNode(Node):
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=2.0)
-        self.cap.release()
+        if not self.emulated:
+            self.cap.release()
 
 
 def main(args: list[str] | None = None) -> None:

@@ -13,11 +13,7 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import signal
-import subprocess
-import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -26,13 +22,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64MultiArray
 
+from helpers.launch_script import Script, alive, script_env
 from helpers.ros_graph import next_domain_id
 from softarm_control.ros.graph_probe import GraphProbe
 from softarm_msgs import names, qos
 
 pytestmark = pytest.mark.integration
 
-ROOT = Path(__file__).resolve().parents[2]
 CAMERAS = {'planar': ['overhead'], 'softarm': ['left', 'right']}
 # Small sizes for 2 cores: smaller frames (rendering and shipping them is the cost of the
 # camera loop) and at most 20 practice movements per target.
@@ -49,78 +45,6 @@ cerebellar_corrector:
 STEPS, TARGETS = 120, 3
 
 
-class Script:
-    """A launch script as a subprocess; collects its stderr lines and the pids it started."""
-
-    def __init__(self, args: list[str], env: dict[str, str]) -> None:
-        self.lines: list[str] = []
-        self.proc = subprocess.Popen(args, cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True,
-                                     start_new_session=True)
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self) -> None:
-        for line in self.proc.stdout:
-            self.lines.append(line.rstrip('\n'))
-
-    @property
-    def text(self) -> str:
-        return '\n'.join(self.lines)
-
-    def pids(self) -> dict[str, int]:
-        return {m[1]: int(m[2]) for m in re.finditer(r'started (\S+) \(pid (\d+)\)', self.text)}
-
-    def wait_for_line(self, pattern: str, timeout: float) -> None:
-        deadline = time.monotonic() + timeout
-        while not re.search(pattern, self.text):
-            if self.proc.poll() is not None or time.monotonic() > deadline:
-                raise AssertionError(f'no line matching {pattern!r}; output:\n{self.text}')
-            time.sleep(0.1)
-
-    def wait(self, timeout: float) -> int:
-        try:
-            code = self.proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            try:   # how the script stands with signals (blocked, ignored, caught)
-                status = Path(f'/proc/{self.proc.pid}/status').read_text()
-                sig = '\n'.join(line for line in status.splitlines() if line.startswith('Sig'))
-            except OSError:
-                sig = ''
-            self.kill()
-            raise AssertionError(f'script still running after {timeout} s:\n{self.text}\n{sig}')
-        self._reader.join(timeout=5)
-        return code
-
-    def kill(self) -> None:
-        if self.proc.poll() is None:
-            os.killpg(self.proc.pid, signal.SIGINT)
-            try:
-                self.proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-        for pid in self.pids().values():      # whatever the script failed to stop
-            try:
-                os.killpg(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:   # an unreaped zombie is not a running process
-        return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] != 'Z'
-    except OSError:
-        return False
-
-
-def _env(domain: int) -> dict[str, str]:
-    return {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'PYTHONUNBUFFERED': '1'}
-
-
 def _flowing_topics(arm: str) -> dict[str, tuple[type, object]]:
     final = names.PRESSURE_COMMAND if arm == 'softarm' else names.JOINT_COMMAND
     topics = {names.JOINT_STATES: (JointState, qos.STATE), names.CLOCK: (Clock, qos.CLOCK),
@@ -133,14 +57,6 @@ def _flowing_topics(arm: str) -> dict[str, tuple[type, object]]:
     return topics
 
 
-@pytest.fixture
-def script_cleanup():
-    started: list[Script] = []
-    yield started
-    for s in started:
-        s.kill()
-
-
 @pytest.mark.parametrize('arm', ['planar', 'softarm'])
 def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cleanup):
     small = tmp_path / 'small.yaml'
@@ -149,7 +65,7 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
     run_dir = tmp_path / 'run'
     demo = Script(['launch/demo.sh', '--arm', arm, '--steps', str(STEPS), '--targets',
                    str(TARGETS), '--seed', '3', '--speed', '4', '--params', str(small),
-                   '--run-dir', str(run_dir)], _env(domain))
+                   '--run-dir', str(run_dir)], script_env(domain))
     script_cleanup.append(demo)
     demo.wait_for_line(r'started experiment', timeout=120)
     assert 'NOT THERE YET' not in demo.text
@@ -162,7 +78,7 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
     pids = demo.pids()
     assert set(pids) >= {'softarm_sim', 'target_detector', 'sofm_controller',
                          'cerebellar_corrector', 'experiment'}
-    assert not [n for n, p in pids.items() if _alive(p)], 'processes left after demo.sh'
+    assert not [n for n, p in pids.items() if alive(p)], 'processes left after demo.sh'
 
     results = json.loads((run_dir / 'results.json').read_text())
     s = results['summary']
@@ -179,7 +95,7 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
 
 def _start_sim(tmp_path: Path, nodes: list[str]) -> Script:
     return Script(['launch/sim.sh', 'planar', '--only', *nodes, '--grace', '5',
-                   '--run-dir', str(tmp_path / 'run')], _env(next_domain_id()))
+                   '--run-dir', str(tmp_path / 'run')], script_env(next_domain_id()))
 
 
 def test_sim_sh_stops_everything_when_a_node_dies(tmp_path, script_cleanup):
@@ -193,7 +109,7 @@ def test_sim_sh_stops_everything_when_a_node_dies(tmp_path, script_cleanup):
     log = tmp_path / 'run' / 'target_detector.log'
     assert f'FAILED: target_detector exited with code 137 (pid {pids["target_detector"]}); ' \
            f'its log: {log}' in sim.text
-    assert not _alive(pids['softarm_sim']), 'sim.sh left the simulator running'
+    assert not alive(pids['softarm_sim']), 'sim.sh left the simulator running'
 
 
 def test_sigint_to_sim_sh_leaves_no_process(tmp_path, script_cleanup):
@@ -205,5 +121,5 @@ def test_sigint_to_sim_sh_leaves_no_process(tmp_path, script_cleanup):
     code = sim.wait(timeout=30)
     assert code == 130, sim.text
     assert 'got SIGINT: stopping' in sim.text
-    assert not [n for n, p in pids.items() if _alive(p)]
+    assert not [n for n, p in pids.items() if alive(p)]
     assert 'SIGKILL' not in sim.text, 'a node needed SIGKILL: it ignores SIGINT'

@@ -10,6 +10,9 @@ JOINT_COMMAND = 'joint_command'
 CLOCK = 'clock'
 DIAGNOSTICS = 'diagnostics'
 SIM_SET_TARGET = 'sim/set_target'
+# std_msgs/String, latched: the arm's URDF (the simulator's and the bridge's), as
+# robot_state_publisher and RViz read it.
+ROBOT_DESCRIPTION = 'robot_description'
 
 # Services (std_srvs). Each node owns the ones under its name.
 SIM_RESET = 'sim/reset'                                # Trigger: reset the arm (and target)

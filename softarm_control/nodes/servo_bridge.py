@@ -7,6 +7,8 @@ comes at the drive's rate; diagnostics every `diagnostics_period_s` and on every
 `pressure_command`: gauge kPa, (agonist, antagonist) per joint, as plain `data` of length
 2 x joints (empty layout, like forward_command_controller) or with the `joint` x `chamber`
 layout; a bad one is rejected with a throttled warning and never sent to the drive.
+`robot_description` (latched): the URDF of the arm behind the drive (`arm`, generated from
+its MJCF by softarm_sim.urdf, without the simulator's cameras), for robot_state_publisher.
 
     servo_bridge --ros-args --params-file config/hardware.yaml -p port:=/tmp/softarm_drive
 """
@@ -18,7 +20,7 @@ import sys
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 from softarm_control.drive.bridge import (
     BridgeConfig,
@@ -35,9 +37,11 @@ from softarm_core.drive_calibration import (
     load_calibration,
     resolve_calibration_path,
 )
+from softarm_core.urdf import parse_urdf
 from softarm_msgs import names, qos
 from softarm_msgs.convert import header, joint_state_to_msg, pressures_from_msg
 from softarm_msgs.errors import MessageError
+from softarm_sim.urdf import arm_urdf
 
 _LEVELS = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
 
@@ -58,12 +62,26 @@ class ServoBridgeNode(Node):
         self.create_subscription(Float64MultiArray, names.PRESSURE_COMMAND, self._on_command,
                                  qos_profile(qos.COMMAND))
         self.create_timer(self.cfg.diagnostics_period_s, self._publish_diagnostics)
+        self._publish_description(cal.joint_names)
         self.link = SerialLink(self.bridge, self._on_reading, self._on_event)
         self.link.start()
         self.get_logger().info(
             f'drive on {self.cfg.port} at {self.cfg.baud} baud, joints {list(cal.joint_names)}, '
             f'limits [{self.cfg.min_kpa:g}, {self.cfg.max_kpa:g}] kPa, watchdog '
             f'{self.cfg.watchdog_timeout_s * 1e3:.0f} ms -> {self.cfg.safe_vent_kpa:g} kPa')
+
+    def _publish_description(self, joints: tuple[str, ...]) -> None:
+        try:
+            urdf = arm_urdf(self.cfg.arm, cameras=False)
+        except ValueError as exc:
+            raise ConfigError(f'arm: {exc}') from None
+        missing = sorted(set(joints) - set(parse_urdf(urdf).joint_names))
+        if missing:
+            self.get_logger().warning(f'the URDF of arm {self.cfg.arm!r} has no joint(s) {missing} '
+                                      'of the calibration: RViz cannot show them')
+        self._description_pub = self.create_publisher(String, names.ROBOT_DESCRIPTION,
+                                                      qos_profile(qos.LATCHED))
+        self._description_pub.publish(String(data=urdf))
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         try:

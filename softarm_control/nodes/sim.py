@@ -9,7 +9,8 @@ forward_command_controller) or with our layout; and `sim/set_target` (PointStamp
 Publishes `joint_states`, ground truth
 `sim/<object>` (same stamp as each joint_states), `clock`, `camera/<cam>/image_raw` and
 `camera_info` (at `camera_rate_hz` of simulated time, if `publish_cameras`),
-`camera/<cam>/pose` (latched) and `diagnostics`. Services `sim/reset` and
+`camera/<cam>/pose` (latched), `robot_description` (latched URDF, softarm_sim.urdf) and
+`diagnostics`. Services `sim/reset` and
 `sim/random_target` (std_srvs/Trigger). Bad commands are rejected with a throttled warning
 and never reach the physics.
 """
@@ -28,7 +29,7 @@ from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from softarm_control.ros.runtime import declare_config, health, qos_profile, run
@@ -37,6 +38,7 @@ from softarm_msgs import convert, names, qos
 from softarm_msgs.errors import MessageError
 from softarm_sim.arms import ARMS, ArmConfig, make_arm, reachable_targets
 from softarm_sim.sim_runner import ArmState, SimRunner
+from softarm_sim.urdf import urdf_of_arm
 
 
 @dataclass
@@ -94,6 +96,9 @@ class SimNode(Node):
                 self._info_pubs[cam] = pub(CameraInfo, names.camera_info(cam), qos.IMAGE)
         self._pose_pubs = {cam: pub(PoseStamped, names.camera_pose(cam), qos.LATCHED)
                            for cam in self.arm.camera_names}
+        # The URDF once, latched: robot_state_publisher and RViz show the arm from it.
+        self._description_pub = pub(String, names.ROBOT_DESCRIPTION, qos.LATCHED)
+        self._description_pub.publish(String(data=urdf_of_arm(self._scratch)))
 
         if cfg.arm == 'softarm':
             self.create_subscription(Float64MultiArray, names.PRESSURE_COMMAND,

@@ -17,9 +17,10 @@ import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
 from softarm_core.paths import arm_config
+from softarm_core.urdf import parse_urdf
 from softarm_msgs import names, qos
 from softarm_msgs.convert import pressures_to_msg
 
@@ -109,6 +110,11 @@ def test_limits_never_reach_the_wire_and_the_watchdog_vents_in_time(ros_graph, t
     assert len(msgs) >= 100, f'{len(msgs)} joint_states in 2 s'
     assert msgs[-1][1].name == ['shoulder_yaw', 'shoulder_pitch', 'elbow', 'wrist_pitch',
                                 'wrist_roll']
+    # The arm's URDF, latched, with the joints of joint_states and no simulator cameras.
+    urdf = parse_urdf(ros_graph.probe.wait_for_message(names.ROBOT_DESCRIPTION, String,
+                                                       qos=qos.LATCHED).data)
+    assert set(urdf.joint_names) == set(msgs[-1][1].name)
+    assert not [link for link in urdf.links if link.endswith('_optical')]
 
 
 def test_bridge_survives_hang_up_and_stall_and_vents_on_shutdown(ros_graph, tmp_path):

@@ -8,11 +8,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped, PoseStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
 from softarm_control.ros.runtime import qos_profile
 from softarm_core.paths import arm_config
+from softarm_core.urdf import parse_urdf
 from softarm_msgs import convert, names, qos
 
 pytestmark = pytest.mark.integration
@@ -90,6 +91,11 @@ def test_planar_node_topics_rates_services_and_bad_commands(ros_graph):
     pose = probe.wait_for_message(names.camera_pose('overhead'), PoseStamped, qos=qos.LATCHED)
     position, rotation = convert.pose_from_msg(pose)
     assert position[2] > 1.0 and rotation[2, 2] < -0.99            # overhead, looking down
+    # the URDF, latched (a late subscriber gets it, as robot_state_publisher would)
+    urdf = parse_urdf(probe.wait_for_message(names.ROBOT_DESCRIPTION, String,
+                                             qos=qos.LATCHED).data)
+    assert set(urdf.joint_names) == set(js[0][1].name)
+    assert 'overhead_optical' in urdf.links
 
     # a good joint command moves the arm
     cmd = probe.publisher(names.JOINT_COMMAND, Float64MultiArray, qos.COMMAND)

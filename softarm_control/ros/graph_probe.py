@@ -14,9 +14,11 @@ from collections.abc import Iterable
 from typing import Any
 
 import rclpy
+from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
 
 from softarm_control.ros.runtime import qos_profile
 from softarm_msgs.qos import STATE, QosSpec
@@ -162,3 +164,21 @@ class GraphProbe:
             return future.result()
         finally:
             self.node.destroy_client(client)
+
+    # --- parameters, through the standard parameter services (as `ros2 param dump`) ---------
+
+    def parameters(self, node: str, timeout: float = 10.0) -> dict[str, Any]:
+        """{name: value} of every parameter of `node` that has a value (ListParameters, then
+        GetParameters, as `ros2 param dump` does). Arrays come as lists."""
+        node = '/' + node.lstrip('/')
+        listed = self.call(f'{node}/list_parameters', ListParameters, timeout=timeout)
+        names = sorted(listed.result.names)
+        reply = self.call(f'{node}/get_parameters', GetParameters,
+                          GetParameters.Request(names=names), timeout=timeout)
+        out: dict[str, Any] = {}
+        for name, value in zip(names, reply.values):
+            py = parameter_value_to_python(value)
+            if py is not None:  # NOT_SET: `ros2 param dump` leaves it out too
+                out[name] = list(py) if isinstance(py, (list, tuple)) or hasattr(py, 'tolist') \
+                    else py
+        return out

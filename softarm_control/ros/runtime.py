@@ -25,11 +25,13 @@ from collections.abc import Callable
 from typing import Any, Generic, TypeVar
 
 import rclpy
+import yaml
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -47,6 +49,9 @@ EXIT_CORE_STOPPED = 3
 #: How often `run` looks at the stop flag and the node's health, wall s.
 POLL_S = 0.1
 
+#: the command line `run` gave rclpy (None: sys.argv), for `command_line_params`.
+_command_line: list[str] | None = None
+
 
 def qos_profile(spec: QosSpec) -> QoSProfile:
     return QoSProfile(
@@ -60,7 +65,13 @@ def declare_config(node: Node, cls: type[T], prefix: str = '') -> T:
 
     Parameters are declared with dynamic typing and no default on the ROS side, so that the
     dataclass stays the one source of defaults and types (checked by `from_params`).
+
+    A plain `-p key:=value` on the command line wins over parameter files, as a user expects
+    (`servo_bridge --ros-args --params-file config/hardware.yaml -p port:=/dev/ttyACM0`):
+    rclpy alone would let the node's own section of a file shadow it silently. The node says
+    at start which file value the command line replaced (`apply_command_line_params`).
     """
+    apply_command_line_params(node, prefix)
     values = {}
     for key, _default in field_keys(cls, prefix).items():
         param = node.declare_parameter(key, None, ParameterDescriptor(dynamic_typing=True))
@@ -72,6 +83,80 @@ def declare_config(node: Node, cls: type[T], prefix: str = '') -> T:
         if key.startswith(prefix) and key not in values:
             values[key] = param.value
     return from_params(cls, values, prefix=prefix, where=f'node {node.get_name()!r}')
+
+
+def command_line_params(argv: list[str], node_name: str) -> dict[str, object]:
+    """{key: value} of the `-p key:=value` / `--param key:=value` rules in the `--ros-args`
+    sections of `argv` that apply to node `node_name`: plain ones, and node-qualified ones
+    (`-p node_name:key:=value`), which win over plain ones. The last rule of a key wins.
+    Values are read as YAML, as rcl does (`1` int, `1.0` float, `true` bool, `[1, 2]` list).
+    """
+    plain: dict[str, object] = {}
+    qualified: dict[str, object] = {}
+    in_ros_args = False
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == '--ros-args':
+            in_ros_args = True
+        elif arg == '--':
+            in_ros_args = False
+        elif in_ros_args and arg in ('-p', '--param') and i + 1 < len(argv):
+            i += 1
+            name, sep, text = argv[i].partition(':=')
+            try:
+                value = yaml.safe_load(text) if sep else None
+            except yaml.YAMLError:
+                value = None  # rcl rejects it itself
+            if value is not None:
+                target, colon, key = name.rpartition(':')
+                if not colon:
+                    plain[key] = value
+                elif target.lstrip('/') == node_name.lstrip('/'):
+                    qualified[key] = value
+        i += 1
+    return {**plain, **qualified}
+
+
+def apply_command_line_params(node: Node, prefix: str = '') -> dict[str, object]:
+    """Make the command line's `-p` rules for keys under `prefix` win over parameter files.
+
+    rclpy merges a file's `/**` section, the plain `-p` rules (which rcl files under `/**`)
+    and then the node's own section, so `port: /dev/ttyUSB0` in the `servo_bridge:` section
+    of a file shadows `-p port:=/tmp/tty`. Here the command line's value replaces the file's
+    in the node's overrides before anything is declared (or is set, for a parameter rclpy
+    declared already, like use_sim_time), and the node logs which value it replaced.
+    Returns {key: file value replaced} for the keys that were shadowed.
+    """
+    argv = sys.argv if _command_line is None else _command_line
+    overrides = node._parameter_overrides  # no public accessor in rclpy (see declare_config)
+    shadowed: dict[str, object] = {}
+    for key, value in command_line_params(argv, node.get_name()).items():
+        if not key.startswith(prefix):
+            continue
+        try:
+            param = Parameter(key, value=value)
+        except (TypeError, ValueError):
+            continue  # a list of mixed types: rcl's own value (or its error) stands
+        current = overrides.get(key)
+        if current is None or _same_value(current.value, param.value):
+            continue
+        shadowed[key] = current.value
+        overrides[key] = param
+        if node.has_parameter(key):
+            node.set_parameters([param])
+        node.get_logger().info(
+            f'parameter {key}: -p {key}:={value!r} from the command line replaces '
+            f'{current.value!r} from a parameter file (whose node section would shadow a plain -p)')
+    return shadowed
+
+
+def _same_value(a: object, b: object) -> bool:
+    if isinstance(a, (list, tuple)) or hasattr(a, 'tolist'):
+        a = list(a)  # type: ignore[arg-type]
+    if isinstance(b, (list, tuple)) or hasattr(b, 'tolist'):
+        b = list(b)  # type: ignore[arg-type]
+    return type(a) is type(b) and a == b
 
 
 def use_large_frame_transport() -> None:
@@ -255,9 +340,10 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
     line on stderr says how the node ended: `[name] stopped by SIGINT` (SIGTERM), `[name]
     error: core stopped for good: <reason>`, or `[name] error: <bad parameter>`.
     """
+    global _command_line
     use_large_frame_transport()
-    rclpy.init(args=args if args is not None else sys.argv,
-               signal_handler_options=SignalHandlerOptions.NO)
+    _command_line = list(args if args is not None else sys.argv)
+    rclpy.init(args=_command_line, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     got: list[int] = []
     node = None

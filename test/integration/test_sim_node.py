@@ -22,7 +22,7 @@ pytestmark = pytest.mark.integration
 def _start(ros_graph, arm, *params):
     args = ['softarm_sim', '--ros-args', '--params-file', str(arm_config(arm))]
     for p in params:
-        args += ['-p', f'softarm_sim:{p}']   # node-qualified: beats the file's section
+        args += ['-p', p]   # plain, as users type it: wins over the file's section too
     ros_graph.start(*args, name='softarm_sim')
     ros_graph.wait_for_topics([names.JOINT_STATES, names.CLOCK, names.sim_point('hand')],
                               timeout=30)

@@ -8,6 +8,7 @@ of every step is recorded as well: it defines the workspace extent the errors ar
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +33,72 @@ class BabbleResult:
 def random_motor(rng: np.random.Generator, n_motors: int) -> np.ndarray:
     """A babbling command: uniform in [0, 1]^m."""
     return rng.uniform(0.0, 1.0, n_motors)
+
+
+RESUME_KIND = 'babble_session'
+
+
+@dataclass
+class BabbleCounts:
+    steps: int = 0        # babbling movements completed (learned or skipped)
+    updates: int = 0      # steps the map learned from
+    unseen: int = 0       # steps whose hand was not seen by every camera: no update
+    unsettled: int = 0    # steps whose settle timed out (still learned from)
+
+
+class BabbleSession:
+    """Babbling's own state, which a resumed session must continue: the command RNG and the
+    counts. (The map's step count `t` drives the eps / sigma schedules and is saved with it.)
+
+    `state()` is JSON-able and goes into the map file (`SensoryMotorMap.resume`); a session
+    made `from_map` continues the random stream exactly, so N/2 steps + save + load + N/2
+    steps give the same commands, and the same map, as N steps in one go.
+    """
+
+    def __init__(self, seed: int) -> None:
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.counts = BabbleCounts()
+
+    def next_command(self, n_motors: int) -> np.ndarray:
+        """(m,) the next babbling command, uniform in [0, 1]^m."""
+        return random_motor(self.rng, n_motors)
+
+    def finish_step(self, *, updated: bool, timed_out: bool) -> int:
+        """Count a completed step; returns the number of steps completed."""
+        c = self.counts
+        c.steps += 1
+        c.updates += updated
+        c.unseen += not updated
+        c.unsettled += timed_out
+        return c.steps
+
+    def state(self) -> dict:
+        return {'kind': RESUME_KIND, 'seed': self.seed,
+                'rng': self.rng.bit_generator.state, 'counts': dataclasses.asdict(self.counts)}
+
+    @classmethod
+    def from_state(cls, state: dict) -> BabbleSession:
+        """Inverse of `state()`; ValueError naming what is wrong."""
+        try:
+            if state.get('kind') != RESUME_KIND:
+                raise ValueError(f'not a babbling session state (kind {state.get("kind")!r})')
+            session = cls(int(state['seed']))
+            session.rng.bit_generator.state = state['rng']
+            session.counts = BabbleCounts(**{k: int(v) for k, v in state['counts'].items()})
+        except (AttributeError, KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f'bad babbling resume state ({exc})') from None
+        return session
+
+    @classmethod
+    def from_map(cls, smap: SensoryMotorMap, seed: int) -> BabbleSession:
+        """The session saved with `smap`, or a fresh one (seed `seed`) if it has none."""
+        return cls(seed) if smap.resume is None else cls.from_state(smap.resume)
+
+    def attach(self, smap: SensoryMotorMap) -> SensoryMotorMap:
+        """Put this session's state on `smap` (saved with it by `smap.save`)."""
+        smap.resume = self.state()
+        return smap
 
 
 def babble(arm: Arm, smap: SensoryMotorMap, observer: Observer, steps: int,

@@ -51,7 +51,10 @@ from softarm_core import atomic_write
 from softarm_core.config import ConfigError
 
 MAP_FORMAT = 'softarm_control.learning.sofm'
-MAP_VERSION = 1
+#: 2 added `resume` (the trainer's own state, for continuing an interrupted babbling session);
+#: version 1 files (no such entry) are still read.
+MAP_VERSION = 2
+READ_VERSIONS = (1, 2)
 
 
 class MapFileError(ValueError):
@@ -157,6 +160,10 @@ class SensoryMotorMap:
              rng.uniform(0.0, 1.0, (n, m))], axis=1)
         self.jacobians = np.zeros((n, m, nr)) if config.llm else None
         self.t = 0
+        # What the process training the map needs to continue where it stopped (JSON-able:
+        # e.g. the babbling RNG state and counts, learning.babbling.BabbleSession). Saved and
+        # loaded with the map, never interpreted here; None when there is none.
+        self.resume: dict | None = None
         self._refresh()
         # The schedules, tabulated per step (plain floats: the per-step path stays cheap).
         steps = np.arange(config.steps)
@@ -358,7 +365,7 @@ class SensoryMotorMap:
         path = Path(path)
         meta = {'format': MAP_FORMAT, 'version': MAP_VERSION,
                 'config': dataclasses.asdict(self.config), 'dims': dataclasses.asdict(self.dims),
-                't': self.t}
+                't': self.t, 'resume': self.resume}
         arrays = {'meta': np.array(json.dumps(meta)), 'weights': self.weights,
                   'motors': self.motors}
         if self.jacobians is not None:
@@ -387,9 +394,9 @@ class SensoryMotorMap:
             raise MapFileError(f'{path}: corrupt metadata ({exc})') from None
         if not isinstance(meta, dict) or meta.get('format') != MAP_FORMAT:
             raise MapFileError(f'{path}: not a {MAP_FORMAT} map file')
-        if meta.get('version') != MAP_VERSION:
+        if meta.get('version') not in READ_VERSIONS:
             raise MapFileError(f'{path}: map file version {meta.get("version")!r}, '
-                               f'this code reads version {MAP_VERSION}')
+                               f'this code reads versions {list(READ_VERSIONS)}')
         try:
             config = MapConfig(**meta['config'])
             file_dims = MapDims(**meta['dims'])
@@ -418,4 +425,8 @@ class SensoryMotorMap:
         smap.motors = data['motors']
         smap.jacobians = data['jacobians'].astype(np.float64) if config.llm else None
         smap.t = int(meta.get('t', 0))
+        resume = meta.get('resume')
+        if resume is not None and not isinstance(resume, dict):
+            raise MapFileError(f'{path}: bad resume state in the file ({type(resume).__name__})')
+        smap.resume = resume
         return smap

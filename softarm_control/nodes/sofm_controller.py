@@ -20,7 +20,11 @@ true` also publishes each command on `joint_command` (position-servo arms only: 
 simulator takes `pressure_command` and ignores it).
 
 Services `sofm_controller/save` and `sofm_controller/load` (std_srvs/Trigger) write / read
-`map_file`; a `map_file` that exists at start is loaded. Pixel coordinates are normalized by
+`map_file`; a `map_file` that exists at start is loaded. With `autosave_every` N > 0 the map
+is saved to `map_file` after every N babbling steps, with the babbling session (RNG state,
+counts; `learning.babbling.BabbleSession`): a node restarted after a crash with the same
+parameters loads it and babbles on from the last autosave, with the commands, step count and
+schedules an uninterrupted run would have had (at most N steps are lost). Pixel coordinates are normalized by
 each camera's `camera_info` size (the map is trained on normalized r).
 """
 
@@ -36,7 +40,7 @@ from sensor_msgs.msg import CameraInfo, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from softarm_control.learning.babbling import random_motor
+from softarm_control.learning.babbling import BabbleSession
 from softarm_control.learning.sofm import MapDims, MapFileError, SensoryMotorMap
 from softarm_control.params.sofm_controller import SofmControllerConfig
 from softarm_control.ros.runtime import declare_config, qos_profile, run
@@ -64,7 +68,7 @@ class SofmControllerNode(Node):
         super().__init__('sofm_controller')
         self.cfg = declare_config(self, SofmControllerConfig)
         cfg = self.cfg
-        self._rng = np.random.default_rng(cfg.babble_seed)
+        self._session = BabbleSession(cfg.babble_seed)
         self._babbling = cfg.mode == 'babble'
         self._map: SensoryMotorMap | None = None
         self._joint_names: list[str] | None = None
@@ -74,13 +78,16 @@ class SofmControllerNode(Node):
         self._target: dict[str, tuple[np.ndarray, int]] = {}
         self._answered_stamp: int | None = None
         self._step: BabbleStep | None = None
-        self._counts = {'steps': 0, 'updates': 0, 'unseen': 0, 'unsettled': 0}
         if cfg.map_file and Path(cfg.map_file).is_file():
+            # An existing map_file is where an interrupted session left off (autosave): the
+            # map, its schedules' step count, the babbling RNG and counts all continue.
             try:
                 self._map = SensoryMotorMap.load(cfg.map_file, arm=cfg.arm)
-            except MapFileError as exc:
+                self._session = BabbleSession.from_map(self._map, cfg.babble_seed)
+            except ValueError as exc:        # MapFileError, or a bad resume state
                 raise ConfigError(f'map_file: {exc}') from None
-            self.get_logger().info(f'loaded {self._describe()} from {cfg.map_file}')
+            self.get_logger().info(f'loaded {self._describe()} from {cfg.map_file}; '
+                                   f'{self._describe_session()}')
 
         state_qos, command_qos = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
         self._motor_pub = self.create_publisher(Float64MultiArray, names.MOTOR_COMMAND,
@@ -115,6 +122,12 @@ class SofmControllerNode(Node):
         return 'no map yet' if m is None else (
             f'map {"x".join(map(str, m.shape))} ({m.n_neurons} neurons, '
             f'{"llm" if m.jacobians is not None else "basic"}, {m.t} steps learned)')
+
+    def _describe_session(self) -> str:
+        c = self._session.counts
+        return (f'babbling continues at step {c.steps} ({c.updates} updates, hand unseen '
+                f'{c.unseen}, settle timeouts {c.unsettled})' if c.steps else
+                'no babbling steps recorded')
 
     def _ensure_map(self) -> SensoryMotorMap | None:
         """The map; a fresh one once joint_states told the joint count."""
@@ -215,7 +228,7 @@ class SofmControllerNode(Node):
     def _start_babble_step(self, now: int) -> None:
         if self._ensure_map() is None:
             return
-        motor = random_motor(self._rng, len(self._joint_names or ()))
+        motor = self._session.next_command(len(self._joint_names or ()))
         self._step = BabbleStep(motor, now)
         self._hand.clear()
         self._publish(motor)
@@ -234,26 +247,27 @@ class SofmControllerNode(Node):
                 return
             assert self._map is not None and step.theta is not None
             self._map.train_step(r, step.theta, step.motor)
-            self._counts['updates'] += 1
         elif now - step.settled_ns < int(cfg.observe_timeout_s * 1e9):
             return                       # wait for the cameras
         else:
-            self._counts['unseen'] += 1
             last = {cam: self._hand[cam][1] - step.settled_ns for cam in cfg.cameras
                     if cam in self._hand}
             self.get_logger().debug(f'hand not seen by every camera within observe_timeout_s '
                                     f'of settling (newest stamps - settle point, ns: {last})')
-        self._counts['unsettled'] += step.timed_out
-        self._counts['steps'] += 1
+        n = self._session.finish_step(updated=fresh, timed_out=step.timed_out)
         self._step = None
-        n = self._counts['steps']
+        c = self._session.counts
         if n % cfg.progress_every == 0:
             self.get_logger().info(
-                f'babbling: {n} steps, {self._counts["updates"]} updates, hand unseen '
-                f'{self._counts["unseen"]}, settle timeouts {self._counts["unsettled"]}; '
-                f'{self._describe()}')
+                f'babbling: {n} steps, {c.updates} updates, hand unseen {c.unseen}, settle '
+                f'timeouts {c.unsettled}; {self._describe()}')
         if cfg.autosave_every and n % cfg.autosave_every == 0 and cfg.map_file:
-            self._save()
+            # Before the next command is drawn: the saved RNG state gives exactly that command.
+            try:
+                self._save()
+            except OSError as exc:
+                self.get_logger().error(f'autosave to {cfg.map_file} failed: {exc}',
+                                        throttle_duration_sec=30.0)
         self._start_babble_step(now)
 
     # --- services ----------------------------------------------------------------------------
@@ -271,7 +285,7 @@ class SofmControllerNode(Node):
             raise MapFileError('nothing to save: no map yet')
         if not self.cfg.map_file:
             raise MapFileError('parameter map_file is empty')
-        return str(self._map.save(self.cfg.map_file))
+        return str(self._session.attach(self._map).save(self.cfg.map_file))
 
     def _on_save(self, _request: Trigger.Request, response: Trigger.Response):
         try:
@@ -292,10 +306,12 @@ class SofmControllerNode(Node):
             if smap.dims.n_visual != 2 * len(self.cfg.cameras) or smap.dims.n_joints != n_joints:
                 raise MapFileError(f'{self.cfg.map_file}: map dimensions {smap.dims} do not fit '
                                    f'{len(self.cfg.cameras)} camera(s) and {n_joints} joints')
-            self._map, self._step = smap, None
-            response.success, response.message = True, f'loaded {self._describe()}'
+            session = BabbleSession.from_map(smap, self.cfg.babble_seed)
+            self._map, self._session, self._step = smap, session, None
+            response.success, response.message = True, (f'loaded {self._describe()}; '
+                                                         f'{self._describe_session()}')
             self.get_logger().info(response.message)
-        except MapFileError as exc:
+        except ValueError as exc:            # MapFileError, or a bad resume state
             response.success, response.message = False, str(exc)
             self.get_logger().error(f'load failed: {exc}')
         return response

@@ -33,7 +33,8 @@ class SofmControllerConfig:
     settle_timeout_s: float = 3.0   # then learn anyway from where the arm is
     observe_timeout_s: float = 1.0  # hand pixels of every camera after settling, else skip
     progress_every: int = 100       # babbling steps between log lines
-    autosave_every: int = 0         # babbling steps between saves to map_file; 0 = never
+    autosave_every: int = 0         # babbling steps between saves to map_file (with the
+                                    # session, for resuming); 0 = never
 
     def validate(self) -> None:
         if not self.cameras:

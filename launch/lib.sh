@@ -91,6 +91,25 @@ sa_pick_domain() {
   sa_die "no free ROS domain id in 1..100 (locks under $base-*)"
 }
 
+# --network: the shipped Fast DDS profile for several hosts (config/fastdds_network.xml:
+# shared memory within this host, UDP on every interface), unless the user chose a profile.
+# The nodes' own default (config/fastdds.xml) binds UDP to 127.0.0.1 and reaches no other host.
+sa_network_profile() {
+  local addrs
+  if [ "${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}" != rmw_fastrtps_cpp ]; then
+    sa_say "--network: RMW_IMPLEMENTATION=$RMW_IMPLEMENTATION: its own transport settings apply"
+    return
+  fi
+  if [ -n "${FASTDDS_DEFAULT_PROFILES_FILE:-}" ]; then
+    sa_say "--network: Fast DDS profile $FASTDDS_DEFAULT_PROFILES_FILE (from the environment)"
+    return
+  fi
+  export FASTDDS_DEFAULT_PROFILES_FILE="$SA_ROOT/config/fastdds_network.xml"
+  addrs="$(ip -o -4 addr show 2>/dev/null | awk '{printf "%s%s %s", sep, $2, $4; sep=", "}')"
+  sa_say "--network: Fast DDS profile config/fastdds_network.xml: shared memory within this" \
+         "host, UDP on every interface (${addrs:-see ip addr})"
+}
+
 sa_begin() {
   SA_NAME="$1"
   if [ -z "$SA_RUN_DIR" ]; then
@@ -101,6 +120,7 @@ sa_begin() {
   SA_RUN_DIR="$(cd "$SA_RUN_DIR" && pwd)"
   if [ "$SA_NETWORK" = 1 ]; then
     export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET
+    sa_network_profile
     sa_say "WARNING: --network: DDS discovery on the subnet; anyone on it can command the arm"
   else
     export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST

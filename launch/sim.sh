@@ -10,6 +10,8 @@
 # each node's topics are up, then runs until Ctrl-C or until a node dies; either way it stops
 # every process it started and says which one failed and where its log is.
 #   --only NODE...  start a subset (for a graph spread over several hosts)
+#   --network       DDS across hosts: discovery on the subnet, UDP on every interface
+#                   (config/fastdds_network.xml; shared memory within a host)
 #   --params FILE   an extra parameter file applied after the arm's (e.g. smaller sizes)
 #   --timeout S     how long a node may take to bring its topics up (default 60)
 #   --grace S       SIGINT-to-SIGKILL grace period when stopping (default 10)

@@ -75,6 +75,5 @@ cerebellar_corrector:
       seed: 0
     movement:                  # softarm_control.learning.movement.MovementConfig
       duration_s: 0.5
-      check_interval_s: 0.01
       settle_timeout_s: 3.0
       rest_frames: 3

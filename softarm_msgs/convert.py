@@ -17,12 +17,14 @@ from collections.abc import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PointStamped, Pose, PoseStamped, Quaternion
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
 
 from softarm_msgs.errors import MessageError
+from softarm_msgs.practice import PracticeEvent
 
 #: dimension labels of the pressure layout (paper: an agonist/antagonist pair per joint).
 PRESSURE_DIMS = ('joint', 'chamber')
@@ -356,3 +358,61 @@ def camera_info_from_msg(msg: CameraInfo) -> tuple[np.ndarray, np.ndarray, int, 
         raise MessageError(f'camera_info: size {msg.width}x{msg.height} must be positive')
     d = finite_array('camera_info.d', np.asarray(msg.d, dtype=np.float64), (None,))
     return k, d, int(msg.width), int(msg.height)
+
+
+# --- practice report (diagnostic_msgs/DiagnosticStatus) ---------------------------------------
+
+#: DiagnosticStatus.name of every practice report.
+PRACTICE_STATUS = 'cerebellar_corrector/practice'
+#: KeyValue keys, in this order: the fields of `PracticeEvent`.
+PRACTICE_KEYS = ('kind', 'task', 'iteration', 'delta', 'delta_hat', 'reached', 'replayed',
+                 'stamp_ns')
+
+
+def practice_to_msg(event: PracticeEvent) -> DiagnosticStatus:
+    """One KeyValue per field (ints in decimal, floats as repr so they round-trip exactly,
+    inf as 'inf', bools 'true'/'false'); level WARN for a failed outcome, else OK; the
+    message is `event.describe()`."""
+    event.validate()
+    values = []
+    for key in PRACTICE_KEYS:
+        v = getattr(event, key)
+        if isinstance(v, bool):
+            text = 'true' if v else 'false'
+        else:
+            text = repr(v) if isinstance(v, float) else str(v)
+        values.append(KeyValue(key=key, value=text))
+    failed = event.kind == 'outcome' and not event.reached
+    level = DiagnosticStatus.WARN if failed else DiagnosticStatus.OK
+    return DiagnosticStatus(level=level, name=PRACTICE_STATUS, message=event.describe(),
+                            hardware_id='', values=values)
+
+
+def practice_from_msg(msg: DiagnosticStatus) -> PracticeEvent:
+    """The event a `practice_to_msg` status carries, validated (MessageError names the key)."""
+    if msg.name != PRACTICE_STATUS:
+        raise MessageError(f'practice: status name {msg.name!r}, expected {PRACTICE_STATUS!r}')
+    got: dict[str, str] = {}
+    for kv in msg.values:
+        if kv.key in got:
+            raise MessageError(f'practice.{kv.key}: given twice')
+        got[kv.key] = kv.value
+    missing = [k for k in PRACTICE_KEYS if k not in got]
+    if missing:
+        raise MessageError(f'practice: missing key(s) {missing}')
+    fields: dict[str, object] = {'kind': got['kind']}
+    for key in ('task', 'iteration', 'stamp_ns'):
+        try:
+            fields[key] = int(got[key])
+        except ValueError:
+            raise MessageError(f'practice.{key}: {got[key]!r} is not an integer') from None
+    for key in ('delta', 'delta_hat'):
+        try:
+            fields[key] = float(got[key])
+        except ValueError:
+            raise MessageError(f'practice.{key}: {got[key]!r} is not a number') from None
+    for key in ('reached', 'replayed'):
+        if got[key] not in ('true', 'false'):
+            raise MessageError(f'practice.{key}: {got[key]!r} is not true or false')
+        fields[key] = got[key] == 'true'
+    return PracticeEvent(**fields).validate()

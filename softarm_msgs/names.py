@@ -24,6 +24,9 @@ CEREBELLAR_ENABLE = 'cerebellar_corrector/enable'      # SetBool: cerebellar sta
 # std_msgs/Bool, latched, optional: true while the sofm_controller babbles (the corrector
 # then passes V_s through); nobody publishes it yet, the enable service does the same.
 SOFM_BABBLING = 'sofm_controller/babbling'
+# diagnostic_msgs/DiagnosticStatus, qos.EVENTS: the corrector's practice progress and outcome,
+# one message per event (softarm_msgs.practice.PracticeEvent, convert.practice_to_msg).
+CEREBELLAR_PRACTICE = 'cerebellar_corrector/practice'
 
 
 def _check_name(kind: str, value: str, allowed: tuple[str, ...] | None = None) -> str:

@@ -24,3 +24,6 @@ LATCHED = QosSpec(depth=1, latched=True)
 #: clock: best effort, depth 1, as rclpy's time source subscribes.
 CLOCK = QosSpec(depth=1, reliable=False)
 DIAGNOSTICS = QosSpec(depth=10)
+#: reports of events (practice progress and outcome): reliable, deep history so that none is
+#: dropped, never replayed to late joiners (an old outcome is not news).
+EVENTS = QosSpec(depth=100)

@@ -154,23 +154,20 @@ class CerebellarSizes:
     max_iterations: int
     final_delta_hat: float          # continued practice (0 = skip)
     final_iterations: int
-    check_interval_s: float | None  # None: the arm's config (points q of a movement)
 
 
 def cerebellar_rows(ctx: Context, smap: SensoryMotorMap, targets: np.ndarray, extent_m: float,
                     hands_r: np.ndarray, sizes: CerebellarSizes, seed: int,
                     progress: bool) -> dict[str, dict[str, Any]]:
     """One row per variant: `cerebellar_experiment.run_variant` on the basic map, set up as
-    `cerebellar_experiment.run_stage` sets it up. hands_r (n, n_r): the hand observations of
+    `cerebellar_experiment.run_stage` sets it up (the node's practice loop at the graph's
+    rates from the arm's config: points q at the camera rate). hands_r (n, n_r): the hand observations of
     the babbling the map learned from (delta-hat's reference extent)."""
     from softarm_control.learning.movement import ServoPostureCommand
     from softarm_control.learning.wrist_geometry import WristGeometry
     from softarm_sim.arms import model_path
     arm = ctx.arm
     ccfg = load_corrector_config(arm.name)
-    if sizes.check_interval_s is not None:
-        ccfg = dataclasses.replace(ccfg, movement=dataclasses.replace(
-            ccfg.movement, check_interval_s=sizes.check_interval_s))
     base = dataclasses.replace(ccfg.cerebellum, seed=seed)
     geometry = WristGeometry.for_arm(arm, model_path(arm.name), ccfg.wrist_joint)
     scale = cerebellar_experiment.pixel_scale(arm)

@@ -53,7 +53,6 @@ class VisionSizes:
     final_delta_hat: dict[str, float]   # continued practice (0 = skip)
     final_iterations: int
     all_variants: bool             # False: the config's variant and the best projected one
-    check_interval_s: float | None  # points q of a practice movement (None: the config's)
 
 
 @dataclass
@@ -92,16 +91,15 @@ def default_sizes(seed: int = 1) -> Sizes:
             corrections=3, cerebellar_targets={'planar': 40, 'limb3d': 20, 'softarm': 8},
             max_iterations={'planar': 100, 'limb3d': 100, 'softarm': 40},
             final_delta_hat={'planar': 0.003, 'limb3d': 0.0, 'softarm': 0.0},
-            final_iterations=50, all_variants=True, check_interval_s=None),
-        # rendering is the cost: fewer steps and targets; practice movements checked at the
-        # cameras' 10 Hz (what the graph sees), not at every 10 ms
+            final_iterations=50, all_variants=True),
+        # rendering is the cost: fewer steps and targets
         rendered=VisionSizes(
             record_steps={'planar': 1000, 'limb3d': 500, 'softarm': 500}, accuracy_steps=1000,
             curve_steps=[100, 300, 500, 1000], targets=30, curve_targets=20, corrections=3,
             cerebellar_targets={'planar': 5, 'limb3d': 4, 'softarm': 4},
             max_iterations={'planar': 15, 'limb3d': 15, 'softarm': 15},
             final_delta_hat={'planar': 0.0, 'limb3d': 0.0, 'softarm': 0.0},
-            final_iterations=0, all_variants=False, check_interval_s=0.1),
+            final_iterations=0, all_variants=False),
         neurons=[100, 400, 1024, 2500, 10000], throughput_steps=2000, repeats=2,
         winner_queries=2000, input_dims=[4, 8, 16, 32, 64], input_dim_neurons=1024,
         input_dim_steps=1000, detector_frames=12, detector_repeat=5, render_seconds=2.0,
@@ -119,7 +117,7 @@ def quick_sizes(seed: int = 1) -> Sizes:
             cerebellar_targets={'planar': 3, 'limb3d': 2, 'softarm': 2},
             max_iterations={'planar': 5, 'limb3d': 3, 'softarm': 3},
             final_delta_hat={'planar': 0.003, 'limb3d': 0.0, 'softarm': 0.0},
-            final_iterations=3, all_variants=True, check_interval_s=None),
+            final_iterations=3, all_variants=True),
         rendered=VisionSizes(
             record_steps={'planar': 50, 'limb3d': 40, 'softarm': 40}, accuracy_steps=50,
             curve_steps=[20, 40, 50], targets=3,
@@ -127,7 +125,7 @@ def quick_sizes(seed: int = 1) -> Sizes:
             cerebellar_targets={'planar': 1, 'limb3d': 1, 'softarm': 1},
             max_iterations={'planar': 2, 'limb3d': 2, 'softarm': 2},
             final_delta_hat={'planar': 0.0, 'limb3d': 0.0, 'softarm': 0.0},
-            final_iterations=0, all_variants=False, check_interval_s=0.1),
+            final_iterations=0, all_variants=False),
         neurons=[100, 400, 1024], throughput_steps=200, repeats=1, winner_queries=200,
         input_dims=[4, 8, 16], input_dim_neurons=100, input_dim_steps=100, detector_frames=2,
         detector_repeat=1, render_seconds=0.3, camera_counts=[1, 2], camera_observations=2,
@@ -228,8 +226,7 @@ def run_accuracy(arm: str, vision: str, vs: VisionSizes, seed: int, best_variant
         default = load_corrector_config(arm).cerebellum.variant
         variants = list(dict.fromkeys([default] + ([best_variant] if best_variant else [])))
     csizes = ba.CerebellarSizes(variants, vs.cerebellar_targets[arm], vs.max_iterations[arm],
-                                vs.final_delta_hat[arm], vs.final_iterations or 1,
-                                vs.check_interval_s)
+                                vs.final_delta_hat[arm], vs.final_iterations or 1)
     log(f'{arm}/{vision}: cerebellar practice, {len(variants)} variant(s), '
         f'{csizes.targets} targets, <= {csizes.max_iterations} iterations')
     t1 = time.monotonic()
@@ -242,8 +239,7 @@ def run_accuracy(arm: str, vision: str, vs: VisionSizes, seed: int, best_variant
              'neurons': smap.n_neurons, 'lattice': list(smap.shape),
              'workspace_extent_m': extent_m, 'workspace_extent_px': extent_px,
              'babble_s': babble_s, 'babble_ms_per_step': 1e3 * babble_s / record_steps,
-             'cerebellar_s': time.monotonic() - t1,
-             'check_interval_s': vs.check_interval_s, 'rows': rows}
+             'cerebellar_s': time.monotonic() - t1, 'rows': rows}
     return entry, curve
 
 

@@ -7,6 +7,10 @@ target: the map's movement, then practice (eq. 5-12) until delta <= delta-hat or
 (a stored task must be reached on its first try). Every variant in `--variant all` runs on
 the same map and the same targets, with the same cerebellar seed.
 
+Practice is the `cerebellar_corrector` node's own `learning.practice.PracticeLoop`, driven by a
+`SimulatedGraph` on the simulated clock at the rates the node gets with the simulator
+(joint_states, camera frames, its control rate; `graph_rates`).
+
 Printed per variant (and written to `--json`): success rate within `--max-iterations`,
 practice iterations (median, p90, over the reached targets; a target the map already
 reaches within delta-hat counts 0), final error (mean, median) in % of the workspace from
@@ -30,7 +34,12 @@ from softarm_control.experiment.progress import Progress
 from softarm_control.experiment.scoring import error_pct, make_test_targets, workspace_extent
 from softarm_control.learning.cerebellum import VARIANT_NAMES, Cerebellum, CerebellumConfig
 from softarm_control.learning.movement import ServoPostureCommand, move_to
-from softarm_control.learning.practice import PracticeOutcome, practice_task
+from softarm_control.learning.practice import (
+    GraphRates,
+    PracticeLoop,
+    PracticeOutcome,
+    SimulatedGraph,
+)
 from softarm_control.learning.sofm import SensoryMotorMap
 from softarm_control.learning.wrist_geometry import WristGeometry
 from softarm_control.params.cerebellar_corrector import (
@@ -39,7 +48,8 @@ from softarm_control.params.cerebellar_corrector import (
 )
 from softarm_control.vision.observation import Observer
 from softarm_core.arm_api import Arm
-from softarm_core.config import ConfigError
+from softarm_core.config import ConfigError, load_node_params
+from softarm_core.paths import arm_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -141,42 +151,56 @@ def pixel_scale(arm: Arm) -> np.ndarray:
     return np.array(sizes, dtype=np.float64)
 
 
+def graph_rates(arm: str, ccfg: CerebellarCorrectorConfig,
+                path: str | Path | None = None) -> GraphRates:
+    """The rates the corrector node runs at with the simulator, from config/<arm>.yaml (or
+    `path`): softarm_sim's joint_state_rate_hz and camera_rate_hz, the corrector's
+    control_rate_hz."""
+    sim = load_node_params(path if path is not None else arm_config(arm), 'softarm_sim')
+    default = GraphRates()
+    return GraphRates(float(sim.get('joint_state_rate_hz', default.joint_state_hz)),
+                      float(sim.get('camera_rate_hz', default.camera_hz)),
+                      ccfg.control_rate_hz)
+
+
 def run_variant(arm: Arm, observer: Observer, smap: SensoryMotorMap, geometry: WristGeometry,
                 targets: np.ndarray, extent_m: float, extent_px: float, scale: np.ndarray,
                 cfg: CerebellumConfig, ccfg: CerebellarCorrectorConfig, max_iterations: int,
                 final_delta_hat: float, final_iterations: int, label: str,
-                progress: bool, hold=None) -> VariantRun:
+                progress: bool, hold=None, rates: GraphRates | None = None) -> VariantRun:
+    """Practice every target through the node's `PracticeLoop`, run in-process by a
+    `SimulatedGraph` at `rates` (default: the arm's config, `graph_rates`)."""
     cb = Cerebellum(cfg, arm.n_motors, extent_px, n_views=len(arm.camera_names), scale=scale,
                     metric=geometry.world_point if len(arm.camera_names) >= 2 else None)
+    loop = PracticeLoop(cb, geometry, ccfg.movement, max_iterations, hold=hold)  # as the node
+    graph = SimulatedGraph(arm, observer, smap.reach, rates or graph_rates(arm.name, ccfg))
     arm.reset()
     n = len(targets)
     outcomes: list[PracticeOutcome] = []
     errs, init_errs = np.full(n, np.nan), np.full(n, np.nan)
-    r_targets: list[np.ndarray | None] = []
+    visible: list[bool] = []
     bar = Progress(n, f'practice {label}', enabled=progress)
     for i, target in enumerate(targets):
         arm.place_target(target)
         r_t = observer.observe(arm, 'target')
-        r_targets.append(r_t)
+        visible.append(r_t is not None)
         if r_t is None:
             outcomes.append(PracticeOutcome(False, max_iterations, False, np.inf))
             continue
         init_errs[i] = error_pct(_hand_after_map(arm, smap, r_t, ccfg), target, extent_m)
-        out = practice_task(arm, observer, smap, cb, geometry, r_t, max_iterations, ccfg.movement,
-                            hold)
-        outcomes.append(out)
+        outcomes.append(graph.practise(loop))
         errs[i] = error_pct(arm.marker_positions()['hand'], target, extent_m)
         done = sum(o.reached for o in outcomes)
         bar.update(i + 1, f'reached {done}/{i + 1}')
     bar.close()
 
     # replay: every stored task once, one movement, the same delta-hat
-    stored = [i for i, o in enumerate(outcomes) if o.reached and r_targets[i] is not None]
+    stored = [i for i, o in enumerate(outcomes) if o.reached and visible[i]]
     replay_ok = 0
+    loop.max_iterations = 1
     for i in stored:
         arm.place_target(targets[i])
-        out = practice_task(arm, observer, smap, cb, geometry, r_targets[i], 1, ccfg.movement,
-                            hold)
+        out = graph.practise(loop)
         replay_ok += int(out.reached and out.replayed)
     replay_rate = replay_ok / len(stored) if stored else float('nan')
 
@@ -184,14 +208,13 @@ def run_variant(arm: Arm, observer: Observer, smap: SensoryMotorMap, geometry: W
     final_errs = np.full(n, np.nan)
     if final_delta_hat > 0:
         cb.cfg = dataclasses.replace(cb.cfg, delta_hat=final_delta_hat)
+        loop.max_iterations = final_iterations
         bar = Progress(n, f'continued {label}', enabled=progress)
         for i, target in enumerate(targets):
-            if r_targets[i] is None:
+            if not visible[i]:
                 continue
             arm.place_target(target)
-            out = practice_task(arm, observer, smap, cb, geometry, r_targets[i],
-                                final_iterations, ccfg.movement, hold)
-            final_outcomes.append(out)
+            final_outcomes.append(graph.practise(loop))
             final_errs[i] = error_pct(arm.marker_positions()['hand'], target, extent_m)
             bar.update(i + 1, f'reached {sum(o.reached for o in final_outcomes)}/{i + 1}')
         bar.close()
@@ -218,7 +241,9 @@ def run_stage(args: argparse.Namespace, ctx) -> dict[str, Any]:
     from softarm_control.cli.experiment import train_map
     from softarm_sim.arms import model_path
 
-    ccfg = load_corrector_config(args.arm, getattr(args, 'corrector_config', None))
+    config_file = getattr(args, 'config', None)     # experiment_cli's --config
+    ccfg = load_corrector_config(args.arm, config_file)
+    rates = graph_rates(args.arm, ccfg, config_file)
     base = ccfg.cerebellum
     changes: dict[str, Any] = {'seed': args.cerebellar_seed}
     if args.delta_hat is not None:
@@ -259,7 +284,7 @@ def run_stage(args: argparse.Namespace, ctx) -> dict[str, Any]:
             label = f'{variant}{"+adaptive" if adaptive else ""}'
             run = run_variant(ctx.arm, ctx.observer, smap, geometry, targets, extent_m,
                               extent_px, scale, cfg, ccfg, max_it, args.final_delta_hat,
-                              final_it, label, ctx.progress, hold)
+                              final_it, label, ctx.progress, hold, rates)
             results[label] = _summary(run, max_it, args.final_delta_hat)
             curves[label] = learning_curve(run.outcomes, max_it)
     print(format_results(results, base.delta_hat))

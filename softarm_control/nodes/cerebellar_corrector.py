@@ -17,9 +17,15 @@ Inputs
 Output: V_s + v_c (eq. 10) on `joint_command` (`planar`, `limb3d`) or as `pressure_command`
 (`softarm`: `softarm_msgs.convert.motor_to_pressures` with `stiffness_kpa`, `max_kpa`).
 Disabled (service `cerebellar_corrector/enable`, std_srvs/SetBool), babbling, or without a
-workspace extent, every V_s is passed through unchanged. Each practice iteration and each
-task's outcome go to the log. With `memory_file` (a map file), the task memory is loaded at
-start and written back into that file after every stored task.
+workspace extent, every V_s is passed through unchanged.
+
+Practice is `softarm_control.learning.practice.PracticeLoop`, the class every in-process
+experiment runs. Its reports go to `cerebellar_corrector/practice` (diagnostic_msgs/
+DiagnosticStatus, qos.EVENTS: reliable; `softarm_msgs.practice.PracticeEvent` as KeyValue
+pairs, `softarm_msgs.convert.practice_to_msg`): task started, every iteration with its
+observed delta, the outcome (reached, iterations, final delta, replayed); and to the log.
+With `memory_file` (a map file), the task memory is loaded at start and written back into
+that file after every stored task.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, JointState
@@ -36,7 +43,7 @@ from std_srvs.srv import SetBool
 
 from softarm_control.learning.cerebellum import Cerebellum
 from softarm_control.learning.movement import ServoPostureCommand
-from softarm_control.learning.practice_loop import CorrectorLoop, RestDetector
+from softarm_control.learning.practice import PracticeLoop
 from softarm_control.learning.task_memory import MemoryFileError, attach_to_map_file, load_memory
 from softarm_control.learning.wrist_geometry import WristAxisModel, WristGeometry
 from softarm_control.params.cerebellar_corrector import NODE_NAME, CerebellarCorrectorConfig
@@ -46,6 +53,7 @@ from softarm_control.vision.stereo import CalibratedCamera
 from softarm_core.config import ConfigError
 from softarm_msgs import convert, names, qos
 from softarm_msgs.errors import MessageError
+from softarm_msgs.practice import PracticeEvent
 
 PRESSURE_ARMS = ('softarm',)
 
@@ -64,13 +72,15 @@ class CerebellarCorrectorNode(Node):
             obj: {} for obj in names.OBJECTS}
         self._joint_names: list[str] | None = None
         self._v_s: np.ndarray | None = None
-        self._loop: CorrectorLoop | None = None
+        self._loop: PracticeLoop | None = None
         self._cb = self._initial_cerebellum()
 
         state_qos, command_qos = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
         self._pressure = cfg.arm in PRESSURE_ARMS
         topic = names.PRESSURE_COMMAND if self._pressure else names.JOINT_COMMAND
         self._pub = self.create_publisher(Float64MultiArray, topic, command_qos)
+        self._practice_pub = self.create_publisher(DiagnosticStatus, names.CEREBELLAR_PRACTICE,
+                                                   qos_profile(qos.EVENTS))
         self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor,
                                  command_qos)
         self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state_qos)
@@ -114,7 +124,7 @@ class CerebellarCorrectorNode(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _ensure_loop(self) -> CorrectorLoop | None:
+    def _ensure_loop(self) -> PracticeLoop | None:
         if self._loop is not None:
             return self._loop
         cfg = self.cfg
@@ -141,10 +151,17 @@ class CerebellarCorrectorNode(Node):
         if self._joint_names is not None and not self._pressure:
             from softarm_sim.arms import model_path
             hold = ServoPostureCommand.for_model(model_path(cfg.arm), self._joint_names)
-        self._loop = CorrectorLoop(
-            self._cb, geometry, cfg.movement, cfg.max_iterations, self.get_logger().info,
-            RestDetector(timeout_ns=int(cfg.movement.settle_timeout_s * 1e9)), hold)
+        # built as the in-process experiment builds it (experiment.cerebellar.run_variant)
+        self._loop = PracticeLoop(self._cb, geometry, cfg.movement, cfg.max_iterations,
+                                  self._on_practice, hold=hold)
         return self._loop
+
+    def _on_practice(self, event: PracticeEvent) -> None:
+        self.get_logger().info(event.describe())
+        try:
+            self._practice_pub.publish(convert.practice_to_msg(event))
+        except MessageError as exc:
+            self.get_logger().error(f'not publishing the practice report: {exc}')
 
     def _geometry(self) -> WristGeometry | None:
         cfg = self.cfg
@@ -274,7 +291,7 @@ class CerebellarCorrectorNode(Node):
         finished = len(loop.outcomes) != before
         if command is not None and (loop.phase != 'done' or finished):
             self._send(command)     # while practising every tick; once when a task ends
-        if finished and loop.outcomes[-1][0]:
+        if finished and loop.outcomes[-1].reached:
             self._persist()
 
     def _persist(self) -> None:

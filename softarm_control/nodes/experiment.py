@@ -5,7 +5,8 @@ It talks to the other nodes only through the contract (softarm_msgs.names): the 
 target placement topic `sim/set_target`, and it listens to `motor_command` (babbling steps),
 the final command (`joint_command` or `pressure_command`: a movement has been commanded),
 `camera/<cam>/target_px` (the target has been seen), `joint_states` (settling, in message
-time) and the ground truth `sim/hand`, `sim/target` (scoring only). The phases, the scoring
+time), the corrector's practice reports `cerebellar_corrector/practice` (task started, each
+iteration, the outcome) and the ground truth `sim/hand`, `sim/target` (scoring only). The phases, the scoring
 and the results files are `softarm_control.experiment.procedure`; this module is the GraphPort over
 DDS. The procedure runs in a worker thread with blocking waits while the executor spins;
 when it is done the node shuts the process down with exit code 0 (1 on failure).
@@ -16,7 +17,6 @@ when it is done the node shuts the process down with exit code 0 (1 on failure).
 
 from __future__ import annotations
 
-import re
 import sys
 import threading
 import time
@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped
-from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -46,8 +46,15 @@ from softarm_control.experiment.procedure import (
 from softarm_control.experiment.progress import Progress
 from softarm_control.ros.runtime import declare_config, qos_profile, run
 from softarm_msgs import names, qos
-from softarm_msgs.convert import joint_state_from_msg, pixel_from_msg, point_from_msg, point_to_msg
+from softarm_msgs.convert import (
+    joint_state_from_msg,
+    pixel_from_msg,
+    point_from_msg,
+    point_to_msg,
+    practice_from_msg,
+)
 from softarm_msgs.errors import MessageError
+from softarm_msgs.practice import PracticeEvent
 
 
 class GraphError(RuntimeError):
@@ -60,13 +67,6 @@ class Stopped(Exception):
 
 #: How often a waiting worker looks again (the high-rate callbacks do not wake it).
 POLL_S = 0.02
-#: The corrector reports practice only in its log (DESIGN.md names no topic for it), so the
-#: experiment reads it where every ROS node's log goes, /rosout, as rqt_console would.
-ROSOUT = '/rosout'
-CORRECTOR = 'cerebellar_corrector'
-_NEW_TASK = re.compile(r'^new task')
-_ITERATION = re.compile(r'^practice iteration (\d+):')
-_OUTCOME = re.compile(r'^task (reached|failed):')
 
 
 class ExperimentNode(Node):
@@ -93,7 +93,8 @@ class ExperimentNode(Node):
         self._settled = False
         self._babble_workspace: WorkspaceTracker | None = None
         self.babble_hand_px: dict[str, list[np.ndarray]] = {}
-        self._corrector_log: list[tuple[str, np.ndarray | None]] = []  # (line, hand then)
+        # the corrector's practice reports, each with the ground-truth hand when it came
+        self._practice: list[tuple[PracticeEvent, np.ndarray | None]] = []
 
         state, command = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
         # sim/hand carries the simulator's time (the stamp of every joint_states): it is the
@@ -107,8 +108,8 @@ class ExperimentNode(Node):
         self._babble_srv = self.create_client(SetBool, names.SOFM_SET_BABBLE)
         self._enable_srv = self.create_client(SetBool, names.CEREBELLAR_ENABLE)
         self._save_srv = self.create_client(Trigger, names.SOFM_SAVE)
-        # rosout is latched (transient local, depth 1000) by rcl: take only live lines.
-        self.create_subscription(Log, ROSOUT, self._on_log, qos_profile(qos.DIAGNOSTICS))
+        self.create_subscription(DiagnosticStatus, names.CEREBELLAR_PRACTICE, self._on_practice,
+                                 qos_profile(qos.EVENTS))
         self._cameras: list[str] = []
         self._notes: list[str] = []
         self._jobs: list[tuple[Callable[[], object], list, threading.Event]] = []
@@ -174,12 +175,16 @@ class ExperimentNode(Node):
                     self.babble_hand_px.setdefault(cam, []).append(uv)
             self._cv.notify_all()
 
-    def _on_log(self, msg: Log) -> None:
-        if msg.name.rsplit('.', 1)[-1] != CORRECTOR:
+    def _on_practice(self, msg: DiagnosticStatus) -> None:
+        try:
+            event = practice_from_msg(msg)
+        except MessageError as exc:
+            self.get_logger().warning(f'ignoring a practice report: {exc}',
+                                      throttle_duration_sec=5.0)
             return
         with self._cv:
             hand = None if self._hand is None else self._hand[0].copy()
-            self._corrector_log.append((msg.msg, hand))
+            self._practice.append((event, hand))
             self._cv.notify_all()
 
     def _on_final_command(self, msg: Float64MultiArray) -> None:
@@ -373,9 +378,10 @@ class ExperimentNode(Node):
                    sim_timeout_s=self.cfg.reach_timeout_s)
 
     def practice(self, target: np.ndarray) -> PracticeReport:
-        """Place the target and follow the corrector's report of the task: 'new task', then
-        'practice iteration N' lines (the ground-truth hand at each is the learning curve),
-        then 'task reached' or 'task failed'; score once the arm has settled."""
+        """Place the target and follow the corrector's reports of the task
+        (`cerebellar_corrector/practice`): started, then one per iteration (the ground-truth
+        hand when each came is the learning curve), then the outcome; score once the arm has
+        settled."""
         target = np.asarray(target, dtype=np.float64)
         # The target is placed with the stage off and the map's answer to it awaited, so
         # that when the stage comes on, the V_s starting the task surely answers this target
@@ -383,51 +389,46 @@ class ExperimentNode(Node):
         self.set_cerebellar(False)
         self._await_answer(target)
         with self._cv:
-            first = len(self._corrector_log)
+            first = len(self._practice)
         self.set_cerebellar(True)
-        begun: list[int] = []
+        task: list[int] = []      # the corrector's number of the first task started since
 
-        def outcome() -> bool:
-            lines = self._corrector_log[first:]
-            if not begun:
-                i = next((k for k, (line, _) in enumerate(lines) if _NEW_TASK.match(line)), None)
-                if i is None:
-                    return False
-                begun.append(first + i)
-            return any(_OUTCOME.match(line) for line, _ in self._corrector_log[begun[0]:])
+        def outcome() -> PracticeEvent | None:
+            events = [e for e, _ in self._practice[first:]]
+            if not task:
+                started = next((e for e in events if e.kind == 'started'), None)
+                if started is None:
+                    return None
+                task.append(started.task)
+            return next((e for e in events if e.kind == 'outcome' and e.task == task[0]), None)
 
-        # The timeout is on silence: every line the corrector logs shows it is practising.
-        done = False
+        # The timeout is on silence: every report shows the corrector is practising.
+        result: PracticeEvent | None = None
         while True:
             with self._cv:
-                heard = len(self._corrector_log)
-            if self._wait(lambda: outcome() or len(self._corrector_log) > heard,
-                          'practice (cerebellar_corrector log on /rosout)',
+                heard = len(self._practice)
+            if self._wait(lambda: outcome() is not None or len(self._practice) > heard,
+                          f'practice ({names.CEREBELLAR_PRACTICE})',
                           sim_timeout_s=self.cfg.practice_timeout_s):
                 with self._cv:
-                    done = outcome()
-                if done:
+                    result = outcome()
+                if result is not None:
                     break
             else:
                 break
         with self._cv:
-            lines = self._corrector_log[begun[0]:] if begun else []
-        curve, success = [], False
-        for line, hand in lines:
-            m = _ITERATION.match(line)
-            if m and hand is not None:
-                curve.append((int(m.group(1)), distance_m(hand, target)))
-            m = _OUTCOME.match(line)
-            if m:
-                success = m.group(1) == 'reached'
-                break
-        if not done:
+            reports = [(e, hand) for e, hand in self._practice[first:]
+                       if task and e.task == task[0]]
+        curve = [(e.iteration, distance_m(hand, target)) for e, hand in reports
+                 if e.kind == 'iteration' and hand is not None]
+        if result is None:
             self._notes.append(f'practice of target {target.tolist()}: the corrector fell '
                                f'silent for {self.cfg.practice_timeout_s:g} s sim without an '
                                'outcome; scored where the arm was')
+        iterations = result.iteration if result is not None else (curve[-1][0] if curve else 0)
         out = self._settled_outcome()
-        return PracticeReport(out.hand, out.target, curve[-1][0] if curve else 0, success,
-                              curve)
+        return PracticeReport(out.hand, out.target, iterations,
+                              result is not None and result.reached, curve)
 
     def _settled_outcome(self) -> ReachOutcome:
         with self._cv:

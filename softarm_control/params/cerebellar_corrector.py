@@ -5,7 +5,7 @@
         enabled: true
         cameras: [overhead]
         cerebellum: {variant: bipolar_best, neurons: 100, kappa: [0.1], delta_hat: 0.01, ...}
-        movement: {duration_s: 0.5, check_interval_s: 0.01, ...}
+        movement: {duration_s: 0.5, settle_timeout_s: 3.0, rest_frames: 3}
         max_iterations: 100
         ...
 """

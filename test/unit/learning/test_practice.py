@@ -1,26 +1,217 @@
-"""Practice on the simulated planar arm (small map, few targets): the error falls with practice,
-a stored task is reached again on its first try, also after a save/load with the map."""
+"""The one practice loop (`PracticeLoop`): on a fake clock with a fake arm that rests where it is
+commanded and a camera that sees r_hand = A u, and on the simulated planar arm through the
+in-process driver (`SimulatedGraph`): it practises to delta-hat, stops in place, stores,
+replays a stored task on its first try (also after a save/load with the map), averages the
+frames at rest, survives a hand out of view, ends a keeps-best variant on its best posture,
+and reports every event."""
+
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
 from softarm_control.experiment.cerebellar import RecordingObserver, observed_extent, pixel_scale
 from softarm_control.learning.babbling import babble
-from softarm_control.learning.cerebellum import Cerebellum, CerebellumConfig
+from softarm_control.learning.cerebellum import (
+    VARIANT_NAMES,
+    Cerebellum,
+    CerebellumConfig,
+    Movement,
+)
 from softarm_control.learning.movement import (
     Interpolation,
     MovementConfig,
     ServoPostureCommand,
-    execute,
     move_to,
 )
-from softarm_control.learning.practice import practice_task
+from softarm_control.learning.practice import (
+    GraphRates,
+    PracticeLoop,
+    RestDetector,
+    SimulatedGraph,
+)
 from softarm_control.learning.sofm import MapConfig, MapDims, SensoryMotorMap
 from softarm_control.learning.task_memory import MemoryFileError, load_memory, save_with_map
 from softarm_control.learning.wrist_geometry import WristGeometry
 from softarm_control.vision.observation import ProjectedObserver
+from softarm_msgs.practice import PracticeEvent
 from softarm_sim.arms import make_arm, model_path, reachable_targets
 
+A = np.array([[0.6, 0.3, 0.1], [-0.2, 0.5, 0.3]])
+MS = 1_000_000
+
+
+# --- on a fake clock -----------------------------------------------------------------------
+
+def _fake_cb(variant: str = 'bipolar_best', **kw) -> Cerebellum:
+    cfg = CerebellumConfig(**{'variant': variant, 'kappa': [0.05], 'delta_hat': 0.01,
+                              'seed': 3, **kw})
+    return Cerebellum(cfg, 3, extent=1.0)
+
+
+def _run(loop: PracticeLoop, r_target: np.ndarray, v_s: np.ndarray, t0: int,
+         max_ms: int = 400_000, hand=None) -> tuple[int, np.ndarray]:
+    """Feed the loop every 10 ms: joint states at rest, the hand at A u of the last command
+    (or hand(command, t), None = out of view), until the task's outcome."""
+    command = v_s
+    before = len(loop.outcomes)
+    loop.on_target(r_target, t0)
+    loop.on_motor_command(v_s, t0)
+    for t in range(t0, t0 + max_ms * MS, 10 * MS):
+        loop.on_joint_states(np.zeros(3), np.zeros(3), t)     # the fake arm is always at rest
+        seen = A @ command if hand is None else hand(command, t)
+        if seen is not None:
+            loop.on_hand(seen, t)
+        loop.on_wrist(np.zeros(2))
+        out = loop.tick(t)
+        if out is not None:
+            command = out
+        if len(loop.outcomes) > before:
+            assert loop.phase == 'done'
+            return t, command
+    raise AssertionError(f'no outcome; phase {loop.phase}')
+
+
+def test_loop_practises_stores_and_replays_and_reports_every_event():
+    cb = _fake_cb()
+    events: list[PracticeEvent] = []
+    loop = PracticeLoop(cb, None, MovementConfig(duration_s=0.1), 200, events.append,
+                        RestDetector(hold_ns=20 * MS))
+    v_s = np.full(3, 0.5)
+    u_star = v_s + np.array([0.04, -0.03, 0.02])
+    r_target = A @ u_star
+    t, command = _run(loop, r_target, v_s, 0)
+    out = loop.outcomes[-1]
+    assert out.reached and not out.replayed and out.iterations >= 1
+    assert np.linalg.norm(A @ command - r_target) <= 0.01
+    np.testing.assert_array_equal(out.command, command)
+    assert out.final_delta <= 0.01 < out.initial_delta
+    assert len(out.deltas) == out.iterations and out.deltas[-1] == out.final_delta
+    assert len(cb.memory) == 1
+    # the reports: started, one per iteration with its observed delta, the outcome
+    kinds = [e.kind for e in events]
+    assert kinds == ['started'] + ['iteration'] * out.iterations + ['outcome']
+    its = [e for e in events if e.kind == 'iteration']
+    assert [e.iteration for e in its] == list(range(1, out.iterations + 1))
+    assert [e.delta for e in its] == out.deltas
+    assert [e.reached for e in its] == [False] * (out.iterations - 1) + [True]
+    end = events[-1]
+    assert (end.reached, end.iteration, end.delta, end.replayed) == \
+        (True, out.iterations, out.final_delta, False)
+    assert {e.task for e in events} == {1} and all(e.delta_hat == 0.01 for e in events)
+    assert [e.stamp_ns for e in events] == sorted(e.stamp_ns for e in events)
+    # another target, then the first again: a stored task, one iteration, same command
+    _run(loop, A @ (v_s + 0.05), v_s, t + MS)
+    events.clear()
+    _t2, command2 = _run(loop, r_target, v_s, t + 800_000 * MS)
+    assert loop.outcomes[-1].reached and loop.outcomes[-1].replayed
+    assert loop.outcomes[-1].iterations == 1
+    np.testing.assert_allclose(command2, command)
+    assert events[0].kind == 'started' and events[0].replayed and events[0].task == 3
+
+
+def test_the_map_alone_within_delta_hat_takes_no_iteration():
+    cb = _fake_cb()
+    events: list[PracticeEvent] = []
+    loop = PracticeLoop(cb, None, MovementConfig(), 10, events.append,
+                        RestDetector(hold_ns=20 * MS))
+    v_s = np.full(3, 0.5)
+    _run(loop, A @ v_s + 0.002, v_s, 0)
+    out = loop.outcomes[-1]
+    assert (out.reached, out.iterations, out.deltas) == (True, 0, [])
+    assert [e.kind for e in events] == ['started', 'outcome']
+    assert len(cb.memory) == 1        # v_c = 0 stored
+
+
+def test_psi_at_rest_is_checked_on_the_mean_of_rest_frames():
+    """Frames alternate 0.02 either side of the target: no single frame is within delta-hat
+    (0.01), the mean of three is (0.0067): done on the map's movement, no iteration."""
+    for rest_frames, reached_at_once in ((3, True), (1, False)):
+        loop = PracticeLoop(_fake_cb(), None, MovementConfig(rest_frames=rest_frames), 1,
+                            rest=RestDetector(hold_ns=20 * MS))
+        v_s = np.full(3, 0.5)
+        offset = np.array([0.02, 0.0])
+
+        def hand(_command, t):
+            return A @ v_s + (offset if (t // (10 * MS)) % 2 else -offset)
+
+        _run(loop, A @ v_s, v_s, 0, max_ms=20_000, hand=hand)
+        out = loop.outcomes[-1]
+        assert (out.iterations == 0) is reached_at_once, (rest_frames, out)
+
+
+def test_hand_out_of_view_is_a_blind_try_not_a_hang():
+    events: list[PracticeEvent] = []
+    loop = PracticeLoop(_fake_cb('signed'), None, MovementConfig(duration_s=0.1), 3,
+                        events.append, RestDetector(hold_ns=20 * MS, timeout_ns=300 * MS))
+    v_s = np.full(3, 0.5)
+    _run(loop, A @ v_s + 0.1, v_s, 0, max_ms=60_000, hand=lambda c, t: None)
+    out = loop.outcomes[-1]
+    assert not out.reached and out.iterations == 3
+    assert out.final_delta == np.inf and out.deltas == [np.inf] * 3
+    assert events[-1].kind == 'outcome' and events[-1].delta == np.inf
+
+
+@pytest.mark.parametrize('variant', VARIANT_NAMES)
+def test_every_variant_practises_to_an_outcome(variant):
+    for adaptive in (False, True):
+        cb = _fake_cb(variant, adaptive_kappa=adaptive)
+        loop = PracticeLoop(cb, None, MovementConfig(duration_s=0.1), 300,
+                            rest=RestDetector(hold_ns=20 * MS))
+        v_s = np.full(3, 0.5)
+        r_target = A @ (v_s + np.array([0.03, -0.02, 0.01]))
+        _t, command = _run(loop, r_target, v_s, 0, max_ms=2_000_000)
+        out = loop.outcomes[-1]
+        assert 1 <= out.iterations <= 300
+        assert out.reached == (out.final_delta <= 0.01), out
+        np.testing.assert_allclose(np.linalg.norm(A @ command - r_target), out.final_delta)
+
+
+def test_a_keeps_best_variant_gives_up_on_its_best_posture():
+    """Too few iterations to reach: signed_best and bipolar_best go back to the best
+    command found and observe there; signed ends where its last movement ended."""
+    v_s = np.full(3, 0.5)
+    r_target = A @ (v_s + np.array([0.2, -0.2, 0.2]))
+    for variant in ('signed_best', 'bipolar_best', 'signed'):
+        cb = _fake_cb(variant, kappa=[0.02])
+        loop = PracticeLoop(cb, None, MovementConfig(duration_s=0.1), 4,
+                            rest=RestDetector(hold_ns=20 * MS))
+        _t, command = _run(loop, r_target, v_s, 0)
+        out = loop.outcomes[-1]
+        assert not out.reached and out.iterations == 4
+        observed = float(np.linalg.norm(A @ command - r_target))
+        assert out.final_delta == pytest.approx(observed)
+        if cb.variant.keeps_best:
+            np.testing.assert_allclose(command, loop.session.best_command)
+            assert out.final_delta == pytest.approx(min([out.initial_delta, *out.deltas]))
+        else:
+            assert out.final_delta == out.deltas[-1]
+
+
+@dataclass
+class _Scripted:
+    """A practice whose one movement runs from `start` to `goal` and whose psi is `check`."""
+
+    start: np.ndarray
+    goal: np.ndarray
+    check: object
+    iterations: int = 0
+    stored: object = None
+    v_s: np.ndarray | None = None
+    finished: tuple | None = None
+
+    def start_command(self):
+        return self.start
+
+    def next_goal(self, gamma, delta):
+        self.iterations += 1
+        return Movement(self.start, self.goal, 0, np.zeros(3))
+
+    def finish(self, reached, fraction, command, delta):
+        self.finished = (reached, fraction, command.copy())
+
+
+# --- on the simulated planar arm, through the in-process driver ---------------------------
 
 @pytest.fixture(scope='module')
 def planar():
@@ -34,11 +225,12 @@ def planar():
     extent = observed_extent(np.array(rec.hands), scale)
     targets = reachable_targets(make_arm('planar'), 4, np.random.default_rng(11))
     geometry = WristGeometry.for_arm(arm, model_path('planar'))
-    return arm, observer, smap, scale, extent, targets, geometry
+    hold = ServoPostureCommand.for_model(model_path('planar'), arm.joint_names)
+    return arm, observer, smap, scale, extent, targets, geometry, hold
 
 
 def _cerebellum(planar, **kw) -> Cerebellum:
-    arm, _, _, scale, extent, _, _ = planar
+    arm, _, _, scale, extent, *_ = planar
     cfg = CerebellumConfig(**{'variant': 'bipolar_best', 'kappa': [0.1], 'delta_hat': 0.01,
                               'seed': 2, **kw})
     return Cerebellum(cfg, arm.n_motors, extent, scale=scale)
@@ -53,46 +245,57 @@ def test_interpolation_is_linear_in_time_and_holds_the_goal():
 
 
 def test_movement_stops_in_place_when_psi_is_one(planar):
-    arm, observer, *_ = planar
+    """A scripted movement start -> goal with psi = 1 near the midpoint: the loop stops
+    there and holds the posture (the arm does not go on to the goal)."""
+    arm, observer, smap, scale, extent, _, geometry, hold = planar
     start, goal = np.full(3, 0.3), np.full(3, 0.7)
     move_to(arm, goal)
     r_goal = observer.observe(arm, 'hand')
-    move_to(arm, start)
-    mid = start + 0.5 * (goal - start)
-    move_to(arm, mid)
+    arm.place_target(arm.marker_positions()['hand'])   # far from the start: practice begins
+    move_to(arm, start + 0.5 * (goal - start))
     r_mid = observer.observe(arm, 'hand')
     move_to(arm, start)
-    hold = ServoPostureCommand.for_model(model_path('planar'), arm.joint_names)
-    result = execute(arm, observer, start, goal,
-                     lambda r: np.linalg.norm(r - r_mid) < 0.01, MovementConfig(), hold)
-    assert result.reached and 0.3 < result.fraction < 0.8
+    script = _Scripted(start, goal, lambda r: bool(np.linalg.norm(r - r_mid) < 0.01))
+    cb = _cerebellum(planar)
+    cb.begin = lambda target, v_s: script          # the scripted practice
+    loop = PracticeLoop(cb, geometry, MovementConfig(duration_s=2.0), 1, hold=hold)
+    graph = SimulatedGraph(arm, observer, lambda r: start, GraphRates())
+    out = graph.practise(loop)
+    reached, fraction, command = script.finished
+    assert out.reached and reached and 0.3 < fraction < 0.8, script.finished
+    np.testing.assert_allclose(out.command, command)
     assert np.linalg.norm(observer.observe(arm, 'hand') - r_mid) < 0.01
     assert np.linalg.norm(observer.observe(arm, 'hand') - r_goal) > 0.05   # it did not go on
 
 
 def test_practice_lowers_the_error_and_a_stored_task_replays_first_try(planar, tmp_path):
-    arm, observer, smap, _, _, targets, geometry = planar
+    arm, observer, smap, _, _, targets, geometry, hold = planar
     cb = _cerebellum(planar)
     mcfg = MovementConfig()
+    events: list[PracticeEvent] = []
+    loop = PracticeLoop(cb, geometry, mcfg, 100, events.append, hold=hold)
+    graph = SimulatedGraph(arm, observer, smap.reach, GraphRates())
     reached, befores, afters = [], [], []
     for target in targets:
         arm.place_target(target)
-        r_t = observer.observe(arm, 'target')
-        move_to(arm, smap.reach(r_t))
+        move_to(arm, smap.reach(observer.observe(arm, 'target')))
         before = np.linalg.norm(arm.marker_positions()['hand'] - target)
-        out = practice_task(arm, observer, smap, cb, geometry, r_t, 100, mcfg)
+        out = graph.practise(loop)
         after = np.linalg.norm(arm.marker_positions()['hand'] - target)
         befores.append(before)
         afters.append(after)
-        reached.append((r_t, out))
+        reached.append((target, out))
     # bipolar_best ends on its best posture: never worse; on average far better
     assert all(a <= b + 1e-3 for a, b in zip(afters, befores)), (befores, afters)
     assert np.mean(afters) < 0.5 * np.mean(befores), (befores, afters)
-    stored = [(r, o) for r, o in reached if o.reached]
+    stored = [(t, o) for t, o in reached if o.reached]
     assert len(stored) >= 2, [o.iterations for _, o in reached]
     assert len(cb.memory) == len(stored)
-    for r_t, _ in stored:       # the same targets again: one movement each
-        again = practice_task(arm, observer, smap, cb, geometry, r_t, 1, mcfg)
+    assert sum(e.kind == 'outcome' for e in events) == len(targets)
+    loop.max_iterations = 1
+    for target, _ in stored:       # the same targets again: one movement each
+        arm.place_target(target)
+        again = graph.practise(loop)
         assert again.replayed and again.reached and again.iterations == 1
 
     path = save_with_map(smap, cb, tmp_path / 'map.npz')
@@ -100,8 +303,10 @@ def test_practice_lowers_the_error_and_a_stored_task_replays_first_try(planar, t
     loaded = load_memory(path, 'planar')
     assert loaded is not None and len(loaded.memory) == len(cb.memory)
     np.testing.assert_array_equal(loaded.cset.phi, cb.cset.phi)
-    for r_t, _ in stored:
-        again = practice_task(arm, observer, smap, loaded, geometry, r_t, 1, mcfg)
+    loop = PracticeLoop(loaded, geometry, mcfg, 1, hold=hold)
+    for target, _ in stored:
+        arm.place_target(target)
+        again = graph.practise(loop)
         assert again.replayed and again.reached and again.iterations == 1
     with pytest.raises(MemoryFileError, match='arm'):
         load_memory(path, 'limb3d')

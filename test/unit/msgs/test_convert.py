@@ -290,3 +290,83 @@ def test_topic_names():
         names.pixel_point('left', 'elbow')
     with pytest.raises(ValueError, match='camera'):
         names.image_raw('a/b')
+
+
+# --- practice reports -----------------------------------------------------------------------
+
+def _event(**kw):
+    from softarm_msgs.practice import PracticeEvent
+    base = dict(kind='iteration', task=3, iteration=7, delta=0.0123456789012345,
+                delta_hat=0.01, reached=False, replayed=True, stamp_ns=123_456_789_012)
+    return PracticeEvent(**{**base, **kw})
+
+
+@pytest.mark.parametrize('kw', [{}, {'kind': 'started', 'iteration': 0, 'delta': float('inf')},
+                                {'kind': 'outcome', 'reached': True, 'delta': 0.009},
+                                {'kind': 'outcome', 'delta': float('inf'), 'replayed': False}])
+def test_practice_report_round_trips_exactly(kw):
+    event = _event(**kw)
+    msg = cv.practice_to_msg(event)
+    assert msg.name == cv.PRACTICE_STATUS == names.CEREBELLAR_PRACTICE
+    assert [kv.key for kv in msg.values] == list(cv.PRACTICE_KEYS)
+    assert msg.message == event.describe()
+    assert cv.practice_from_msg(msg) == event
+    decoded = cdr_roundtrip(msg, 'diagnostic_msgs/msg/DiagnosticStatus')
+    assert {kv.key: kv.value for kv in decoded.values}['kind'] == event.kind
+
+
+@given(delta=st.floats(0, 10, allow_nan=False), stamp=st.integers(0, 2**62),
+       task=st.integers(1, 10**6), iteration=st.integers(0, 10**6))
+@settings(max_examples=50, deadline=None)
+def test_practice_report_round_trips_any_values(delta, stamp, task, iteration):
+    event = _event(delta=delta, stamp_ns=stamp, task=task, iteration=iteration)
+    assert cv.practice_from_msg(cv.practice_to_msg(event)) == event
+
+
+def test_practice_report_level_warns_only_on_a_failed_outcome():
+    from diagnostic_msgs.msg import DiagnosticStatus
+    assert cv.practice_to_msg(_event(kind='outcome', reached=False)).level == DiagnosticStatus.WARN
+    assert cv.practice_to_msg(_event(kind='outcome', reached=True)).level == DiagnosticStatus.OK
+    assert cv.practice_to_msg(_event()).level == DiagnosticStatus.OK
+
+
+@pytest.mark.parametrize('kw, match', [
+    ({'kind': 'begun'}, 'practice.kind'), ({'task': 0}, 'practice.task'),
+    ({'iteration': -1}, 'practice.iteration'), ({'delta': float('nan')}, 'practice.delta'),
+    ({'delta': -0.1}, 'practice.delta'), ({'delta_hat': 1.5}, 'practice.delta_hat'),
+    ({'stamp_ns': -5}, 'practice.stamp_ns')])
+def test_practice_report_to_msg_refuses_bad_fields(kw, match):
+    with pytest.raises(MessageError, match=match):
+        cv.practice_to_msg(_event(**kw))
+
+
+def _with(msg, key, value=None, drop=False, twice=False):
+    from diagnostic_msgs.msg import KeyValue
+    values = [kv for kv in msg.values if not (drop and kv.key == key)]
+    if value is not None:
+        values = [KeyValue(key=kv.key, value=value) if kv.key == key else kv for kv in values]
+    if twice:
+        values.append(KeyValue(key=key, value='1'))
+    msg.values = values
+    return msg
+
+
+@pytest.mark.parametrize('edit, match', [
+    (lambda m: _with(m, 'task', drop=True), r"missing key\(s\) \['task'\]"),
+    (lambda m: _with(m, 'task', twice=True), 'practice.task: given twice'),
+    (lambda m: _with(m, 'iteration', '7.5'), 'practice.iteration'),
+    (lambda m: _with(m, 'delta', 'far'), 'practice.delta'),
+    (lambda m: _with(m, 'delta', 'nan'), 'practice.delta'),
+    (lambda m: _with(m, 'reached', 'yes'), 'practice.reached'),
+    (lambda m: _with(m, 'kind', 'done'), 'practice.kind'),
+])
+def test_practice_report_from_msg_names_what_is_wrong(edit, match):
+    with pytest.raises(MessageError, match=match):
+        cv.practice_from_msg(edit(cv.practice_to_msg(_event())))
+
+
+def test_practice_report_from_another_status_is_refused():
+    msg = cv.practice_to_msg(_event())
+    msg.name = 'softarm_sim'
+    with pytest.raises(MessageError, match='status name'):
+        cv.practice_from_msg(msg)

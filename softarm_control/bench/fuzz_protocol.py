@@ -16,7 +16,8 @@ Properties (any violation is printed and makes the exit code 1):
 - no exception anywhere (parser, decode, bridge receive / command / tick);
 - the marker frame after every case comes out of the parser (resynchronisation), unless a
   frame ends inside it (a truncated frame whose last CRC byte was 0xA5 is completed by the
-  marker's START: counted as `marker lost`, about 1 in 256 truncations at the CRC);
+  marker's START, or a corrupt candidate's CRC passes by chance over the marker's bytes):
+  counted as `marker lost`;
 - every frame the parser accepts from a `mutated` case either is the original, intact, or
   counts as a *corrupt frame accepted*; their number is compared with CRC-16's 2^-16 per
   CRC check of a corrupt candidate (a corrupted frame with more START bytes in it gives the
@@ -75,7 +76,9 @@ class FuzzStats:
     corrupt_accepted: int = 0         # frames out of the parser that were not sent
     corrupt_accepted_by_mutation: dict[str, int] = field(
         default_factory=lambda: dict.fromkeys(MUTATIONS, 0))
+    corrupt_unknown_type: int = 0     # CRC passed, TYPE unknown: dropped by the parser
     random_accepted: int = 0          # frames the parser found in random bytes
+    random_unknown_type: int = 0
     corrupt_set_pressures: int = 0    # accepted corrupt frames that decode as SET_PRESSURES
     corrupt_set_pressures_out_of_limits: int = 0
     bridge_readings: int = 0
@@ -244,7 +247,7 @@ class Fuzzer:
             # Only by a frame that ends inside it: a truncated frame whose missing CRC byte
             # was 0xA5 is completed by the marker's START (then the frame is the original).
             s.marker_lost += 1
-            if not frames:
+            if not frames and not parser.stats.unknown_type:
                 s.violate(f'case {s.cases}: marker frame lost after {data.hex()}')
         want = [dp.FrameParser().feed(f)[0] for f in sent]
         s.corrupted_cases += bool(sent) and data.find(sent[0]) < 0
@@ -264,6 +267,11 @@ class Fuzzer:
             self._check_forged(frame)
         if sent:
             s.crc_checks += checks
+            # CRC passes of a corrupt candidate whose TYPE is unknown: dropped by the parser,
+            # but a CRC collision all the same.
+            s.corrupt_unknown_type += parser.stats.unknown_type
+        else:
+            s.random_unknown_type += parser.stats.unknown_type
 
     def _check_forged(self, frame: dp.Frame) -> None:
         """A corrupt frame the CRC let through: what it would do at the drive."""
@@ -354,19 +362,21 @@ def run(frames: int, seed: int, progress: bool = True) -> FuzzStats:
 
 def report(s: FuzzStats) -> str:
     lam, bound = expected_accept_bound(s.crc_checks)
-    rate = s.corrupt_accepted / max(s.crc_checks, 1)
+    passes = s.corrupt_accepted + s.corrupt_unknown_type
+    rate = passes / max(s.crc_checks, 1)
     lines = [
         f'cases {s.cases} ({s.mutated_cases} mutated frames, {s.random_cases} random byte '
         f'strings), {s.bytes_fed} bytes, {s.wall_s:.0f} s',
         'mutations: ' + ', '.join(f'{k} {v}' for k, v in s.mutations.items()),
         f'crashes {s.crashes}; marker frame lost {s.marker_lost}',
-        f'corrupt frames accepted {s.corrupt_accepted}: {s.corrupted_cases} corrupted frames, '
-        f'{s.crc_checks} CRC checks of corrupt candidates, 1 accepted in '
+        f'corrupt frames accepted {s.corrupt_accepted} (+ {s.corrupt_unknown_type} CRC passes '
+        f'of an unknown TYPE, dropped): {s.corrupted_cases} corrupted frames, {s.crc_checks} '
+        f'CRC checks of corrupt candidates, 1 CRC pass in '
         f'{1 / rate if rate else float("inf"):.0f} checks (CRC-16: expected {lam:.1f}, '
-        f'99.9 % bound {bound}); by mutation: '
+        f'99.9 % bound {bound}); accepted by mutation: '
         + ', '.join(f'{k} {v}' for k, v in s.corrupt_accepted_by_mutation.items() if v),
         f'intact originals accepted {s.intact_accepted}; frames found in random bytes '
-        f'{s.random_accepted}',
+        f'{s.random_accepted} (+ {s.random_unknown_type} of an unknown TYPE)',
         f'accepted corrupt SET_PRESSURES {s.corrupt_set_pressures}, of which outside the '
         f'limits / wrong J {s.corrupt_set_pressures_out_of_limits} (refused by the drive\'s '
         'range check)',
@@ -375,7 +385,7 @@ def report(s: FuzzStats) -> str:
         f'{s.bridge_commands_rejected} rejected; {s.wire_set_pressures} SET_PRESSURES on the '
         f'wire, {s.wire_violations} outside the limits or non-finite',
     ]
-    verdict_rate = s.corrupt_accepted <= bound
+    verdict_rate = passes <= bound
     lines.append(f'verdict: {"FAIL" if s.failed or not verdict_rate else "PASS"}')
     lines += [f'  violation: {v}' for v in s.violations]
     return '\n'.join(lines)
@@ -397,7 +407,7 @@ def main(argv: list[str] | None = None) -> int:
         from softarm_core import atomic_write
         atomic_write.write_text(args.json, json.dumps(asdict(s), indent=2) + '\n')
     _, bound = expected_accept_bound(s.crc_checks)
-    return 1 if s.failed or s.corrupt_accepted > bound else 0
+    return 1 if s.failed or s.corrupt_accepted + s.corrupt_unknown_type > bound else 0
 
 
 if __name__ == '__main__':

@@ -87,7 +87,7 @@ def test_fuzzer_cases_hold_the_properties():
     assert s.crashes == 0 and s.wire_violations == 0 and s.nonfinite_readings == 0
     assert not s.violations
     assert s.wire_set_pressures > 100 and s.bridge_commands_rejected > 100
-    assert s.corrupt_accepted <= expected_accept_bound(s.crc_checks)[1]
+    assert s.corrupt_accepted + s.corrupt_unknown_type <= expected_accept_bound(s.crc_checks)[1]
 
 
 def test_expected_accept_bound():

@@ -22,17 +22,23 @@ from typing import Any, TypeVar
 
 import yaml
 
+from softarm_core.arms import ARMS
+
 T = TypeVar('T')
 SHARED = '/**'
 PARAMS = 'ros__parameters'
-#: the simulated arms, each with its config/<arm>.yaml
-ARMS = ('planar', 'limb3d', 'softarm')
 #: parameters every rclpy node has; they belong to ROS, never to a node's config dataclass.
 ROS_RESERVED = frozenset({'use_sim_time', 'start_type_description_service'})
 
 
 class ConfigError(ValueError):
     """A configuration value or file is wrong; the text names the file, node and key."""
+
+
+def check_arm(arm: str) -> None:
+    """ConfigError unless `arm` is one of the known arms (`softarm_core.arms.ARMS`)."""
+    if arm not in ARMS:
+        raise ConfigError(f'arm: {arm!r} is not one of {list(ARMS)}')
 
 
 def _flatten(prefix: str, tree: dict[str, Any], out: dict[str, Any]) -> None:

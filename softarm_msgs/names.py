@@ -1,5 +1,7 @@
 """Topic and service names of the graph (relative, so a namespace can hold several arms)."""
 
+from softarm_core.arms import pressure_driven
+
 OBJECTS: tuple[str, ...] = ('target', 'hand', 'wrist')
 WORLD_FRAME = 'world'
 
@@ -27,6 +29,11 @@ SOFM_BABBLING = 'sofm_controller/babbling'
 # diagnostic_msgs/DiagnosticStatus, qos.EVENTS: the corrector's practice progress and outcome,
 # one message per event (softarm_msgs.practice.PracticeEvent, convert.practice_to_msg).
 CEREBELLAR_PRACTICE = 'cerebellar_corrector/practice'
+
+
+def command_topic(arm: str) -> str:
+    """Where the arm takes its commands: `pressure_command` (kPa) or `joint_command` ([0, 1])."""
+    return PRESSURE_COMMAND if pressure_driven(arm) else JOINT_COMMAND
 
 
 def _check_name(kind: str, value: str, allowed: tuple[str, ...] | None = None) -> str:

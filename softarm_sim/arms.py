@@ -41,6 +41,7 @@ import mujoco
 import numpy as np
 
 from softarm_core.arm_api import Arm, CameraModel
+from softarm_core.arms import ARMS, pressure_driven
 from softarm_core.config import ConfigError, from_params, load_node_params
 from softarm_core.paths import arm_config
 from softarm_msgs.convert import CHAMBERS, check_unit_interval, finite_array, motor_to_pressures
@@ -48,7 +49,6 @@ from softarm_msgs.errors import MessageError
 from softarm_sim.cameras import SceneRenderer, camera_model, camera_names
 from softarm_sim.muscle import MusclePairs, PairGeometry, PneumaticsConfig
 
-ARMS: tuple[str, ...] = ('planar', 'limb3d', 'softarm')
 MARKER_GEOMS = {'hand': 'hand_marker', 'wrist': 'wrist_marker'}
 TARGET_BODY = 'target'
 NODE_NAME = 'softarm_sim'
@@ -345,10 +345,9 @@ class SoftArm(MujocoArm):
 
 def make_arm(name: str, config: ArmConfig | None = None) -> MujocoArm:
     """Build the simulated arm `name` ('planar', 'limb3d', 'softarm'): an `Arm`."""
-    builders = {'planar': ServoArm, 'limb3d': ServoArm, 'softarm': SoftArm}
-    if name not in builders:
-        raise ValueError(f'unknown arm {name!r}; known: {sorted(builders)}')
-    return builders[name](name, config)
+    if name not in ARMS:
+        raise ValueError(f'unknown arm {name!r}; known: {sorted(ARMS)}')
+    return (SoftArm if pressure_driven(name) else ServoArm)(name, config)
 
 
 def all_visible(arm: Arm, points: np.ndarray, margin_px: float = 0.0) -> np.ndarray:

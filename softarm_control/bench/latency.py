@@ -33,6 +33,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from softarm_msgs import names
+
 ROOT = Path(__file__).resolve().parents[2]
 GRAPH_MODULES = {'softarm_sim': 'softarm_control.nodes.sim',
                  'target_detector': 'softarm_control.nodes.target_detector',
@@ -127,7 +129,7 @@ def measure_latency(arm: str, moves: int, babble_steps: int, seed: int,
     nodes = [n for n in GRAPH_MODULES if n not in missing]
     if {'softarm_sim', 'target_detector', 'sofm_controller'} - set(nodes):
         return {'available': False, 'reason': f'node modules missing: {missing}'}
-    final_topic = 'pressure_command' if arm == 'softarm' else 'joint_command'
+    final_topic = names.command_topic(arm)
     direct = 'cerebellar_corrector' in missing
     with tempfile.TemporaryDirectory(prefix='softarm-bench-latency-') as tmp:
         tmp_path = Path(tmp)
@@ -173,7 +175,7 @@ def _probe(proc, log_path: Path, domain: int, arm: str, nodes: list[str], final_
 
     from softarm_control.ros.graph_probe import GraphProbe, GraphTimeout
     from softarm_control.ros.runtime import qos_profile
-    from softarm_msgs import names, qos
+    from softarm_msgs import qos
     from softarm_msgs.convert import stamp_to_ns
     from softarm_sim.arms import make_arm
 

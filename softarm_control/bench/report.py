@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from softarm_core import atomic_write
+from softarm_core.arms import ARMS
 
 #: literature anchors (DESIGN.md "How results are measured"), shown beside our rows.
 LITERATURE: list[dict[str, str]] = [
@@ -382,7 +383,7 @@ def _save(plt, fig, path: Path) -> None:
 
 def plot_learning_curves(results: dict[str, Any], path: Path) -> None:
     curves = results['learning_curves']
-    arms = sorted({k.split('/')[0] for k in curves}, key=['planar', 'limb3d', 'softarm'].index)
+    arms = sorted({k.split('/')[0] for k in curves}, key=ARMS.index)
     plt, fig, axes = _figure('Reach error against babbling steps', results['machine'],
                              max(1, len(arms)))
     for ax, arm in zip(axes, arms):

@@ -20,7 +20,8 @@ import time
 
 import numpy as np
 
-from softarm_sim.arms import ARMS, load_arm_config, make_arm
+from softarm_core.arms import ARMS
+from softarm_sim.arms import load_arm_config, make_arm
 from softarm_sim.sim_runner import SimRunner
 
 

@@ -31,10 +31,10 @@ from typing import Any
 
 import numpy as np
 
+from softarm_core.arms import ARMS
 from softarm_core.config import ConfigError
 
 SECTIONS = ('accuracy', 'compute', 'latency')
-ARMS = ('planar', 'limb3d', 'softarm')
 VISIONS = ('projected', 'rendered')
 
 

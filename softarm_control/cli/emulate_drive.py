@@ -63,6 +63,7 @@ def _write_stats(path: Path, stats: dict) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from softarm_core.arms import pressure_driven
     from softarm_sim.arms import load_arm_config, make_arm
     try:
         cal = load_calibration(resolve_calibration_path(args.calibration))
@@ -71,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
                              corrupt_rate=args.corrupt_rate, seed=args.seed)
         cfg.validate()
         arm = make_arm(args.arm, load_arm_config(args.arm))
-        if not hasattr(arm, 'pressures_kpa'):
+        if not pressure_driven(args.arm):
             raise ValueError(f'arm {args.arm!r} has position servos; the drive emulates '
                              'pressure valves (use --arm softarm)')
         scene = SceneWriter(args.scene, args.scene_rate) if args.scene else None

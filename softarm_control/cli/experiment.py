@@ -36,9 +36,8 @@ from softarm_control.params.sofm_controller import SofmControllerConfig, load_co
 from softarm_control.vision.observation import VISION_MODES, Observer, make_observer, visual_dims
 from softarm_core import atomic_write
 from softarm_core.arm_api import Arm
+from softarm_core.arms import ARMS
 from softarm_core.config import ConfigError
-
-ARMS = ('planar', 'limb3d', 'softarm')
 
 
 @dataclass

@@ -15,8 +15,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from softarm_core.arms import ARMS
 from softarm_core.atomic_write import atomic_path
-from softarm_sim.arms import ARMS, load_arm_config, make_arm, reachable_targets
+from softarm_sim.arms import load_arm_config, make_arm, reachable_targets
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -3,7 +3,7 @@
 Pure: no rclpy, no serial port. Time is passed in (`now`, monotonic seconds) and bytes go
 in and out through `receive()` and `take_output()`, so every rule below is unit-testable
 with a fake clock. `softarm_control.drive.serial_link` drives it over pyserial;
-`servo_bridge_node` adds ROS topics.
+`softarm_control.nodes.servo_bridge` adds ROS topics.
 
 Link states
 
@@ -35,63 +35,9 @@ from enum import Enum
 
 import numpy as np
 
+from softarm_control.params.servo_bridge import ServoBridgeConfig
 from softarm_core import drive_protocol as dp
-from softarm_core.config import ConfigError
 from softarm_core.drive_calibration import DriveCalibration
-
-
-@dataclass
-class BridgeConfig:
-    """Parameters of the `servo_bridge` node (config/hardware.yaml, section servo_bridge)."""
-
-    arm: str = 'softarm'                            # shared key (`/**`): the arm behind the drive
-    port: str = '/dev/ttyUSB0'                      # serial device (or the emulator's link)
-    baud: int = 460800
-    calibration_file: str = 'drive_calibration.yaml'  # relative: in the package's config/
-    min_kpa: float = 0.0                            # commands below are rejected
-    max_kpa: float = 300.0                          # commands above are rejected
-    watchdog_timeout_s: float = 0.2                 # vent when no valid command for this long
-    safe_vent_kpa: float = 0.0                      # every chamber's pressure when venting
-    heartbeat_period_s: float = 0.1
-    status_period_s: float = 0.5                    # READ_STATUS polling (fault flags)
-    link_timeout_s: float = 0.25                    # no encoder frame for this long: stalled
-    reopen_after_s: float = 2.0                     # SYNCING this long: close and reopen
-    reconnect_min_s: float = 0.1
-    reconnect_max_s: float = 2.0
-    velocity_window_s: float = 0.2                  # velocities: least-squares slope over
-                                                    # this much drive time (noisy encoders)
-    diagnostics_period_s: float = 1.0
-    warn_throttle_s: float = 1.0                    # rejected-command warnings at most this often
-
-    def validate(self) -> None:
-        if self.baud <= 0:
-            raise ConfigError(f'baud: {self.baud} must be > 0')
-        if not self.min_kpa < self.max_kpa:
-            raise ConfigError(f'min_kpa ({self.min_kpa}) must be < max_kpa ({self.max_kpa})')
-        if not self.min_kpa <= self.safe_vent_kpa <= self.max_kpa:
-            raise ConfigError(f'safe_vent_kpa: {self.safe_vent_kpa} is outside '
-                              f'[min_kpa, max_kpa] = [{self.min_kpa}, {self.max_kpa}]')
-        for key in ('watchdog_timeout_s', 'heartbeat_period_s', 'status_period_s',
-                    'link_timeout_s', 'reopen_after_s', 'reconnect_min_s', 'reconnect_max_s',
-                    'diagnostics_period_s'):
-            if not getattr(self, key) > 0:
-                raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
-        if self.velocity_window_s < 0 or self.warn_throttle_s < 0:
-            raise ConfigError('velocity_window_s, warn_throttle_s: must be >= 0')
-        if self.reconnect_max_s < self.reconnect_min_s:
-            raise ConfigError('reconnect_max_s must be >= reconnect_min_s')
-
-    def check_calibration(self, cal: DriveCalibration) -> None:
-        """The configured limits must be expressible in the drive's units."""
-        if self.min_kpa < cal.min_kpa or self.max_kpa > cal.max_kpa:
-            raise ConfigError(f'min_kpa/max_kpa [{self.min_kpa}, {self.max_kpa}] exceed what the '
-                              f'calibration can express [{cal.min_kpa:.1f}, {cal.max_kpa:.1f}] kPa')
-        vent = cal.kpa_to_units(np.full((cal.n_joints, 2), self.safe_vent_kpa))
-        if (vent != vent[0, 0]).any():
-            # VENT carries one level for every chamber: it must mean the same pressure in all.
-            raise ConfigError(f'safe_vent_kpa: {self.safe_vent_kpa} kPa is a different drive '
-                              f'level per joint with this calibration ({vent[:, 0].tolist()}); '
-                              'use 0 or a calibration with equal scales')
 
 
 class LinkState(Enum):
@@ -149,7 +95,7 @@ class CommandRejected(ValueError):
 class ServoBridge:
     """The bridge between pressure commands and the drive's frames, for one drive."""
 
-    def __init__(self, cfg: BridgeConfig, cal: DriveCalibration) -> None:
+    def __init__(self, cfg: ServoBridgeConfig, cal: DriveCalibration) -> None:
         cfg.validate()
         cfg.check_calibration(cal)
         self.cfg = cfg

@@ -25,8 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from softarm_control.drive.bridge import BridgeConfig, Event, JointReading, ServoBridge
+from softarm_control.drive.bridge import Event, JointReading, ServoBridge
 from softarm_control.drive.serial_link import SerialLink
+from softarm_control.params.servo_bridge import ServoBridgeConfig
 from softarm_core.arm_api import CameraModel
 from softarm_core.drive_calibration import DriveCalibration
 from softarm_sim.drive_emulator import DriveEmulator, EmulatorConfig
@@ -48,7 +49,7 @@ class LinkBroken(RuntimeError):
 class BridgedArm:
     """An `Arm` (softarm_core.arm_api) whose commands and encoders go over the serial path."""
 
-    def __init__(self, sim_arm, cal: DriveCalibration, bridge_cfg: BridgeConfig | None = None,
+    def __init__(self, sim_arm, cal: DriveCalibration, bridge_cfg: ServoBridgeConfig | None = None,
                  cfg: BridgedArmConfig | None = None, link: str | Path | None = None) -> None:
         if tuple(cal.joint_names) != tuple(sim_arm.joint_names):
             raise ValueError(f'calibration joints {list(cal.joint_names)} are not the arm\'s '
@@ -64,7 +65,7 @@ class BridgedArm:
             link = Path(self._tmp.name) / 'drive'
         self.emulator = DriveEmulator(sim_arm, cal, link, EmulatorConfig(
             report_hz=self.cfg.report_hz, speed_factor=self.cfg.speed_factor))
-        self.bridge = ServoBridge(dataclasses.replace(bridge_cfg or BridgeConfig(),
+        self.bridge = ServoBridge(dataclasses.replace(bridge_cfg or ServoBridgeConfig(),
                                                       port=str(link)), cal)
         self.events: list[Event] = []
         self._cond = threading.Condition()

@@ -20,8 +20,8 @@ from collections import Counter
 from pathlib import Path
 
 from softarm_control.cli import experiment as experiment_cli
-from softarm_control.drive.bridge import BridgeConfig
 from softarm_control.drive.bridged_arm import BridgedArm, BridgedArmConfig
+from softarm_control.params.servo_bridge import ServoBridgeConfig
 from softarm_core.config import from_params, load_node_params
 from softarm_core.drive_calibration import load_calibration, resolve_calibration_path
 from softarm_core.paths import arm_config
@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
 
     ctx = experiment_cli.make_context(args)     # fresh streams: the same seeds again
     hw = arm_config('hardware')
-    bridge_cfg = from_params(BridgeConfig, load_node_params(hw, 'servo_bridge'))
+    bridge_cfg = from_params(ServoBridgeConfig, load_node_params(hw, 'servo_bridge'))
     cal = load_calibration(resolve_calibration_path(bridge_cfg.calibration_file))
     arm = BridgedArm(ctx.arm, cal, bridge_cfg, BridgedArmConfig(speed_factor=ours.speed_factor))
     try:

@@ -4,7 +4,7 @@
 observes here; everything that decides or computes lives in this module so that it is
 tested without processes:
 
-- `ExperimentConfig`: the `experiment` node's parameters (typed, validated).
+- `ExperimentConfig` (`softarm_control.params.experiment`): the `experiment` node's parameters.
 - `PhaseClock`: the phase state machine (start -> untrained -> babble -> basic -> practice
   -> done, `untrained` optional), with wall and simulated time spent in each phase.
 - `SettleDetector`: "the arm has settled" from joint_states in *message* time (sim time when
@@ -28,59 +28,16 @@ import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 from softarm_control.experiment.scoring import ErrorSummary, workspace_extent
+from softarm_control.params.experiment import ExperimentConfig
 from softarm_core import atomic_write
-from softarm_core.config import ConfigError
 
 RESULTS_JSON = 'results.json'
 RESULTS_MD = 'results.md'
-ARMS = ('planar', 'limb3d', 'softarm')
-
-
-@dataclass
-class ExperimentConfig:
-    """Parameters of the `experiment` node (section `experiment:` of config/<arm>.yaml)."""
-
-    arm: str = 'planar'
-    steps: int = 3000                 # babbling steps (motor commands of the map in babble mode)
-    targets: int = 20                 # test targets, reached basic and then with practice
-    seed: int = 1                     # seeds the test targets (stream 'targets')
-    run_dir: str = ''                 # where results, plots (and the map) are written
-    map_file: str = ''                # the map file sofm_controller saves to (for the plot)
-    # 'all': every phase in one run; 'map': untrained, babble, basic (results.json gets the
-    # workspace extent in pixels the corrector needs); 'practice': the cerebellar stage on the
-    # targets of the results.json in run_dir (same seed), merged into it.
-    stage: Literal['all', 'map', 'practice'] = 'all'
-    score_untrained: bool = True      # reach the targets once before babbling (baseline)
-    settle_velocity: float = 0.02     # rad/s: settled when every joint is slower ...
-    settle_hold_s: float = 0.2        # ... for this long, in message (sim) time
-    reach_timeout_s: float = 10.0     # sim s a basic reach may take before it is scored anyway
-    practice_timeout_s: float = 30.0  # sim s without a word from the corrector: give up
-    target_tolerance_m: float = 1e-3  # sim/target must be this close to where we placed it
-    service_timeout_s: float = 60.0   # wall s to wait for a service or the graph to come up
-    stall_timeout_s: float = 60.0     # wall s without progress (no message) before failing
-    min_wait_s: float = 3.0           # wall s a sim-time timeout lasts at least (frames come
-                                      # at the renderer's pace however fast the sim runs)
-
-    def validate(self) -> None:
-        if self.arm not in ARMS:
-            raise ConfigError(f'arm: {self.arm!r} is not one of {list(ARMS)}')
-        if self.steps < 1:
-            raise ConfigError(f'steps: {self.steps} must be >= 1')
-        if self.targets < 1:
-            raise ConfigError(f'targets: {self.targets} must be >= 1')
-        if not self.run_dir:
-            raise ConfigError('run_dir: required (the directory results are written to)')
-        for key in ('settle_velocity', 'settle_hold_s', 'reach_timeout_s', 'practice_timeout_s',
-                    'target_tolerance_m', 'service_timeout_s', 'stall_timeout_s', 'min_wait_s'):
-            if not getattr(self, key) > 0:
-                raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
-
-
 # --- phases ----------------------------------------------------------------------------------
 
 class Phase(str, enum.Enum):

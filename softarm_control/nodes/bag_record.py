@@ -48,7 +48,7 @@ def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
     return argv[1:], [argv[0]]
 
 
-class BagRecorder(Node):
+class BagRecordNode(Node):
     def __init__(self, bag: SegmentedBagWriter, topics: list[str] | None,
                  cameras: list[str] | None) -> None:
         super().__init__('bag_record')
@@ -128,12 +128,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv if argv is None else argv
-    ours, ros_args = split_ros_args(argv)
-    args = parse_args(ours)
+def main(args: list[str] | None = None) -> int:
+    ours, ros_args = split_ros_args(sys.argv if args is None else args)
+    cli = parse_args(ours)
     try:
-        bag = SegmentedBagWriter(args.output, args.storage, args.segment)
+        bag = SegmentedBagWriter(cli.output, cli.storage, cli.segment)
     except BagError as exc:
         print(f'[bag_record] error: {exc}', file=sys.stderr)
         return 1
@@ -151,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     code = 0
     executor = SingleThreadedExecutor()
     try:
-        node = BagRecorder(bag, args.topics or None, args.cameras)
+        node = BagRecordNode(bag, cli.topics or None, cli.cameras)
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)

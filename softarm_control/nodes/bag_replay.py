@@ -28,7 +28,7 @@ from softarm_msgs import names, qos
 from softarm_msgs.convert import clock_msg
 
 
-class BagReplayer(Node):
+class BagReplayNode(Node):
     """Publishers for the player's outputs (and `clock`); the player drives them."""
 
     def __init__(self, player: Player, with_clock: bool) -> None:
@@ -83,16 +83,15 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv if argv is None else argv
-    ours, ros_args = split_ros_args(argv)
-    args = parse_args(ours)
+def main(args: list[str] | None = None) -> int:
+    ours, ros_args = split_ros_args(sys.argv if args is None else args)
+    cli = parse_args(ours)
     reader = None
     try:
-        opts = PlayOptions(rate=args.rate, loop=args.loop, start_offset_s=args.start_offset,
-                           topics=tuple(args.topics) if args.topics else None,
-                           remap=parse_remaps(args.remap), clock_hz=args.clock or 100.0)
-        reader = BagReader(args.bag)
+        opts = PlayOptions(rate=cli.rate, loop=cli.loop, start_offset_s=cli.start_offset,
+                           topics=tuple(cli.topics) if cli.topics else None,
+                           remap=parse_remaps(cli.remap), clock_hz=cli.clock or 100.0)
+        reader = BagReader(cli.bag)
         player = Player(reader, opts)
         for topic, out in player.outputs.items():
             try:
@@ -114,15 +113,15 @@ def main(argv: list[str] | None = None) -> int:
     executor = SingleThreadedExecutor()
     spinner = None
     try:
-        node = BagReplayer(player, with_clock=args.clock is not None)
+        node = BagReplayNode(player, with_clock=cli.clock is not None)
         executor.add_node(node)
         # Spin in the background (parameters, graph); playback timing stays in this thread.
         spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
         spinner.start()
-        if args.wait_for_subscribers > 0:
-            node.wait_for_subscribers(args.wait_for_subscribers)
-        if args.delay > 0:
-            time.sleep(args.delay)
+        if cli.wait_for_subscribers > 0:
+            node.wait_for_subscribers(cli.wait_for_subscribers)
+        if cli.delay > 0:
+            time.sleep(cli.delay)
         stats = player.run(node.publish, node.publish_clock if node.clock_pub else None,
                            stop=lambda: not rclpy.ok(), progress=True)
         print(f'[bag_replay] {stats.messages} messages in {stats.wall_s:.3f} s '

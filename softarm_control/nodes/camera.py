@@ -23,7 +23,6 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -32,7 +31,9 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 
+from softarm_control.params.camera import EMULATED, NODE_NAME, CameraConfig
 from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_control.vision.calibration import (
     CalibrationError,
     CameraCalibration,
@@ -45,39 +46,6 @@ from softarm_core.paths import config_dir
 from softarm_msgs import convert, names, qos
 from softarm_msgs.names import WORLD_FRAME
 
-WARN_PERIOD_S = 5.0
-EMULATED = 'emulated'
-
-
-@dataclass
-class CameraNodeConfig:
-    arm: str = 'softarm'          # shared key of every node (`/**`)
-    camera: str = 'camera'        # the <cam> of the topics
-    source: str = '0'             # a device index (digits), a video file / stream URL, or
-                                  # `emulated` (MuJoCo rendering of the emulated drive's arm)
-    scene_file: str = ''          # emulated: the emulator's --scene file
-    calibration_file: str = ''    # ROS camera_calibration YAML; relative: in config/
-    extrinsics_file: str = ''     # optical frame pose in world; relative: in config/
-    rate_hz: float = 0.0          # 0: as the source delivers (a file: its own frame rate)
-    loop: bool = False            # a video file starts over at its end
-    width: int = 0                # requested from a device; 0 = its default
-    height: int = 0
-    frame_id: str = ''            # '' = <camera>_optical
-
-    def validate(self) -> None:
-        names.image_raw(self.camera)   # raises for a bad camera name
-        if self.rate_hz < 0:
-            raise ConfigError(f'rate_hz: {self.rate_hz} must be >= 0')
-        if self.width < 0 or self.height < 0:
-            raise ConfigError(f'width, height: {self.width}, {self.height} must be >= 0')
-        if self.source == EMULATED:
-            if not self.scene_file:
-                raise ConfigError('source emulated: scene_file must name the emulator\'s '
-                                  '--scene file')
-            if not (self.rate_hz > 0 and self.width > 0 and self.height > 0):
-                raise ConfigError('source emulated: rate_hz, width and height must be > 0 '
-                                  '(an emulated camera paces itself at rate_hz)')
-
 
 def resolve(path: str) -> Path:
     """A config-relative path (as the other parameter files' file keys)."""
@@ -88,7 +56,7 @@ def resolve(path: str) -> Path:
 class _Emulated:
     """The subset of cv2.VideoCapture the capture loop uses, over an EmulatedCamera (RGB)."""
 
-    def __init__(self, cfg: CameraNodeConfig) -> None:
+    def __init__(self, cfg: CameraConfig) -> None:
         from softarm_sim.emulated_camera import EmulatedCamera
         try:
             self.camera = EmulatedCamera(cfg.arm, cfg.camera, Path(cfg.scene_file).expanduser(),
@@ -113,7 +81,7 @@ class _Emulated:
         self.camera.close()
 
 
-def open_source(cfg: CameraNodeConfig) -> cv2.VideoCapture | _Emulated:
+def open_source(cfg: CameraConfig) -> cv2.VideoCapture | _Emulated:
     """The opened capture, or FileNotFoundError naming the source."""
     if cfg.source == EMULATED:
         return _Emulated(cfg)
@@ -133,8 +101,8 @@ def open_source(cfg: CameraNodeConfig) -> cv2.VideoCapture | _Emulated:
 
 class CameraNode(Node):
     def __init__(self) -> None:
-        super().__init__('camera')
-        self.cfg = declare_config(self, CameraNodeConfig)
+        super().__init__(NODE_NAME)
+        self.cfg = declare_config(self, CameraConfig)
         cfg = self.cfg
         try:
             self.calibration: CameraCalibration | None = \
@@ -165,7 +133,7 @@ class CameraNode(Node):
         if self.calibration is None:
             self.get_logger().warning('no calibration_file: camera_info is not published '
                                       '(the detector gives pixels only, no world points)')
-        self._warned: dict[str, float] = {}
+        self._warnings = ThrottledWarnings(self.get_logger())
         self.frames = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._capture_loop, daemon=True)
@@ -192,7 +160,7 @@ class CameraNode(Node):
                     self.get_logger().info(f'end of {self.cfg.source!r} after {self.frames} frames')
                     return
                 why = self.cap.error if self.emulated else f'device {self.cfg.source}'
-                self._warn('read', f'camera {self.cfg.camera}: no frame from {why}')
+                self._warnings.warn('read', f'camera {self.cfg.camera}: no frame from {why}')
                 time.sleep(0.1)
                 continue
             if not self.context.ok():
@@ -220,19 +188,13 @@ class CameraNode(Node):
             return
         h, w = rgb.shape[:2]
         if (w, h) != (cal.width, cal.height):
-            self._warn('size', f'camera {self.cfg.camera}: frame {w}x{h} but calibration '
+            self._warnings.warn('size', f'camera {self.cfg.camera}: frame {w}x{h} but calibration '
                        f'{cal.width}x{cal.height}: camera_info not published')
             return
         info = convert.camera_info_to_msg(cal.k, cal.width, cal.height, stamp, self.frame_id,
                                           cal.distortion, cal.distortion_model,
                                           cal.rectification, cal.projection)
         self.info_pub.publish(info)
-
-    def _warn(self, key: str, text: str) -> None:
-        now = time.monotonic()
-        if now - self._warned.get(key, -WARN_PERIOD_S) >= WARN_PERIOD_S:
-            self._warned[key] = now
-            self.get_logger().warning(text)
 
     def close(self) -> None:
         self._stop.set()
@@ -241,9 +203,9 @@ class CameraNode(Node):
             self.cap.release()
 
 
-def main(args: list[str] | None = None) -> None:
-    sys.exit(run(CameraNode, args))
+def main(args: list[str] | None = None) -> int:
+    return run(CameraNode, args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -37,7 +37,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.node import Node
-from sensor_msgs.msg import CameraInfo, JointState
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import SetBool
 
@@ -47,15 +47,16 @@ from softarm_control.learning.practice import PracticeLoop
 from softarm_control.learning.task_memory import MemoryFileError, attach_to_map_file, load_memory
 from softarm_control.learning.wrist_geometry import WristAxisModel, WristGeometry
 from softarm_control.params.cerebellar_corrector import NODE_NAME, CerebellarCorrectorConfig
+from softarm_control.ros.camera_info import CameraInfoCache
 from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_control.vision.observation import normalize_pixels
 from softarm_control.vision.stereo import CalibratedCamera
+from softarm_core.arms import pressure_driven
 from softarm_core.config import ConfigError
 from softarm_msgs import convert, names, qos
 from softarm_msgs.errors import MessageError
 from softarm_msgs.practice import PracticeEvent
-
-PRESSURE_ARMS = ('softarm',)
 
 
 class CerebellarCorrectorNode(Node):
@@ -65,8 +66,6 @@ class CerebellarCorrectorNode(Node):
         cfg = self.cfg
         self._enabled = cfg.enabled
         self._babbling = False
-        self._sizes: dict[str, tuple[int, int]] = {}
-        self._k: dict[str, np.ndarray] = {}
         self._poses: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._pixels: dict[str, dict[str, tuple[np.ndarray, int]]] = {
             obj: {} for obj in names.OBJECTS}
@@ -75,9 +74,11 @@ class CerebellarCorrectorNode(Node):
         self._loop: PracticeLoop | None = None
         self._cb = self._initial_cerebellum()
 
+        self._warnings = ThrottledWarnings(self.get_logger())
+        self._cameras = CameraInfoCache(self, cfg.cameras, self._warnings)
         state_qos, command_qos = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
-        self._pressure = cfg.arm in PRESSURE_ARMS
-        topic = names.PRESSURE_COMMAND if self._pressure else names.JOINT_COMMAND
+        self._pressure = pressure_driven(cfg.arm)
+        topic = names.command_topic(cfg.arm)
         self._pub = self.create_publisher(Float64MultiArray, topic, command_qos)
         self._practice_pub = self.create_publisher(DiagnosticStatus, names.CEREBELLAR_PRACTICE,
                                                    qos_profile(qos.EVENTS))
@@ -87,9 +88,6 @@ class CerebellarCorrectorNode(Node):
         self.create_subscription(Bool, names.SOFM_BABBLING, self._on_babbling,
                                  qos_profile(qos.LATCHED))
         for cam in cfg.cameras:
-            self.create_subscription(CameraInfo, names.camera_info(cam),
-                                     lambda m, c=cam: self._on_camera_info(c, m),
-                                     qos_profile(qos.IMAGE))
             self.create_subscription(PoseStamped, names.camera_pose(cam),
                                      lambda m, c=cam: self._on_pose(c, m),
                                      qos_profile(qos.LATCHED))
@@ -128,9 +126,9 @@ class CerebellarCorrectorNode(Node):
         if self._loop is not None:
             return self._loop
         cfg = self.cfg
-        if self._v_s is None or any(c not in self._sizes for c in cfg.cameras):
+        if self._v_s is None or not self._cameras.ready():
             return None
-        scale = np.array([s for c in cfg.cameras for s in self._sizes[c]], dtype=np.float64)
+        scale = np.array([s for size in self._cameras.sizes() for s in size], dtype=np.float64)
         geometry = self._geometry()
         world = len(cfg.cameras) >= 2 and cfg.workspace_extent_m > 0
         if world and geometry is None:
@@ -165,36 +163,27 @@ class CerebellarCorrectorNode(Node):
 
     def _geometry(self) -> WristGeometry | None:
         cfg = self.cfg
-        if self._joint_names is None or any(c not in self._poses or c not in self._k
-                                            for c in cfg.cameras):
+        if self._joint_names is None or not self._cameras.ready() \
+                or any(c not in self._poses for c in cfg.cameras):
             self.get_logger().warning('no calibration (camera_info + pose) or joint_states yet: '
                                       'gamma = 0 until they arrive', throttle_duration_sec=10.0)
             return None
         from softarm_sim.arms import model_path
-        cams = [CalibratedCamera(k=self._k[c], position=self._poses[c][0],
+        cams = [CalibratedCamera(k=self._cameras.info[c].k, position=self._poses[c][0],
                                  rotation=self._poses[c][1]) for c in cfg.cameras]
         try:
             axis = WristAxisModel(model_path(cfg.arm), self._joint_names, cfg.wrist_joint)
         except ValueError as exc:
             raise ConfigError(f'wrist_joint: {exc}') from None
-        return WristGeometry(cams, [self._sizes[c] for c in cfg.cameras], axis)
+        return WristGeometry(cams, self._cameras.sizes(), axis)
 
     # --- callbacks -----------------------------------------------------------------------
-
-    def _on_camera_info(self, cam: str, msg: CameraInfo) -> None:
-        try:
-            k, _d, width, height = convert.camera_info_from_msg(msg)
-        except MessageError as exc:
-            self.get_logger().warning(f'ignoring camera_info of {cam}: {exc}',
-                                      throttle_duration_sec=5.0)
-            return
-        self._sizes[cam], self._k[cam] = (width, height), k
 
     def _on_pose(self, cam: str, msg: PoseStamped) -> None:
         try:
             self._poses[cam] = convert.pose_from_msg(msg)
         except MessageError as exc:
-            self.get_logger().warning(f'ignoring pose of {cam}: {exc}', throttle_duration_sec=5.0)
+            self._warnings.ignoring(f'pose of {cam}', exc)
             return
         if self._loop is not None and self._loop.geometry is None:
             self._loop.geometry = self._geometry()
@@ -203,8 +192,7 @@ class CerebellarCorrectorNode(Node):
         try:
             self._pixels[obj][cam] = convert.pixel_from_msg(msg)
         except MessageError as exc:
-            self.get_logger().warning(f'ignoring {obj} pixels of {cam}: {exc}',
-                                      throttle_duration_sec=5.0)
+            self._warnings.ignoring(f'{obj} pixels of {cam}', exc)
             return
         r = self._visual(obj)
         loop = self._loop
@@ -221,19 +209,19 @@ class CerebellarCorrectorNode(Node):
     def _visual(self, obj: str) -> np.ndarray | None:
         """r of `obj` once every camera has a frame of it with one stamp."""
         seen = self._pixels[obj]
-        if any(c not in seen or c not in self._sizes for c in self.cfg.cameras):
+        if not self._cameras.ready() or any(c not in seen for c in self.cfg.cameras):
             return None
         if len({seen[c][1] for c in self.cfg.cameras}) != 1:
             return None
         uv = np.array([seen[c][0] for c in self.cfg.cameras])
-        return normalize_pixels(uv, [self._sizes[c] for c in self.cfg.cameras])
+        return normalize_pixels(uv, self._cameras.sizes())
 
     def _on_joint_states(self, msg: JointState) -> None:
         try:
             names_ = self._joint_names or list(msg.name)
             position, velocity = convert.joint_state_from_msg(msg, names_)
         except MessageError as exc:
-            self.get_logger().warning(f'ignoring joint_states: {exc}', throttle_duration_sec=5.0)
+            self._warnings.ignoring(names.JOINT_STATES, exc)
             return
         first = self._joint_names is None
         self._joint_names = names_
@@ -247,7 +235,7 @@ class CerebellarCorrectorNode(Node):
         try:
             v_s = convert.motor_from_msg(msg, n)
         except MessageError as exc:
-            self.get_logger().warning(f'ignoring motor_command: {exc}', throttle_duration_sec=5.0)
+            self._warnings.ignoring(names.MOTOR_COMMAND, exc)
             return
         self._v_s = v_s
         if not self._active():
@@ -327,5 +315,9 @@ class CerebellarCorrectorNode(Node):
             self._pub.publish(self._last_msg)
 
 
-def main(args: list[str] | None = None) -> None:
-    sys.exit(run(CerebellarCorrectorNode, args))
+def main(args: list[str] | None = None) -> int:
+    return run(CerebellarCorrectorNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

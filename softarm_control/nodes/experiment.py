@@ -34,7 +34,6 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from softarm_control.experiment.procedure import (
-    ExperimentConfig,
     ExperimentResults,
     PracticeReport,
     ReachOutcome,
@@ -44,7 +43,9 @@ from softarm_control.experiment.procedure import (
     run_experiment,
 )
 from softarm_control.experiment.progress import Progress
+from softarm_control.params.experiment import NODE_NAME, ExperimentConfig
 from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_msgs import names, qos
 from softarm_msgs.convert import (
     joint_state_from_msg,
@@ -73,8 +74,9 @@ class ExperimentNode(Node):
     """GraphPort over DDS; see the module docstring."""
 
     def __init__(self) -> None:
-        super().__init__('experiment')
+        super().__init__(NODE_NAME)
         self.cfg = declare_config(self, ExperimentConfig)
+        self._warnings = ThrottledWarnings(self.get_logger())
         self.exit_code = 1
         self._cv = threading.Condition()
         self._stop = threading.Event()
@@ -102,7 +104,7 @@ class ExperimentNode(Node):
         # same high rate and are only subscribed while needed, to spare the CPU the graph runs on.
         self.create_subscription(PointStamped, names.sim_point('hand'), self._on_hand, state)
         self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor, command)
-        final = names.PRESSURE_COMMAND if self.cfg.arm == 'softarm' else names.JOINT_COMMAND
+        final = names.command_topic(self.cfg.arm)
         self.create_subscription(Float64MultiArray, final, self._on_final_command, command)
         self._set_target = self.create_publisher(PointStamped, names.SIM_SET_TARGET, command)
         self._babble_srv = self.create_client(SetBool, names.SOFM_SET_BABBLE)
@@ -123,7 +125,7 @@ class ExperimentNode(Node):
         try:
             _pos, vel = joint_state_from_msg(msg, list(msg.name))
         except MessageError as exc:
-            self.get_logger().warning(f'ignoring joint_states: {exc}', throttle_duration_sec=5.0)
+            self._warnings.ignoring(names.JOINT_STATES, exc)
             return
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         with self._cv:

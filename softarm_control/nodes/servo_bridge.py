@@ -1,6 +1,6 @@
 """`servo_bridge`: pressure_command in, drive frames out; encoder frames in, joint_states out.
 
-Thin: parameters (`config/hardware.yaml`, section `servo_bridge`, see `BridgeConfig`) and
+Thin: parameters (`config/hardware.yaml`, section `servo_bridge`, see `ServoBridgeConfig`) and
 messages are translated to calls of `ServoBridge` (the rules) run by `SerialLink` (the port
 thread). joint_states is published from the port thread, once per encoder frame, so it
 comes at the drive's rate; diagnostics every `diagnostics_period_s` and on every error.
@@ -23,13 +23,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from softarm_control.drive.bridge import (
-    BridgeConfig,
     CommandRejected,
     Event,
     JointReading,
     ServoBridge,
 )
 from softarm_control.drive.serial_link import SerialLink
+from softarm_control.params.servo_bridge import NODE_NAME, ServoBridgeConfig
 from softarm_control.ros.runtime import declare_config, qos_profile, run
 from softarm_core.config import ConfigError
 from softarm_core.drive_calibration import (
@@ -48,8 +48,8 @@ _LEVELS = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
 
 class ServoBridgeNode(Node):
     def __init__(self) -> None:
-        super().__init__('servo_bridge')
-        self.cfg = declare_config(self, BridgeConfig)
+        super().__init__(NODE_NAME)
+        self.cfg = declare_config(self, ServoBridgeConfig)
         try:
             cal = load_calibration(resolve_calibration_path(self.cfg.calibration_file))
         except CalibrationError as exc:
@@ -134,9 +134,9 @@ class ServoBridgeNode(Node):
         self.link.stop()
 
 
-def main() -> None:
-    sys.exit(run(ServoBridgeNode))
+def main(args: list[str] | None = None) -> int:
+    return run(ServoBridgeNode, args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

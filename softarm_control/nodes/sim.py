@@ -19,9 +19,6 @@ from __future__ import annotations
 
 import os
 import sys
-import threading
-import time
-from dataclasses import dataclass, field
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -32,51 +29,26 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
+from softarm_control.params.sim import NODE_NAME, SimConfig
 from softarm_control.ros.runtime import declare_config, health, qos_profile, run
-from softarm_core.config import ConfigError
+from softarm_control.ros.throttled import ThrottledWarnings
+from softarm_core.arms import pressure_driven
 from softarm_msgs import convert, names, qos
 from softarm_msgs.errors import MessageError
-from softarm_sim.arms import ARMS, ArmConfig, make_arm, reachable_targets
+from softarm_sim.arms import make_arm, reachable_targets
 from softarm_sim.sim_runner import ArmState, SimRunner
 from softarm_sim.urdf import urdf_of_arm
 
 
-@dataclass
-class SimNodeConfig:
-    """Parameters of the `softarm_sim` node (YAML section `softarm_sim`)."""
-
-    arm: str = 'planar'                  # shared key of every node (`/**`)
-    speed_factor: float = 1.0            # simulated / wall time; 0 = as fast as possible
-    joint_state_rate_hz: float = 250.0   # joint_states (and sim/*, clock) per simulated s
-    camera_rate_hz: float = 10.0         # frames per simulated s, every camera
-    publish_cameras: bool = True
-    diagnostics_period_s: float = 1.0    # wall s
-    target_seed: int = 1                 # stream of sim/random_target
-    warn_throttle_s: float = 2.0         # at most one warning per kind of bad input per this
-    model: ArmConfig = field(default_factory=ArmConfig)
-
-    def validate(self) -> None:
-        if self.arm not in ARMS:
-            raise ConfigError(f'arm: {self.arm!r} is not one of {list(ARMS)}')
-        if self.speed_factor < 0:
-            raise ConfigError(f'speed_factor: {self.speed_factor} must be >= 0 '
-                              '(0 = as fast as possible)')
-        for key in ('joint_state_rate_hz', 'camera_rate_hz', 'diagnostics_period_s'):
-            if getattr(self, key) <= 0:
-                raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
-
-
 class SimNode(Node):
     def __init__(self) -> None:
-        super().__init__('softarm_sim')
-        self.cfg = declare_config(self, SimNodeConfig)
+        super().__init__(NODE_NAME)
+        self.cfg = declare_config(self, SimConfig)
         cfg = self.cfg
         self.arm = make_arm(cfg.arm, cfg.model)
         self._scratch = make_arm(cfg.arm, cfg.model)       # for sim/random_target
         self._target_rng = np.random.default_rng(cfg.target_seed)
-        self._rejected = 0
-        self._last_warning: dict[str, float] = {}   # per input topic, monotonic s
-        self._reject_lock = threading.Lock()
+        self._rejected = ThrottledWarnings(self.get_logger(), cfg.warn_throttle_s)  # per topic
 
         # Guarded publishers: a failed publish is counted and warned about, and the physics
         # and render threads go on (it used to end the physics thread: a simulator alive but
@@ -100,12 +72,9 @@ class SimNode(Node):
         self._description_pub = pub(String, names.ROBOT_DESCRIPTION, qos.LATCHED)
         self._description_pub.publish(String(data=urdf_of_arm(self._scratch)))
 
-        if cfg.arm == 'softarm':
-            self.create_subscription(Float64MultiArray, names.PRESSURE_COMMAND,
-                                     self._on_pressures, qos_profile(qos.COMMAND))
-        else:
-            self.create_subscription(Float64MultiArray, names.JOINT_COMMAND,
-                                     self._on_joint_command, qos_profile(qos.COMMAND))
+        on_command = self._on_pressures if pressure_driven(cfg.arm) else self._on_joint_command
+        self.create_subscription(Float64MultiArray, names.command_topic(cfg.arm), on_command,
+                                 qos_profile(qos.COMMAND))
         self.create_subscription(PointStamped, names.SIM_SET_TARGET, self._on_set_target,
                                  qos_profile(qos.COMMAND))
         self.create_service(Trigger, names.SIM_RESET, self._on_reset)
@@ -133,16 +102,8 @@ class SimNode(Node):
     # --- commands ----------------------------------------------------------------------
 
     def _reject(self, what: str, exc: Exception) -> None:
-        now = time.monotonic()
-        with self._reject_lock:
-            self._rejected += 1
-            last = self._last_warning.get(what)
-            if last is not None and now - last < self.cfg.warn_throttle_s:
-                return
-            self._last_warning[what] = now
-            count = self._rejected
-        self.get_logger().warning(
-            f'rejected {what} (never applied; {count} rejected so far): {exc}')
+        count = self._rejected.total + 1
+        self._rejected.warn(what, f'rejected {what} (never applied; {count} rejected so far): {exc}')
 
     def _on_joint_command(self, msg: Float64MultiArray) -> None:
         try:
@@ -233,7 +194,7 @@ class SimNode(Node):
             'frames_dropped': str(s.frames_dropped),
             'ms_per_camera_frame': f'{s.ms_per_camera_frame(n_cams):.1f}',
             'pacer_lag_resets': str(s.lag_resets),
-            'commands_rejected': str(self._rejected),
+            'commands_rejected': str(self._rejected.total),
             **published,
         }
         status = DiagnosticStatus(level=level, name='softarm_sim', message=message,

@@ -36,14 +36,16 @@ from pathlib import Path
 import numpy as np
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
-from sensor_msgs.msg import CameraInfo, JointState
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from softarm_control.learning.babbling import BabbleSession
 from softarm_control.learning.sofm import MapDims, MapFileError, SensoryMotorMap
-from softarm_control.params.sofm_controller import SofmControllerConfig
+from softarm_control.params.sofm_controller import NODE_NAME, SofmControllerConfig
+from softarm_control.ros.camera_info import CameraInfoCache
 from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_control.vision.observation import normalize_pixels
 from softarm_core.config import ConfigError
 from softarm_msgs import convert, names, qos
@@ -65,7 +67,7 @@ class BabbleStep:
 
 class SofmControllerNode(Node):
     def __init__(self) -> None:
-        super().__init__('sofm_controller')
+        super().__init__(NODE_NAME)
         self.cfg = declare_config(self, SofmControllerConfig)
         cfg = self.cfg
         self._session = BabbleSession(cfg.babble_seed)
@@ -73,7 +75,6 @@ class SofmControllerNode(Node):
         self._map: SensoryMotorMap | None = None
         self._joint_names: list[str] | None = None
         self._theta: np.ndarray | None = None
-        self._sizes: dict[str, tuple[int, int]] = {}
         self._hand: dict[str, tuple[np.ndarray, int]] = {}
         self._target: dict[str, tuple[np.ndarray, int]] = {}
         self._answered_stamp: int | None = None
@@ -89,6 +90,8 @@ class SofmControllerNode(Node):
             self.get_logger().info(f'loaded {self._describe()} from {cfg.map_file}; '
                                    f'{self._describe_session()}')
 
+        self._warnings = ThrottledWarnings(self.get_logger())
+        self._cameras = CameraInfoCache(self, cfg.cameras, self._warnings)
         state_qos, command_qos = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
         self._motor_pub = self.create_publisher(Float64MultiArray, names.MOTOR_COMMAND,
                                                 command_qos)
@@ -96,9 +99,6 @@ class SofmControllerNode(Node):
                                                 command_qos) if cfg.direct_output else None
         self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state_qos)
         for cam in cfg.cameras:
-            self.create_subscription(CameraInfo, names.camera_info(cam),
-                                     lambda m, c=cam: self._on_camera_info(c, m),
-                                     qos_profile(qos.IMAGE))
             self.create_subscription(PointStamped, names.pixel_point(cam, 'hand'),
                                      lambda m, c=cam: self._on_pixel(self._hand, c, m), state_qos)
             self.create_subscription(PointStamped, names.pixel_point(cam, 'target'),
@@ -109,8 +109,6 @@ class SofmControllerNode(Node):
         self.get_logger().info(
             f'{cfg.arm}: mode {cfg.mode}, cameras {list(cfg.cameras)}, lattice '
             f'{list(cfg.map.lattice)}, direct_output {cfg.direct_output}')
-
-    # Workaround (as in softarm_control.nodes.sim) until base_node.declare_config stops calling the
 
     # --- helpers -----------------------------------------------------------------------------
 
@@ -140,12 +138,11 @@ class SofmControllerNode(Node):
 
     def _visual(self, pixels: dict[str, tuple[np.ndarray, int]]) -> np.ndarray | None:
         """r from per-camera pixels, or None while a camera's size is unknown."""
-        if any(cam not in self._sizes for cam in self.cfg.cameras):
-            self.get_logger().warning('waiting for camera_info of every camera',
-                                      throttle_duration_sec=5.0)
+        if not self._cameras.ready():
+            self._warnings.warn('camera_info', 'waiting for camera_info of every camera')
             return None
         uv = np.array([pixels[cam][0] for cam in self.cfg.cameras])
-        return normalize_pixels(uv, [self._sizes[cam] for cam in self.cfg.cameras])
+        return normalize_pixels(uv, self._cameras.sizes())
 
     def _publish(self, motor: np.ndarray) -> None:
         msg = convert.motor_to_msg(motor)
@@ -155,21 +152,11 @@ class SofmControllerNode(Node):
 
     # --- callbacks ---------------------------------------------------------------------------
 
-    def _on_camera_info(self, cam: str, msg: CameraInfo) -> None:
-        try:
-            _k, _d, width, height = convert.camera_info_from_msg(msg)
-        except MessageError as exc:
-            self.get_logger().warning(f'ignoring camera_info of {cam}: {exc}',
-                                      throttle_duration_sec=5.0)
-            return
-        self._sizes[cam] = (width, height)
-
     def _on_pixel(self, store: dict, cam: str, msg: PointStamped) -> bool:
         try:
             store[cam] = convert.pixel_from_msg(msg)
         except MessageError as exc:
-            self.get_logger().warning(f'ignoring pixels of {cam}: {exc}',
-                                      throttle_duration_sec=5.0)
+            self._warnings.ignoring(f'pixels of {cam}', exc)
             return False
         if store is self._hand and self._babbling:
             self._advance_babble()
@@ -187,8 +174,7 @@ class SofmControllerNode(Node):
         smap = self._map
         r = self._visual(self._target)
         if smap is None or r is None:
-            self.get_logger().warning('target seen but no map yet (babble or load one)',
-                                      throttle_duration_sec=5.0)
+            self._warnings.warn('no map', 'target seen but no map yet (babble or load one)')
             return
         theta = self._theta if smap.config.reach_posture_weight > 0 else None
         self._publish(smap.reach(r, theta))
@@ -199,7 +185,7 @@ class SofmControllerNode(Node):
             names_ = self._joint_names or list(msg.name)
             position, velocity = convert.joint_state_from_msg(msg, names_)
         except MessageError as exc:
-            self.get_logger().warning(f'ignoring joint_states: {exc}', throttle_duration_sec=5.0)
+            self._warnings.ignoring(names.JOINT_STATES, exc)
             return
         self._joint_names = names_
         self._theta = position

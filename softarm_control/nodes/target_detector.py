@@ -28,18 +28,18 @@ import numpy as np
 from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import Image
 
 from softarm_control.params.target_detector import NODE_NAME, TargetDetectorConfig
+from softarm_control.ros.camera_info import CameraInfoCache
 from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_control.vision.annotation import annotate
 from softarm_control.vision.detector import Detection, FrameError, MarkerDetector
 from softarm_control.vision.frame_sync import StampMatcher
 from softarm_control.vision.stereo import CalibratedCamera, triangulate
 from softarm_msgs import convert, names, qos
 from softarm_msgs.errors import MessageError
-
-WARN_PERIOD_S = 5.0
 
 
 @dataclass
@@ -77,7 +77,7 @@ class TargetDetectorNode(Node):
         self.matcher: StampMatcher[FrameDetections] = StampMatcher(self.cfg.sync_window)
         self.cams = {name: CameraState(name) for name in self.cfg.cameras}
         self._started = time.monotonic()
-        self._warned: dict[str, float] = {}
+        self._warnings = ThrottledWarnings(self.get_logger())
         image_qos, state_qos = qos_profile(qos.IMAGE), qos_profile(qos.STATE)
         self._px_pubs = {(cam, obj): self.create_publisher(PointStamped, names.pixel_point(cam, obj),
                                                            state_qos)
@@ -89,10 +89,9 @@ class TargetDetectorNode(Node):
         for cam in self.cams:
             self.create_subscription(Image, names.image_raw(cam),
                                      lambda m, c=cam: self._on_image(c, m), image_qos)
-            self.create_subscription(CameraInfo, names.camera_info(cam),
-                                     lambda m, c=cam: self._on_info(c, m), image_qos)
             self.create_subscription(PoseStamped, names.camera_pose(cam),
                                      lambda m, c=cam: self._on_pose(c, m), qos_profile(qos.LATCHED))
+        self._infos = CameraInfoCache(self, list(self.cams), self._warnings, self._on_info)
         # Camera health is judged in wall time: with use_sim_time a paused clock must not
         # hide a dead camera, nor make a live one look dead.
         self.create_timer(min(1.0, self.cfg.camera_timeout_s / 2), self._check_cameras,
@@ -115,7 +114,7 @@ class TargetDetectorNode(Node):
             detections = self.detector.detect(rgb)
         except (MessageError, FrameError) as exc:
             # One warning per camera and kind of fault (the field the message names).
-            self._warn(f'frame:{cam}:{str(exc).split(":")[0]}', f'camera {cam}: frame dropped: {exc}')
+            self._warnings.warn(f'frame:{cam}:{str(exc).split(":")[0]}', f'camera {cam}: frame dropped: {exc}')
             return
         stamp = convert.stamp_to_ns(msg.header.stamp)
         detections = {o: d if d is not None and d.confidence >= self.cfg.min_confidence else None
@@ -131,30 +130,25 @@ class TargetDetectorNode(Node):
         if calibrated is None:
             return
         if state.size != (rgb.shape[1], rgb.shape[0]):
-            self._warn(f'size:{cam}', f'camera {cam}: image {rgb.shape[1]}x{rgb.shape[0]} but '
+            self._warnings.warn(f'size:{cam}', f'camera {cam}: image {rgb.shape[1]}x{rgb.shape[0]} but '
                        f'camera_info {state.size[0]}x{state.size[1]}: not triangulated')
             return
         for group in self.matcher.add(cam, stamp, FrameDetections(calibrated, detections),
                                       self._stereo_cameras(now)):
             self._publish_world(group.stamp_ns, list(group.items.values()))
 
-    def _on_info(self, cam: str, msg: CameraInfo) -> None:
-        try:
-            k, d, w, h = convert.camera_info_from_msg(msg)
-        except MessageError as exc:
-            self._warn(f'info:{cam}', f'camera {cam}: camera_info ignored: {exc}')
-            return
-        state = self.cams[cam]
-        state.k, state.distortion, state.size = k, d, (w, h)
+    def _on_info(self, cam: str) -> None:
+        info, state = self._infos.info[cam], self.cams[cam]
+        state.k, state.distortion, state.size = info.k, info.distortion, info.size
 
     def _on_pose(self, cam: str, msg: PoseStamped) -> None:
         try:
             position, rotation = convert.pose_from_msg(msg)
         except MessageError as exc:
-            self._warn(f'pose:{cam}', f'camera {cam}: pose ignored: {exc}')
+            self._warnings.warn(f'pose:{cam}', f'camera {cam}: pose ignored: {exc}')
             return
         if msg.header.frame_id not in ('', names.WORLD_FRAME):
-            self._warn(f'pose:{cam}', f'camera {cam}: pose in frame {msg.header.frame_id!r}, '
+            self._warnings.warn(f'pose:{cam}', f'camera {cam}: pose in frame {msg.header.frame_id!r}, '
                        f'expected {names.WORLD_FRAME!r}: ignored (no tf here)')
             return
         state = self.cams[cam]
@@ -177,7 +171,7 @@ class TargetDetectorNode(Node):
             if tri is None:
                 continue
             if tri.rms_px > self.cfg.max_reprojection_px:
-                self._warn(f'reproj:{obj}', f'{obj}: reprojection error {tri.rms_px:.1f} px > '
+                self._warnings.warn(f'reproj:{obj}', f'{obj}: reprojection error {tri.rms_px:.1f} px > '
                            f'{self.cfg.max_reprojection_px} px (mismatched blobs or a bad '
                            'calibration): no world point')
                 continue
@@ -192,30 +186,22 @@ class TargetDetectorNode(Node):
             return
         for cam, s in self.cams.items():
             if s.last_frame is None:
-                self._warn(f'silent:{cam}', f'camera {cam}: no frame on {names.image_raw(cam)} yet')
+                self._warnings.warn(f'silent:{cam}', f'camera {cam}: no frame on {names.image_raw(cam)} yet')
             elif now - s.last_frame > timeout and not s.silent:
                 s.silent = True
                 self.get_logger().warning(f'camera {cam}: stopped publishing (no frame for '
                                           f'{now - s.last_frame:.1f} s)')
             if s.last_frame is not None and s.k is None:
-                self._warn(f'noinfo:{cam}', f'camera {cam}: no valid {names.camera_info(cam)}: '
+                self._warnings.warn(f'noinfo:{cam}', f'camera {cam}: no valid {names.camera_info(cam)}: '
                            'pixel points only, no world points')
             elif len(self.cams) > 1 and s.last_frame is not None and s.position is None:
-                self._warn(f'nopose:{cam}', f'camera {cam}: no {names.camera_pose(cam)}: '
+                self._warnings.warn(f'nopose:{cam}', f'camera {cam}: no {names.camera_pose(cam)}: '
                            'pixel points only, no world points')
 
-    def _warn(self, key: str, text: str) -> None:
-        """A warning at most every WARN_PERIOD_S per key (rclpy throttles per call site)."""
-        now = time.monotonic()
-        last = self._warned.get(key)
-        if last is None or now - last >= WARN_PERIOD_S:
-            self._warned[key] = now
-            self.get_logger().warning(text)
 
-
-def main(args: list[str] | None = None) -> None:
-    sys.exit(run(TargetDetectorNode, args))
+def main(args: list[str] | None = None) -> int:
+    return run(TargetDetectorNode, args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -36,6 +36,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from softarm_control.ros.throttled import Throttle
 from softarm_core.config import ConfigError, field_keys, from_params
 from softarm_core.paths import config_dir
 from softarm_msgs.errors import MessageError
@@ -178,26 +179,6 @@ def use_large_frame_transport() -> None:
         return
     if profile.is_file():
         os.environ['FASTDDS_DEFAULT_PROFILES_FILE'] = str(profile)
-
-
-class Throttle:
-    """At most one `due(key)` per `period_s` of wall time for each key (rclpy's
-    `throttle_duration_sec` throttles per call site, so one topic's warnings would hide
-    another's). Thread-safe."""
-
-    def __init__(self, period_s: float) -> None:
-        self.period_s = period_s
-        self._last: dict[str, float] = {}
-        self._lock = threading.Lock()
-
-    def due(self, key: str) -> bool:
-        now = time.monotonic()
-        with self._lock:
-            last = self._last.get(key)
-            if last is not None and now - last < self.period_s:
-                return False
-            self._last[key] = now
-            return True
 
 
 class NodeHealth:

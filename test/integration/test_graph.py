@@ -46,7 +46,7 @@ STEPS, TARGETS = 120, 3
 
 
 def _flowing_topics(arm: str) -> dict[str, tuple[type, object]]:
-    final = names.PRESSURE_COMMAND if arm == 'softarm' else names.JOINT_COMMAND
+    final = names.command_topic(arm)
     topics = {names.JOINT_STATES: (JointState, qos.STATE), names.CLOCK: (Clock, qos.CLOCK),
               names.sim_point('hand'): (PointStamped, qos.STATE),
               names.MOTOR_COMMAND: (Float64MultiArray, qos.COMMAND),

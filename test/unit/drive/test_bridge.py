@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from softarm_control.drive.bridge import BridgeConfig, CommandRejected, LinkState, ServoBridge
+from softarm_control.drive.bridge import CommandRejected, LinkState, ServoBridge
+from softarm_control.params.servo_bridge import ServoBridgeConfig
 from softarm_core import drive_protocol as dp
 from softarm_core.config import ConfigError
 from softarm_core.drive_calibration import load_calibration, resolve_calibration_path
@@ -29,7 +30,7 @@ def encoders(t_us, rad=None):
 
 
 def active_bridge(now=0.0, **cfg):
-    b = ServoBridge(BridgeConfig(**cfg), CAL)
+    b = ServoBridge(ServoBridgeConfig(**cfg), CAL)
     b.connected(now)
     b.receive(encoders(0), now)
     assert b.state is LinkState.ACTIVE
@@ -37,7 +38,7 @@ def active_bridge(now=0.0, **cfg):
 
 
 def test_no_pressure_command_before_encoders_were_read():
-    b = ServoBridge(BridgeConfig(), CAL)
+    b = ServoBridge(ServoBridgeConfig(), CAL)
     assert not b.command(np.full((J, 2), 50.0), 0.0)  # disconnected: dropped
     b.connected(0.0)
     msgs = sent(b)
@@ -193,7 +194,7 @@ def test_nack_and_faults_are_reported():
 ])
 def test_bad_config(cfg, match):
     with pytest.raises(ConfigError, match=match):
-        ServoBridge(BridgeConfig(**cfg), CAL)
+        ServoBridge(ServoBridgeConfig(**cfg), CAL)
 
 
 def test_safe_vent_must_mean_one_pressure_on_every_joint():
@@ -203,8 +204,8 @@ def test_safe_vent_must_mean_one_pressure_on_every_joint():
         {**joint, 'name': 'a', 'units_per_kpa': 100.0},
         {**joint, 'name': 'b', 'units_per_kpa': 50.0}]})
     with pytest.raises(ConfigError, match='different drive level per joint'):
-        ServoBridge(BridgeConfig(safe_vent_kpa=10.0), cal)
-    ServoBridge(BridgeConfig(safe_vent_kpa=0.0), cal)
+        ServoBridge(ServoBridgeConfig(safe_vent_kpa=10.0), cal)
+    ServoBridge(ServoBridgeConfig(safe_vent_kpa=0.0), cal)
 
 
 def test_velocity_of_noisy_12_bit_encoders_can_tell_a_settled_arm():

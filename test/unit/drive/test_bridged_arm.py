@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from softarm_control.drive.bridge import BridgeConfig, CommandRejected
+from softarm_control.drive.bridge import CommandRejected
 from softarm_control.drive.bridged_arm import BridgedArm, BridgedArmConfig
+from softarm_control.params.servo_bridge import ServoBridgeConfig
 from softarm_core.drive_calibration import load_calibration, resolve_calibration_path
 from softarm_sim.arms import make_arm
 
@@ -14,7 +15,7 @@ CAL = load_calibration(resolve_calibration_path('drive_calibration.yaml'))
 @pytest.fixture
 def arm():
     sim = make_arm('softarm')
-    bridged = BridgedArm(sim, CAL, BridgeConfig(max_kpa=500.0), BridgedArmConfig(speed_factor=10.0))
+    bridged = BridgedArm(sim, CAL, ServoBridgeConfig(max_kpa=500.0), BridgedArmConfig(speed_factor=10.0))
     yield sim, bridged
     bridged.close()
 

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from softarm_control.experiment.procedure import (
-    ExperimentConfig,
     ExperimentResults,
     Phase,
     PhaseClock,
@@ -19,6 +18,7 @@ from softarm_control.experiment.procedure import (
     distance_m,
     run_experiment,
 )
+from softarm_control.params.experiment import ExperimentConfig
 from softarm_core.config import ConfigError, from_params
 
 

@@ -6,7 +6,8 @@ from __future__ import annotations
 import pytest
 from rclpy._rclpy_pybind11 import RCLError
 
-from softarm_control.ros.runtime import GuardedPublisher, NodeHealth, Throttle
+from softarm_control.ros.runtime import GuardedPublisher, NodeHealth
+from softarm_control.ros.throttled import Throttle
 
 
 class Logger:

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
+from softarm_core.arms import ARMS
 from softarm_msgs.errors import MessageError
-from softarm_sim.arms import ARMS, ArmConfig, load_arm_config, make_arm, reachable_targets
+from softarm_sim.arms import ArmConfig, load_arm_config, make_arm, reachable_targets
 
 JOINTS = {
     'planar': ('shoulder', 'elbow', 'wrist'),

@@ -4,7 +4,8 @@ import cv2
 import numpy as np
 import pytest
 
-from softarm_sim.arms import ARMS, load_arm_config, make_arm
+from softarm_core.arms import ARMS
+from softarm_sim.arms import load_arm_config, make_arm
 from softarm_sim.cameras import intrinsics
 
 # The documented HSV ranges (OpenCV: H 0-179, S and V 0-255) of the marker colours.

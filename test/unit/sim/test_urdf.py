@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import yourdfpy
 
+from softarm_core.arms import ARMS
 from softarm_core.urdf import (
     UrdfError,
     axis_rotation,
@@ -16,7 +17,7 @@ from softarm_core.urdf import (
     parse_urdf,
     rpy_to_matrix,
 )
-from softarm_sim.arms import ARMS, MARKER_GEOMS, make_arm
+from softarm_sim.arms import MARKER_GEOMS, make_arm
 from softarm_sim.urdf import arm_urdf, urdf_of_arm
 
 # Axes as the MJCF files state them (body frames), joint_states order.

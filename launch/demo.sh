@@ -2,7 +2,9 @@
 # The paper's experiment over the node graph: babble, reach, practice; then the table.
 #
 #   launch/demo.sh [--arm planar|limb3d|softarm] [--steps N] [--targets N] [--seed S]
-#                  [--speed F] [--network] [--run-dir DIR] [--params FILE] [--timeout S]
+#                  [--speed F] [--autosave-every N] [--network] [--run-dir DIR]
+#                  [--params FILE] [--timeout S]
+#   launch/demo.sh --resume RUN_DIR [--network] [--params FILE] [--timeout S]
 #
 # Starts the graph of launch/sim.sh (simulator with cameras, target_detector,
 # sofm_controller, cerebellar_corrector: separate processes over DDS) and the `experiment`
@@ -22,6 +24,12 @@
 #                behind: the demo sets joint_states to 100 Hz (the contract's minimum, fewer
 #                messages per wall second) and lets sofm_controller wait 2 x speed sim
 #                seconds (at least 1) for a hand frame after the arm settles.
+#   --autosave-every N  sofm_controller saves the map with its babbling state to map.npz
+#                every N steps (default 100; 0 = only at the end of babbling)
+#   --resume RUN_DIR  continue an interrupted demo (crash, Ctrl-C, power loss) in RUN_DIR with
+#                its own settings: babbling from the last autosave (at most N steps are done
+#                again, with the same commands), the untrained baseline and the workspace
+#                measured so far kept; a run whose map stage had finished goes on to practice.
 # If a node of the graph is not there yet, it says which and runs the most complete
 # in-process experiment (`softarm experiment`, same classes, no ROS) instead.
 set -euo pipefail
@@ -31,11 +39,16 @@ usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d; s/^# \{0,1\}//'
 is_int() { [[ "$1" =~ ^[0-9]+$ ]] || sa_die "$2 needs a non-negative integer, got '$1'"; }
 
 sa_parse_common "$@"
-arm=planar steps=3000 targets=10 seed=1 speed=3
+arm=planar steps=3000 targets=10 seed=1 speed=3 autosave=100 resume=''
 set -- ${SA_REST[@]+"${SA_REST[@]}"}
+own=()
 while [ $# -gt 0 ]; do
   case "$1" in
     -h|--help) usage ;;
+    --resume) [ $# -ge 2 ] || sa_die "--resume needs the run directory of the demo to continue"
+              resume="$2"; shift ;;
+    --autosave-every) [ $# -ge 2 ] || sa_die "--autosave-every needs N"
+                      is_int "$2" --autosave-every; autosave="$2"; own+=("$1"); shift ;;
     --arm) [ $# -ge 2 ] || sa_die "--arm needs a name"; arm="$2"; shift ;;
     --steps) [ $# -ge 2 ] || sa_die "--steps needs N"; is_int "$2" --steps; steps="$2"; shift ;;
     --targets) [ $# -ge 2 ] || sa_die "--targets needs N"; is_int "$2" --targets; targets="$2"; shift ;;
@@ -45,14 +58,36 @@ while [ $# -gt 0 ]; do
              speed="$2"; shift ;;
     *) sa_die "unknown argument '$1' (see --help)" ;;
   esac
+  case "$1" in --arm|--steps|--targets|--seed|--speed) own+=("$1") ;; esac
   shift
 done
+if [ -n "$resume" ]; then
+  # The run's own settings (demo.conf, written when it started), checked like the options.
+  [ ${#own[@]} -eq 0 ] || sa_die "--resume takes the run's own settings; drop ${own[*]}"
+  [ -d "$resume" ] || sa_die "--resume: no such run directory: $resume"
+  [ -f "$resume/demo.conf" ] || sa_die "--resume: $resume/demo.conf missing (not a demo run directory?)"
+  [ -z "$SA_RUN_DIR" ] || sa_die "--resume RUN_DIR is the run directory; drop --run-dir"
+  while IFS='=' read -r key value; do
+    case "$key" in
+      arm) arm="$value" ;;
+      steps|targets|seed|autosave) is_int "$value" "demo.conf $key"; printf -v "$key" '%s' "$value" ;;
+      speed) [[ "$value" =~ ^[0-9]+(\.[0-9]+)?$ ]] || sa_die "demo.conf speed: '$value'"; speed="$value" ;;
+      '') ;;
+      *) sa_die "$resume/demo.conf: unknown key '$key'" ;;
+    esac
+  done < "$resume/demo.conf"
+  SA_RUN_DIR="$resume"
+fi
 case "$arm" in planar|limb3d|softarm) ;; *) sa_die "--arm: '$arm' is not one of planar limb3d softarm" ;; esac
 [ "$steps" -ge 1 ] && [ "$targets" -ge 1 ] || sa_die "--steps and --targets must be >= 1"
 
 sa_setup
 sa_begin demo.sh
 start_s=$SECONDS
+if [ -z "$resume" ]; then
+  printf 'arm=%s\nsteps=%s\ntargets=%s\nseed=%s\nspeed=%s\nautosave=%s\n' \
+    "$arm" "$steps" "$targets" "$seed" "$speed" "$autosave" > "$SA_RUN_DIR/demo.conf"
+fi
 GRAPH=(softarm_sim target_detector sofm_controller cerebellar_corrector)
 missing=()
 for n in "${GRAPH[@]}" experiment; do
@@ -64,18 +99,28 @@ if [ ${#missing[@]} -eq 0 ]; then
   observe_s="$(awk -v s="$speed" 'BEGIN { t = 2 * s; if (s == 0 || t < 1) t = (s == 0 ? 60 : 1); print t }')"
   sa_start_node softarm_sim "$arm" "speed_factor=$speed" "joint_state_rate_hz=100.0"
   sa_start_node target_detector "$arm"
+  # An existing map.npz (--resume) is loaded: the controller babbles on from its autosave.
   sa_start_node sofm_controller "$arm" "map_file='$SA_RUN_DIR/map.npz'" \
-    "observe_timeout_s=$observe_s"
+    "observe_timeout_s=$observe_s" "autosave_every=$autosave"
   sa_start_node cerebellar_corrector "$arm"
   for n in "${GRAPH[@]}"; do sa_wait_node "$n" "$arm" || exit 1; done
   exp=("run_dir='$SA_RUN_DIR'" "map_file='$SA_RUN_DIR/map.npz'" "steps=$steps"
        "targets=$targets" "seed=$seed")
   # Stage map: untrained baseline, babbling, basic reaches. The corrector passes V_s through
   # meanwhile (it has no workspace extent yet: that is measured while babbling).
-  SA_TEE=1 sa_start_node experiment "$arm" "${exp[@]}" "stage=map"
-  rc=0; sa_supervise experiment || rc=$?
-  [ "$rc" = 0 ] || exit "$rc"
-  sa_stop_one experiment
+  if [ -n "$resume" ] && python -c 'import json, sys
+r = json.load(open(sys.argv[1]))
+sys.exit(0 if r.get("targets") and all(t.get("basic_m") is not None for t in r["targets"]) else 1)' \
+      "$SA_RUN_DIR/results.json" 2>/dev/null; then
+    sa_say "resume: the map stage of $SA_RUN_DIR had finished; going on to practice"
+  else
+    [ -n "$resume" ] && sa_say "resume: continuing the map stage of $SA_RUN_DIR"
+    SA_TEE=1 sa_start_node experiment "$arm" "${exp[@]}" "stage=map" \
+      "resume=$([ -n "$resume" ] && echo true || echo false)"
+    rc=0; sa_supervise experiment || rc=$?
+    [ "$rc" = 0 ] || exit "$rc"
+    sa_stop_one experiment
+  fi
   # The corrector takes its delta-hat reference at start: restart it with the extent the
   # babbling measured, its task memory kept in the map file.
   extent_px="$(python -c 'import json, sys; print(json.load(open(sys.argv[1]))["workspace_extent_px"])' \

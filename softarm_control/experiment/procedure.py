@@ -38,6 +38,12 @@ from softarm_core import atomic_write
 
 RESULTS_JSON = 'results.json'
 RESULTS_MD = 'results.md'
+#: What an interrupted run needs to continue (`resume: true`): the untrained baseline and the
+#: phase times so far, and one line per babbling step with the hand reached (workspace).
+RESUME_JSON = 'resume.json'
+BABBLE_LOG = 'babble_workspace.csv'
+
+
 # --- phases ----------------------------------------------------------------------------------
 
 class Phase(str, enum.Enum):
@@ -115,11 +121,61 @@ class SettleDetector:
 
 class WorkspaceTracker:
     """Hand positions reached while babbling: ground truth (world, m) for scoring, and the
-    detector's pixels (all cameras side by side) for the corrector's delta-hat reference."""
+    detector's pixels (all cameras side by side) for the corrector's delta-hat reference.
 
-    def __init__(self) -> None:
+    With a `log` path, `record` also appends one line per babbling step to it (`step, x, y, z`
+    and the pixels if every camera saw the hand), so an interrupted run can `resume` the
+    workspace it had measured up to the step its map was autosaved at."""
+
+    def __init__(self, log: str | Path | None = None, first_step: int = 0) -> None:
         self._points: list[np.ndarray] = []
         self._pixels: list[np.ndarray] = []
+        self.log = None if log is None else Path(log)
+        self.next_step = int(first_step)
+
+    def record(self, hand_xyz: np.ndarray | None, pixels: np.ndarray | None) -> None:
+        """Where babbling step `next_step` took the hand: (3,) world m (None: not known) and
+        (2 * n_cameras,) pixels (None: not seen in every camera)."""
+        if hand_xyz is not None:
+            self.add(hand_xyz)
+        if pixels is not None:
+            self.add_pixels(pixels)
+        if self.log is not None:
+            row = [] if hand_xyz is None else np.asarray(hand_xyz, dtype=np.float64).ravel()
+            px = [] if pixels is None else np.asarray(pixels, dtype=np.float64).ravel()
+            if len(row) == 3:
+                # One short line per step, flushed: a crash loses at most the line in flight,
+                # which a resume skips (see `resume`).
+                with open(self.log, 'a') as f:
+                    f.write(','.join([str(self.next_step), *(repr(float(v)) for v in row),
+                                      *(repr(float(v)) for v in px)]) + '\n')
+        self.next_step += 1
+
+    @classmethod
+    def resume(cls, log: str | Path, steps: int) -> WorkspaceTracker:
+        """The tracker of the first `steps` babbling steps in `log` (a missing file: none);
+        the log is rewritten to just those lines (the steps after the map's autosave are done
+        again), and later `record`s continue it at step `steps`."""
+        log = Path(log)
+        tracker = cls(log, first_step=steps)
+        kept: list[str] = []
+        try:
+            lines = log.read_text().splitlines()
+        except FileNotFoundError:
+            lines = []
+        for line in lines:
+            try:
+                values = [float(v) for v in line.split(',')]
+            except ValueError:
+                continue                     # a line cut short by the crash
+            if len(values) < 4 or not 0 <= values[0] < steps or len(values) % 2:
+                continue
+            tracker.add(np.array(values[1:4]))
+            if len(values) > 4:
+                tracker.add_pixels(np.array(values[4:]))
+            kept.append(line)
+        atomic_write.write_text(log, ''.join(f'{line}\n' for line in kept))
+        return tracker
 
     def add_pixels(self, uv: np.ndarray) -> None:
         """uv (2 * n_cameras,): the hand in every camera, pixels, camera order."""
@@ -411,12 +467,58 @@ class GraphPort(Protocol):
     def practice(self, target: np.ndarray) -> PracticeReport: ...
 
 
+@dataclass
+class BabbleResume:
+    """Where an interrupted run continues: the results before babbling (untrained baseline,
+    phase times, notes; from resume.json), the babbling steps the map file holds, and the
+    workspace measured over those steps."""
+
+    results: ExperimentResults
+    steps_done: int
+    workspace: WorkspaceTracker
+
+    @staticmethod
+    def write_checkpoint(run_dir: str | Path, results: ExperimentResults) -> Path:
+        """resume.json: the results so far (before babbling), atomically."""
+        return atomic_write.write_text(Path(run_dir) / RESUME_JSON, json.dumps(
+            results.to_dict(), indent=2, default=_jsonable) + '\n')
+
+    @classmethod
+    def load(cls, cfg: ExperimentConfig, targets: np.ndarray,
+             steps_done: int) -> BabbleResume | None:
+        """The resume point in cfg.run_dir, None if the run never got to babbling (then it
+        starts over). ValueError if the checkpoint is of another experiment."""
+        path = Path(cfg.run_dir) / RESUME_JSON
+        if not path.is_file():
+            return None
+        try:
+            results = ExperimentResults.from_dict(json.loads(path.read_text()))
+        except json.JSONDecodeError as exc:
+            raise ValueError(f'{path}: not valid JSON ({exc})') from None
+        known = np.array([t.target for t in results.targets])
+        if (results.arm, results.steps, results.seed) != (cfg.arm, cfg.steps, cfg.seed) or \
+                known.shape != np.shape(targets) or not np.allclose(known, targets, atol=1e-9):
+            raise ValueError(f'{path}: a checkpoint of another experiment (arm {results.arm}, '
+                             f'{results.steps} steps, seed {results.seed}, '
+                             f'{len(results.targets)} targets)')
+        if not 0 <= steps_done <= cfg.steps:
+            raise ValueError(f'the map file holds {steps_done} babbling steps, this run has '
+                             f'{cfg.steps}')
+        workspace = WorkspaceTracker.resume(Path(cfg.run_dir) / BABBLE_LOG, steps_done)
+        return cls(results, steps_done, workspace)
+
+
 def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
                    wall_clock: Callable[[], float], say: Callable[[str], None],
-                   previous: ExperimentResults | None = None) -> ExperimentResults:
+                   previous: ExperimentResults | None = None,
+                   resume: BabbleResume | None = None,
+                   checkpoint_dir: str | Path | None = None) -> ExperimentResults:
     """The phases of `cfg.stage` over `port`: untrained baseline (optional), babbling, basic
     reaches (stages all, map); cerebellar practice (stages all, practice: continuing
-    `previous`, which must be of the same targets). targets (n, 3) world, m."""
+    `previous`, which must be of the same targets). targets (n, 3) world, m. With `resume`,
+    babbling continues at `resume.steps_done` (the baseline is not reached again). With
+    `checkpoint_dir`, the results so far go to resume.json there before babbling, and every
+    babbling step's hand to its babble_workspace.csv (what `BabbleResume.load` reads)."""
     clock = PhaseClock(wall_clock(), port.sim_time_ns())
     if cfg.stage == 'practice':
         if previous is None:
@@ -448,13 +550,25 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
 
     if cfg.stage != 'practice':
         port.set_cerebellar(False)
-        if cfg.score_untrained:
+        if resume is not None:
+            results = resume.results
+            records = results.targets
+            say(f'resuming at babbling step {resume.steps_done} of {cfg.steps} '
+                f'({len(resume.workspace)} workspace samples kept)')
+            results.notes.append(f'resumed at babbling step {resume.steps_done}')
+        elif cfg.score_untrained:
             enter(Phase.UNTRAINED)
             port.prime_map()
             reach_all('untrained')
         enter(Phase.BABBLE)
-        workspace = WorkspaceTracker()
-        results.babble_steps_seen = port.babble(cfg.steps, workspace)
+        done = 0 if resume is None else resume.steps_done
+        if checkpoint_dir is not None and resume is None:
+            BabbleResume.write_checkpoint(checkpoint_dir, results)
+            (Path(checkpoint_dir) / BABBLE_LOG).unlink(missing_ok=True)
+        workspace = resume.workspace if resume is not None else WorkspaceTracker(
+            None if checkpoint_dir is None else Path(checkpoint_dir) / BABBLE_LOG)
+        new = port.babble(cfg.steps - done, workspace) if done < cfg.steps else 0
+        results.babble_steps_seen = done + new
         results.workspace_extent_m = workspace.extent_m
         results.workspace_extent_px = workspace.extent_px
         say(f'babbling done: {results.babble_steps_seen} steps, workspace '

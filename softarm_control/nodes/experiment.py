@@ -34,6 +34,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from softarm_control.experiment.procedure import (
+    BabbleResume,
     ExperimentResults,
     PracticeReport,
     ReachOutcome,
@@ -94,6 +95,7 @@ class ExperimentNode(Node):
         self._settle: SettleDetector | None = None
         self._settled = False
         self._babble_workspace: WorkspaceTracker | None = None
+        self._babble_start = 0
         self.babble_hand_px: dict[str, list[np.ndarray]] = {}
         # the corrector's practice reports, each with the ground-truth hand when it came
         self._practice: list[tuple[PracticeEvent, np.ndarray | None]] = []
@@ -167,12 +169,14 @@ class ExperimentNode(Node):
             self._last_motor_wall = time.monotonic()
             if self._babble_workspace is not None:
                 # The map commands the next movement once the previous one has settled: the
-                # hand now is a position reached while babbling.
-                if self._hand is not None:
-                    self._babble_workspace.add(self._hand[0])
-                if self._cameras and all(c in self._hand_px for c in self._cameras):
-                    self._babble_workspace.add_pixels(
-                        np.concatenate([self._hand_px[c] for c in self._cameras]))
+                # hand now is where the previous babbling step took it (none before the
+                # first command: the hand is where the phase before left it).
+                if self._motor_count - self._babble_start >= 2:
+                    seen = self._cameras and all(c in self._hand_px for c in self._cameras)
+                    self._babble_workspace.record(
+                        None if self._hand is None else self._hand[0],
+                        np.concatenate([self._hand_px[c] for c in self._cameras])
+                        if seen else None)
                 for cam, uv in self._hand_px.items():
                     self.babble_hand_px.setdefault(cam, []).append(uv)
             self._cv.notify_all()
@@ -306,7 +310,7 @@ class ExperimentNode(Node):
 
     def babble(self, steps: int, workspace: WorkspaceTracker) -> int:
         with self._cv:
-            start = self._motor_count
+            start = self._babble_start = self._motor_count
             self._last_motor_wall = time.monotonic()
             self._babble_workspace = workspace
         bar = Progress(steps, 'babbling')
@@ -488,6 +492,22 @@ class ExperimentNode(Node):
             if not self._stop.is_set():
                 rclpy.try_shutdown(context=self.context)
 
+    def _resume_point(self, targets: np.ndarray) -> BabbleResume | None:
+        """Where the interrupted run in run_dir continues: the babbling steps in the map file
+        sofm_controller autosaved (and resumed from), the rest from the run's checkpoint."""
+        from softarm_control.learning.babbling import BabbleSession
+        from softarm_control.learning.sofm import SensoryMotorMap
+        cfg, log = self.cfg, self.get_logger()
+        steps_done = 0
+        if cfg.map_file and Path(cfg.map_file).is_file():
+            smap = SensoryMotorMap.load(cfg.map_file, arm=cfg.arm)
+            steps_done = BabbleSession.from_map(smap, 0).counts.steps
+        resume = BabbleResume.load(cfg, targets, steps_done)
+        if resume is None:
+            log.warning(f'resume: no checkpoint in {cfg.run_dir} (the run stopped before '
+                        'babbling): starting from the beginning')
+        return resume
+
     def _experiment(self) -> int:
         from softarm_control.experiment.plots import write_plots
         from softarm_control.experiment.scoring import make_test_targets, seed_streams
@@ -510,7 +530,9 @@ class ExperimentNode(Node):
         finally:
             getattr(scratch, 'close', lambda: None)()
         previous = ExperimentResults.read(cfg.run_dir) if cfg.stage == 'practice' else None
-        results = run_experiment(cfg, self, targets, time.monotonic, log.info, previous)
+        resume = self._resume_point(targets) if cfg.resume and cfg.stage != 'practice' else None
+        results = run_experiment(cfg, self, targets, time.monotonic, log.info, previous,
+                                 resume=resume, checkpoint_dir=cfg.run_dir)
         results.notes += self._notes
         with self._cv:
             hand_px = {c: np.array(v).reshape(-1, 2) for c, v in self.babble_hand_px.items()}

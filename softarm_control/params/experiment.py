@@ -27,6 +27,10 @@ class ExperimentConfig:
     # workspace extent in pixels the corrector needs); 'practice': the cerebellar stage on the
     # targets of the results.json in run_dir (same seed), merged into it.
     stage: Literal['all', 'map', 'practice'] = 'all'
+    # Continue the interrupted run in run_dir (stages all, map): the untrained baseline from
+    # resume.json, babbling from the step the controller's map file was autosaved at (the
+    # sofm_controller resumes from it itself), the workspace from babble_workspace.csv.
+    resume: bool = False
     score_untrained: bool = True      # reach the targets once before babbling (baseline)
     settle_velocity: float = 0.02     # rad/s: settled when every joint is slower ...
     settle_hold_s: float = 0.2        # ... for this long, in message (sim) time

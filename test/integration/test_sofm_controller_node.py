@@ -7,6 +7,7 @@ save / load work, and in reach mode the node answers the target with V_s of the 
 from __future__ import annotations
 
 import re
+import signal
 import time
 
 import numpy as np
@@ -15,6 +16,7 @@ import yaml
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
+from softarm_control.learning.babbling import BabbleSession
 from softarm_control.learning.sofm import SensoryMotorMap
 from softarm_control.ros.runtime import qos_profile
 from softarm_core.paths import arm_config
@@ -94,4 +96,60 @@ def test_babble_save_load_reach_over_dds(ros_graph, tmp_path):
     map_file.write_bytes(b'broken')
     bad = probe.call(names.SOFM_LOAD, Trigger, timeout=10)
     assert not bad.success and 'not a map file' in bad.message
+    ros_graph.assert_alive()
+
+
+def _saved_session(map_file, at_least: int, timeout: float, graph) -> BabbleSession:
+    """The babbling session in map_file once it holds >= at_least steps (autosaves)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        graph.assert_alive()
+        if map_file.is_file():
+            session = BabbleSession.from_map(SensoryMotorMap.load(map_file, arm='planar'), 0)
+            if session.counts.steps >= at_least:
+                return session
+        time.sleep(0.2)
+    raise AssertionError(f'no autosave with {at_least} steps in {timeout:.0f} s\n{graph.logs()}')
+
+
+def test_a_killed_controller_resumes_babbling_from_its_autosave(ros_graph, tmp_path):
+    """SIGKILL mid-babbling, restart with the same parameters: the node loads the autosave
+    and babbles on with the commands the saved random stream gives, counting on."""
+    map_file = tmp_path / 'map.npz'
+    cfg = str(arm_config('planar'))
+    params = _overrides(ros_graph, 'sofm_controller', {
+        'mode': 'babble', 'direct_output': True, 'map_file': str(map_file), 'autosave_every': 3,
+        'progress_every': 1, 'use_sim_time': True, 'map': {'lattice': [4, 4], 'steps': 40}})
+    ros_graph.start('softarm_sim', '--ros-args', '--params-file', cfg, name='softarm_sim')
+    ros_graph.start('target_detector', '--ros-args', '--params-file', cfg,
+                    '-p', 'use_sim_time:=true', name='target_detector')
+    ros_graph.start('sofm_controller', '--ros-args', '--params-file', cfg, '--params-file',
+                    params, name='sofm_controller')
+    saved = _saved_session(map_file, 3, 90, ros_graph)
+    ros_graph.stop('sofm_controller', sig=signal.SIGKILL)
+    saved = BabbleSession.from_map(SensoryMotorMap.load(map_file, arm='planar'), 0)  # the last
+    n = saved.counts.steps
+    expected = np.array([saved.next_command(3) for _ in range(30)])
+
+    got: list[np.ndarray] = []
+    probe = ros_graph.probe
+    sub = probe.node.create_subscription(
+        Float64MultiArray, names.JOINT_COMMAND,
+        lambda m: got.append(convert.motor_from_msg(m, 3)), qos_profile(qos.COMMAND))
+    try:
+        ros_graph.start('sofm_controller', '--ros-args', '--params-file', cfg, '--params-file',
+                        params, name='sofm_controller_resumed')
+        resumed = _saved_session(map_file, n + 3, 90, ros_graph)
+    finally:
+        probe.node.destroy_subscription(sub)
+    log = ros_graph.log('sofm_controller_resumed')
+    assert f'babbling continues at step {n} ' in log, log
+    assert re.search(rf'babbling: {n + 1} steps', log), log
+    assert resumed.counts.steps >= n + 3
+    # The commands after the restart are the saved stream's, in order (the probe may miss the
+    # first ones while discovery completes, never one in the middle).
+    assert len(got) >= 3, ros_graph.logs()
+    first = int(np.argmin(np.abs(expected - got[0]).max(axis=1)))
+    assert first <= 3, (got[0], expected[:5])
+    np.testing.assert_allclose(np.array(got[:3]), expected[first:first + 3], rtol=0, atol=1e-12)
     ros_graph.assert_alive()

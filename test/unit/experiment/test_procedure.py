@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from softarm_control.experiment.procedure import (
+    BabbleResume,
     ExperimentResults,
     Phase,
     PhaseClock,
@@ -237,3 +238,87 @@ def test_stage_practice_continues_the_results_of_stage_map(tmp_path):
         run_experiment(cfg, port, targets + 1, lambda: 2.0, lambda s: None, previous=again)
     with pytest.raises(ValueError, match='no results'):
         ExperimentResults.read(tmp_path / 'nothing')
+
+
+# --- resume ------------------------------------------------------------------------------------
+
+class StepPort(FakePort):
+    """Babbling whose step i always takes the hand to the same place (as the planar arm
+    under the same command does); `crash_after` steps, it dies like an interrupted run."""
+
+    def __init__(self, crash_after=None):
+        super().__init__()
+        self.crash_after = crash_after
+
+    def babble(self, steps, workspace):
+        self.calls.append(('babble', steps))
+        for _ in range(steps):
+            if self.crash_after is not None and workspace.next_step >= self.crash_after:
+                raise RuntimeError('power loss')
+            p = np.random.default_rng(workspace.next_step).uniform(-0.5, 0.5, 2)
+            workspace.record(np.append(p, 0.0), 100 * p + 200)
+        self.trained = workspace.next_step
+        return steps
+
+
+def test_workspace_log_resumes_at_the_autosaved_step(tmp_path):
+    log = tmp_path / 'babble_workspace.csv'
+    ws = WorkspaceTracker(log)
+    for i in range(10):
+        ws.record(np.array([i, 0.0, -i]), None if i == 3 else np.array([i, 2.0 * i]))
+    with open(log, 'a') as f:
+        f.write('10,0.5,0.')                             # the line the crash cut short
+    back = WorkspaceTracker.resume(log, steps=6)
+    assert len(back) == 6 and back.points[:, 0].tolist() == [0, 1, 2, 3, 4, 5]
+    assert back.pixels[:, 0].tolist() == [0, 1, 2, 4, 5]   # step 3: hand not seen everywhere
+    assert len(log.read_text().splitlines()) == 6 and back.next_step == 6
+    back.record(np.array([6.0, 0, 0]), None)
+    assert log.read_text().splitlines()[-1].startswith('6,')
+    assert len(WorkspaceTracker.resume(tmp_path / 'none.csv', 5)) == 0
+
+
+def test_an_interrupted_run_resumed_equals_an_uninterrupted_one(tmp_path):
+    targets = np.array([[0.1, 0, 0], [0.2, 0, 0]])
+    cfg = ExperimentConfig(steps=40, targets=2, run_dir=str(tmp_path / 'a'), stage='map')
+    whole = run_experiment(cfg, StepPort(), targets, lambda: 1.0, lambda s: None,
+                           checkpoint_dir=tmp_path / 'a')
+
+    run_b = tmp_path / 'b'
+    run_b.mkdir()
+    cfg_b = ExperimentConfig(steps=40, targets=2, run_dir=str(run_b), stage='map')
+    with pytest.raises(RuntimeError, match='power loss'):
+        run_experiment(cfg_b, StepPort(crash_after=27), targets, lambda: 1.0, lambda s: None,
+                       checkpoint_dir=run_b)
+    # the controller's last autosave was at step 20: steps 20..26 are done again
+    resume = BabbleResume.load(cfg_b, targets, steps_done=20)
+    assert resume is not None and len(resume.workspace) == 20
+    port = StepPort()
+    said = []
+    res = run_experiment(cfg_b, port, targets, lambda: 1.0, said.append, resume=resume,
+                         checkpoint_dir=run_b)
+    assert ('prime',) not in port.calls and ('babble', 20) in port.calls
+    assert port.calls.count(('reach',)) == 2                # basic only: baseline restored
+    assert res.babble_steps_seen == whole.babble_steps_seen == 40
+    assert res.workspace_extent_m == whole.workspace_extent_m
+    assert res.workspace_extent_px == whole.workspace_extent_px
+    assert [t.untrained_m for t in res.targets] == [t.untrained_m for t in whole.targets]
+    assert [t.basic_m for t in res.targets] == [t.basic_m for t in whole.targets]
+    assert 'resuming at babbling step 20 of 40 (20 workspace samples kept)' in said
+    assert (run_b / 'babble_workspace.csv').read_text() == \
+        (tmp_path / 'a' / 'babble_workspace.csv').read_text()
+
+
+def test_resume_refuses_a_checkpoint_of_another_experiment(tmp_path):
+    targets = np.array([[0.1, 0, 0]])
+    cfg = ExperimentConfig(steps=10, targets=1, run_dir=str(tmp_path), stage='map')
+    assert BabbleResume.load(cfg, targets, 0) is None        # never got to babbling
+    with pytest.raises(RuntimeError):
+        run_experiment(cfg, StepPort(crash_after=3), targets, lambda: 1.0, lambda s: None,
+                       checkpoint_dir=tmp_path)
+    with pytest.raises(ValueError, match='another experiment'):
+        BabbleResume.load(ExperimentConfig(steps=99, targets=1, run_dir=str(tmp_path)),
+                          targets, 0)
+    with pytest.raises(ValueError, match='another experiment'):
+        BabbleResume.load(cfg, targets + 1, 0)
+    with pytest.raises(ValueError, match='holds 11 babbling steps'):
+        BabbleResume.load(cfg, targets, 11)

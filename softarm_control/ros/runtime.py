@@ -340,8 +340,10 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     code = 0
     last_line = ''
+    name = getattr(make_node, '__name__', 'node')
     try:
         node = make_node()
+        name = node.get_name()   # now: a node that shut its context down cannot tell it later
         built = True
         executor = (MultiThreadedExecutor(num_threads=threads) if threads > 1
                     else SingleThreadedExecutor())
@@ -373,7 +375,6 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
             close()
         if executor is not None:
             executor.shutdown(timeout_sec=1.0)
-        name = node.get_name() if node is not None else getattr(make_node, '__name__', 'node')
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -18,12 +18,10 @@
 #   --targets N  test targets (default 10: each practised target costs up to the corrector's
 #                max_iterations movements, about half a second of wall time each here)
 #   --seed S     seed of the test targets (default 1)
-#   --speed F    simulated seconds per wall second (default 3; 0 = as fast as possible).
-#                Everything follows sim time, but the cameras render at their own wall-clock
-#                pace (~10 frames/s here), so beyond a few x the frames only fall further
-#                behind: the demo sets joint_states to 100 Hz (the contract's minimum, fewer
-#                messages per wall second) and lets sofm_controller wait 2 x speed sim
-#                seconds (at least 1) for a hand frame after the arm settles.
+#   --speed F    simulated seconds per wall second (default 0: as fast as the compute allows;
+#                everything follows the simulator's /clock: the physics waits for every
+#                camera frame's render and publish, babbling uses the camera trigger, so no
+#                frame is ever behind the state it shows). F > 0 paces it like hardware.
 #   --autosave-every N  sofm_controller saves the map with its babbling state to map.npz
 #                every N steps (default 100; 0 = only at the end of babbling)
 #   --resume RUN_DIR  continue an interrupted demo (crash, Ctrl-C, power loss) in RUN_DIR with
@@ -39,7 +37,7 @@ usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d; s/^# \{0,1\}//'
 is_int() { [[ "$1" =~ ^[0-9]+$ ]] || sa_die "$2 needs a non-negative integer, got '$1'"; }
 
 sa_parse_common "$@"
-arm=planar steps=3000 targets=10 seed=1 speed=3 autosave=100 resume=''
+arm=planar steps=3000 targets=10 seed=1 speed=0 autosave=100 resume=''
 set -- ${SA_REST[@]+"${SA_REST[@]}"}
 own=()
 while [ $# -gt 0 ]; do
@@ -96,12 +94,11 @@ done
 
 if [ ${#missing[@]} -eq 0 ]; then
   sa_say "arm $arm, $steps babbling steps, $targets targets, seed $seed, sim speed ${speed}x (0 = max)"
-  observe_s="$(awk -v s="$speed" 'BEGIN { t = 2 * s; if (s == 0 || t < 1) t = (s == 0 ? 60 : 1); print t }')"
-  sa_start_node softarm_sim "$arm" "speed_factor=$speed" "joint_state_rate_hz=100.0"
+  sa_start_node softarm_sim "$arm" "speed_factor=$speed"
   sa_start_node target_detector "$arm"
   # An existing map.npz (--resume) is loaded: the controller babbles on from its autosave.
   sa_start_node sofm_controller "$arm" "map_file='$SA_RUN_DIR/map.npz'" \
-    "observe_timeout_s=$observe_s" "autosave_every=$autosave"
+    "autosave_every=$autosave"
   sa_start_node cerebellar_corrector "$arm"
   for n in "${GRAPH[@]}"; do sa_wait_node "$n" "$arm" || exit 1; done
   exp=("run_dir='$SA_RUN_DIR'" "map_file='$SA_RUN_DIR/map.npz'" "steps=$steps"

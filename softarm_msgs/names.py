@@ -15,6 +15,9 @@ SIM_SET_TARGET = 'sim/set_target'
 # std_msgs/String, latched: the arm's URDF (the simulator's and the bridge's), as
 # robot_state_publisher and RViz read it.
 ROBOT_DESCRIPTION = 'robot_description'
+# std_msgs/Empty: the simulated cameras' trigger: frames of every camera once the arm has
+# moved and come to rest (or settle_timeout_s later). A real camera node ignores it.
+CAMERA_TRIGGER = 'camera/trigger'
 
 # Services (std_srvs). Each node owns the ones under its name.
 SIM_RESET = 'sim/reset'                                # Trigger: reset the arm (and target)

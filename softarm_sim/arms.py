@@ -183,11 +183,17 @@ class MujocoArm:
         still = 0
         for _ in range(int(np.ceil(timeout / (chunk * dt)))):
             self.step(chunk)
-            slow = np.all(np.abs(self.data.qvel[self._dadr]) < threshold)
-            still = still + 1 if slow and self._actuation_settled() else 0
+            still = still + 1 if self.is_still(threshold) else 0
             if still >= hold_chunks:
                 return True
         return False
+
+    def is_still(self, vel_threshold: float | None = None) -> bool:
+        """Every joint slower than the threshold (default `settle_velocity`) now, and the
+        actuators at their commands: one sample of the settle criterion."""
+        threshold = self.config.settle_velocity if vel_threshold is None else vel_threshold
+        return bool(np.all(np.abs(self.data.qvel[self._dadr]) < threshold)) \
+            and self._actuation_settled()
 
     def joint_angles(self) -> np.ndarray:
         q = self.data.qpos[self._qadr].copy()

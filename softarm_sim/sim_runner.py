@@ -1,19 +1,40 @@
-"""Runs a simulated arm in (scaled) real time: a physics thread and a render thread (no rclpy).
+"""Runs a simulated arm at a pace: a physics thread and a render thread (no rclpy).
 
-The physics thread steps the arm one state period at a time (e.g. 5 ms of simulated time),
-hands every state to `on_state` and, at the camera rate, a snapshot of the state to the
-render thread, then sleeps to keep simulated time at `speed_factor` x wall time
-(0 = as fast as possible). The render thread renders every camera of the newest snapshot
-with its own GL context and hands the frames to `on_frames`, stamped with the snapshot's
-time; when it falls behind, older snapshots are dropped (counted), so rendering never
-stalls physics or the state stream.
+The physics thread steps the arm one state period at a time (e.g. 4 ms of simulated time)
+and hands states to `on_state` and snapshots to the render thread, which renders every
+camera with its own GL context and hands the frames to `on_frames`, stamped with the
+snapshot's time (always the stamp of a state handed to `on_state` just before).
+
+Two paces:
+- `speed_factor` > 0 (hardware-like): simulated time is held at speed_factor x wall time.
+  Frames are due at `camera_rate_hz` of simulated time; a render thread that falls behind
+  drops older snapshots (counted), so rendering never stalls physics, as a real camera's
+  frames would be lost. States above real time are decimated (every ceil(speed_factor)-th).
+- `speed_factor` = 0 (as fast as the compute allows): lock-step. At each frame the physics
+  waits until the frames are rendered and handed to `on_frames` (published), so a frame is
+  never behind the state it shows, and simulated time advances only as fast as the frames
+  are made. States go to `on_state` at most `state_rate_hz` per wall second (and with every
+  frame): their rate does not scale with the speed-up.
+
+Captures (`request_capture`, the simulated camera's hardware trigger wired to the arm's
+"in position" signal): the frames of the first state at rest after the arm has moved
+(every joint slower than the arm's `settle_velocity` for `settle_hold_s`, actuators at their
+commands), or of the state `settle_timeout_s` after the request. The state of a capture is
+always handed to `on_state`. Captures are rendered in lock-step at either pace (never
+dropped). A request puts the cameras in trigger mode, as an industrial camera's: no
+periodic frame while a capture is pending nor until `trigger_hold_s` of wall time after the
+last request, so every frame a triggering consumer gets after its request is its capture.
+Lock-step, nothing is rendered during a movement then: the physics runs through it.
 
 Commands, target placement and resets go through `with_arm`, which runs a function on the
 arm under the lock the physics thread steps under. Stamps stay monotonic across resets.
+Nothing here ever waits for a consumer of the states or frames (only for the render
+thread), so a consumer that waits for simulated time cannot deadlock it.
 """
 
 from __future__ import annotations
 
+import math
 import queue
 import threading
 import time
@@ -45,9 +66,13 @@ class ArmState:
 class RunnerStats:
     sim_time_s: float = 0.0
     wall_time_s: float = 0.0
-    states: int = 0
+    states: int = 0            # states handed to on_state
+    states_skipped: int = 0    # computed but not handed on (rate bounded in wall time)
     frames: int = 0            # snapshots rendered (all cameras)
     frames_dropped: int = 0    # snapshots replaced before the render thread took them
+    captures: int = 0          # requested captures rendered
+    capture_timeouts: int = 0  # of those, taken at settle_timeout_s, not at rest
+    physics_s: float = 0.0     # wall time spent stepping the physics
     render_s: float = 0.0      # wall time spent rendering
     lag_resets: int = 0        # times the pacer gave up catching up (more than 0.5 s behind)
 
@@ -63,12 +88,31 @@ class RunnerStats:
         return 1e3 * self.render_s / max(1, self.frames * n_cameras)
 
 
+@dataclass
+class _Capture:
+    """A pending capture: the settle criterion of `MujocoArm.settle`, one sample per state."""
+
+    requested_ns: int
+    moved: bool = False
+    still_since_ns: int | None = None
+
+    def ready(self, stamp_ns: int, still: bool, hold_ns: int, timeout_ns: int) -> bool | None:
+        """True: at rest; None: timed out; False: not yet."""
+        if not still:
+            self.moved, self.still_since_ns = True, None
+        elif self.still_since_ns is None and self.moved:
+            self.still_since_ns = stamp_ns
+        if self.still_since_ns is not None and stamp_ns - self.still_since_ns >= hold_ns:
+            return True
+        return None if stamp_ns - self.requested_ns >= timeout_ns else False
+
+
 class SimRunner:
     """Physics and rendering threads around one arm; see the module docstring."""
 
     def __init__(self, arm: MujocoArm, *, speed_factor: float = 1.0,
                  state_rate_hz: float = 200.0, camera_rate_hz: float = 10.0,
-                 publish_cameras: bool = True,
+                 publish_cameras: bool = True, trigger_hold_s: float = 1.0,
                  on_state: Callable[[ArmState], None] | None = None,
                  on_frames: Callable[[int, dict[str, np.ndarray]], None] | None = None) -> None:
         if speed_factor < 0:
@@ -77,17 +121,25 @@ class SimRunner:
             raise ValueError('state_rate_hz and camera_rate_hz must be > 0')
         self.arm = arm
         self.speed_factor = speed_factor
+        self.lockstep = speed_factor == 0
         dt = arm.model.opt.timestep
         self.steps_per_state = max(1, int(round(1.0 / (state_rate_hz * dt))))
         self.camera_period_ns = int(round(1e9 / camera_rate_hz))
         self.publish_cameras = publish_cameras and len(arm.camera_names) > 0
+        # above real time, states are thinned so their wall rate stays at most state_rate_hz
+        self._state_wall_period_s = 1.0 / state_rate_hz
+        self._every_nth_state = 1 if self.lockstep else max(1, math.ceil(speed_factor))
         self.on_state = on_state or (lambda state: None)
         self.on_frames = on_frames or (lambda stamp, frames: None)
         self.stats = RunnerStats()
         self._lock = threading.Lock()
         self._offset_ns = 0
+        self._capture: _Capture | None = None
+        self.trigger_hold_s = trigger_hold_s
+        self._last_request_wall = -math.inf
         self._stop = threading.Event()
-        self._snapshots: queue.Queue[Snapshot] = queue.Queue(maxsize=1)
+        self._snapshots: queue.Queue[tuple[Snapshot, threading.Event | None]] = \
+            queue.Queue(maxsize=1)
         self._threads: list[threading.Thread] = []
         self._error: BaseException | None = None
 
@@ -107,6 +159,16 @@ class SimRunner:
         with self._lock:
             self._offset_ns += self.arm.time_ns
             self.arm.reset(seed)
+
+    def request_capture(self) -> bool:
+        """Frames of the next state at rest (see the module docstring). False if cameras
+        are off (nothing will come); a request while one is pending replaces it."""
+        if not self.publish_cameras:
+            return False
+        with self._lock:
+            self._capture = _Capture(self.stamp_ns)
+            self._last_request_wall = time.monotonic()
+        return True
 
     def start(self) -> None:
         self._stop.clear()
@@ -144,25 +206,52 @@ class SimRunner:
         return run
 
     def _physics(self) -> None:
-        arm, stats = self.arm, self.stats
-        first_wall = wall0 = time.monotonic()
+        arm, stats, cfg = self.arm, self.stats, self.arm.config
+        hold_ns, timeout_ns = int(cfg.settle_hold_s * 1e9), int(cfg.settle_timeout_s * 1e9)
+        first_wall = wall0 = last_state_wall = time.monotonic()
         sim_start = sim0 = self.stamp_ns          # (wall0, sim0): the pacing anchor
         next_frame_ns = sim0
+        n = 0
         while not self._stop.is_set():
-            snapshot = None
+            snapshot, captured = None, False
             with self._lock:
+                t0 = time.monotonic()
                 arm.step(self.steps_per_state)
+                stats.physics_s += time.monotonic() - t0
                 stamp = self.stamp_ns
+                capture = self._capture
+                if capture is not None:
+                    ready = capture.ready(stamp, arm.is_still(), hold_ns, timeout_ns)
+                    if ready is not False:
+                        self._capture, captured = None, True
+                        stats.captures += 1
+                        stats.capture_timeouts += ready is None
+                triggered = capture is not None or \
+                    t0 - self._last_request_wall < self.trigger_hold_s
+                if captured or (self.publish_cameras and stamp >= next_frame_ns
+                                and not triggered):
+                    snapshot = Snapshot.of(arm.data, stamp)
+                    if not captured:
+                        next_frame_ns = max(next_frame_ns + self.camera_period_ns, stamp)
                 state = ArmState(stamp, arm.joint_angles(), arm.joint_velocities(),
                                  arm.joint_efforts(), arm.marker_positions())
-                if self.publish_cameras and stamp >= next_frame_ns:
-                    snapshot = Snapshot.of(arm.data, stamp)
-                    next_frame_ns = max(next_frame_ns + self.camera_period_ns, stamp)
-            self.on_state(state)
-            if snapshot is not None:
-                self._offer(snapshot)
+            n += 1
             now = time.monotonic()
-            stats.states += 1
+            if self.lockstep:
+                due = now - last_state_wall >= self._state_wall_period_s
+            else:
+                due = n % self._every_nth_state == 0
+            if due or snapshot is not None:
+                self._emit_state(state)
+                last_state_wall = now
+            else:
+                stats.states_skipped += 1
+            if snapshot is not None:
+                if self.lockstep or captured:
+                    self._render_and_wait(snapshot)
+                else:
+                    self._offer(snapshot)
+            now = time.monotonic()
             stats.sim_time_s = (stamp - sim_start) / 1e9
             stats.wall_time_s = now - first_wall
             if self.speed_factor > 0:
@@ -173,16 +262,31 @@ class SimRunner:
                     stats.lag_resets += 1
                     wall0, sim0 = now, stamp
 
-    def _offer(self, snapshot: Snapshot) -> None:
+    def _emit_state(self, state: ArmState) -> None:
+        self.on_state(state)
+        self.stats.states += 1
+
+    def _offer(self, snapshot: Snapshot, done: threading.Event | None = None) -> None:
+        """Hand a snapshot to the render thread, replacing one it has not taken yet."""
         try:
-            self._snapshots.put_nowait(snapshot)
+            self._snapshots.put_nowait((snapshot, done))
         except queue.Full:
             try:
-                self._snapshots.get_nowait()
+                _old, old_done = self._snapshots.get_nowait()
                 self.stats.frames_dropped += 1
+                if old_done is not None:   # cannot happen: whoever offered it is waiting
+                    old_done.set()
             except queue.Empty:
                 pass
-            self._snapshots.put_nowait(snapshot)
+            self._snapshots.put_nowait((snapshot, done))
+
+    def _render_and_wait(self, snapshot: Snapshot) -> None:
+        """Lock-step: return once the frames of `snapshot` went to on_frames (or on stop)."""
+        done = threading.Event()
+        self._offer(snapshot, done)
+        while not done.wait(0.1):
+            if self._stop.is_set():
+                return
 
     def _render(self) -> None:
         renderer = SceneRenderer(self.arm.model)
@@ -190,15 +294,20 @@ class SimRunner:
         try:
             while not self._stop.is_set():
                 try:
-                    snapshot = self._snapshots.get(timeout=0.1)
+                    snapshot, done = self._snapshots.get(timeout=0.1)
                 except queue.Empty:
                     continue
-                t0 = time.monotonic()
-                frames = {cam: renderer.render(snapshot, cam, cfg.camera_width, cfg.camera_height)
-                          for cam in self.arm.camera_names}
-                self.stats.render_s += time.monotonic() - t0
-                self.stats.frames += 1
-                self.on_frames(snapshot.time_ns, frames)
+                try:
+                    t0 = time.monotonic()
+                    frames = {cam: renderer.render(snapshot, cam, cfg.camera_width,
+                                                   cfg.camera_height)
+                              for cam in self.arm.camera_names}
+                    self.stats.render_s += time.monotonic() - t0
+                    self.stats.frames += 1
+                    self.on_frames(snapshot.time_ns, frames)
+                finally:
+                    if done is not None:
+                        done.set()
         finally:
             renderer.close()
 

@@ -13,6 +13,12 @@ Publishes `joint_states`, ground truth
 `diagnostics`. Services `sim/reset` and
 `sim/random_target` (std_srvs/Trigger). Bad commands are rejected with a throttled warning
 and never reach the physics.
+
+`speed_factor` 0 runs as fast as the compute allows, in lock-step with the cameras (the
+physics waits for each frame's render and publish: frames are never behind), with
+joint_states, sim/* and clock at most `joint_state_rate_hz` per wall second (and with
+every frame). `camera/trigger` (std_msgs/Empty) asks for a capture: the frames of the next
+state at rest, published with that state (see `softarm_sim.sim_runner`).
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Empty, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from softarm_control.params.sim import NODE_NAME, SimConfig
@@ -77,6 +83,9 @@ class SimNode(Node):
                                  qos_profile(qos.COMMAND))
         self.create_subscription(PointStamped, names.SIM_SET_TARGET, self._on_set_target,
                                  qos_profile(qos.COMMAND))
+        if cfg.publish_cameras:
+            self.create_subscription(Empty, names.CAMERA_TRIGGER, self._on_trigger,
+                                     qos_profile(qos.COMMAND))
         self.create_service(Trigger, names.SIM_RESET, self._on_reset)
         self.create_service(Trigger, names.SIM_RANDOM_TARGET, self._on_random_target)
 
@@ -96,8 +105,9 @@ class SimNode(Node):
         self.get_logger().info(
             f'{cfg.arm}: joints {list(self.arm.joint_names)}, '
             f'cameras {list(self.arm.camera_names)}, '
-            f'speed_factor {cfg.speed_factor}, joint_states every {self.runner.steps_per_state} '
-            f'steps, cameras {"at %g Hz" % cfg.camera_rate_hz if cfg.publish_cameras else "off"}')
+            f'speed_factor {cfg.speed_factor}{" (lock-step)" if self.runner.lockstep else ""}, '
+            f'joint_states every {self.runner.steps_per_state} steps, '
+            f'cameras {"at %g Hz" % cfg.camera_rate_hz if cfg.publish_cameras else "off"}')
 
     # --- commands ----------------------------------------------------------------------
 
@@ -128,6 +138,9 @@ class SimNode(Node):
             self.runner.with_arm(lambda arm: arm.place_target(xyz))
         except MessageError as exc:
             self._reject(names.SIM_SET_TARGET, exc)
+
+    def _on_trigger(self, _msg: Empty) -> None:
+        self.runner.request_capture()
 
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.runner.reset()
@@ -192,6 +205,11 @@ class SimNode(Node):
             'joint_states_hz': f'{s.state_rate_hz:.1f}',
             'frames': str(s.frames),
             'frames_dropped': str(s.frames_dropped),
+            'captures': str(s.captures),
+            'capture_timeouts': str(s.capture_timeouts),
+            'states_skipped': str(s.states_skipped),
+            'physics_s': f'{s.physics_s:.3f}',
+            'render_s': f'{s.render_s:.3f}',
             'ms_per_camera_frame': f'{s.ms_per_camera_frame(n_cams):.1f}',
             'pacer_lag_resets': str(s.lag_resets),
             'commands_rejected': str(self._rejected.total),

@@ -11,6 +11,13 @@ Modes (service `sofm_controller/set_babble`, std_srvs/SetBool: true = babble, fa
   than the settle point, and learn (`SensoryMotorMap.train_step`). A settle that takes longer
   than `settle_timeout_s` is taken as settled (counted in the log); a hand not seen in every
   camera within `observe_timeout_s` skips the update (counted).
+- babble with the camera trigger (`use_trigger`, when a simulator subscribes
+  `camera/trigger`): publish the command, then a trigger; the simulator captures the state
+  at rest (the same settle criterion, there at every physics state) and publishes it on
+  joint_states and its frames; learn from the first hand pixels of every camera after the
+  command and that state's Theta. No joint_states stream is needed meanwhile, so the
+  simulator runs through the movement. Waits are in wall time (`trigger_timeout_s`: the
+  trigger once more, then the step is skipped, counted).
 - reach: answer the newest complete set of `camera/<cam>/target_px` (every camera, the same
   image stamp) with V_s (plus the local Jacobian term if the map has one) on `motor_command`.
 
@@ -31,13 +38,15 @@ each camera's `camera_info` size (the map is trained on normalized r).
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Empty, Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from softarm_control.learning.babbling import BabbleSession
@@ -63,6 +72,8 @@ class BabbleStep:
         self.settled_ns: int | None = None
         self.theta: np.ndarray | None = None
         self.timed_out = False
+        self.triggered_wall: float | None = None   # monotonic s of the trigger, if triggered
+        self.retriggered = False
 
 
 class SofmControllerNode(Node):
@@ -75,6 +86,9 @@ class SofmControllerNode(Node):
         self._map: SensoryMotorMap | None = None
         self._joint_names: list[str] | None = None
         self._theta: np.ndarray | None = None
+        self._theta_ns = -1                    # stamp of self._theta
+        self._update_s = 0.0                   # wall s in train_step (progress line)
+        self._updates = 0
         self._hand: dict[str, tuple[np.ndarray, int]] = {}
         self._target: dict[str, tuple[np.ndarray, int]] = {}
         self._answered_stamp: int | None = None
@@ -97,6 +111,7 @@ class SofmControllerNode(Node):
                                                 command_qos)
         self._joint_pub = self.create_publisher(Float64MultiArray, names.JOINT_COMMAND,
                                                 command_qos) if cfg.direct_output else None
+        self._trigger_pub = self.create_publisher(Empty, names.CAMERA_TRIGGER, command_qos)
         self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state_qos)
         for cam in cfg.cameras:
             self.create_subscription(PointStamped, names.pixel_point(cam, 'hand'),
@@ -104,6 +119,8 @@ class SofmControllerNode(Node):
             self.create_subscription(PointStamped, names.pixel_point(cam, 'target'),
                                      lambda m, c=cam: self._on_target(c, m), state_qos)
         self.create_service(SetBool, names.SOFM_SET_BABBLE, self._on_set_babble)
+        # trigger waits are in wall time: simulated time runs on during a capture
+        self.create_timer(0.05, self._check_trigger, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_service(Trigger, names.SOFM_SAVE, self._on_save)
         self.create_service(Trigger, names.SOFM_LOAD, self._on_load)
         self.get_logger().info(
@@ -189,6 +206,7 @@ class SofmControllerNode(Node):
             return
         self._joint_names = names_
         self._theta = position
+        self._theta_ns = convert.stamp_to_ns(msg.header.stamp)
         if not self._babbling:
             return
         now = self._now_ns()
@@ -196,7 +214,7 @@ class SofmControllerNode(Node):
         if step is None:
             self._start_babble_step(now)
             return
-        if step.settled_ns is not None:
+        if step.settled_ns is not None or step.triggered_wall is not None:
             self._advance_babble()
             return
         cfg = self.cfg
@@ -215,9 +233,26 @@ class SofmControllerNode(Node):
         if self._ensure_map() is None:
             return
         motor = self._session.next_command(len(self._joint_names or ()))
-        self._step = BabbleStep(motor, now)
+        step = self._step = BabbleStep(motor, now)
         self._hand.clear()
         self._publish(motor)
+        if self.cfg.use_trigger and self._trigger_pub.get_subscription_count() > 0:
+            # after the command: the capture is of the rest after it (or its timeout)
+            self._trigger_pub.publish(Empty())
+            step.triggered_wall, step.settled_ns = time.monotonic(), now
+
+    def _check_trigger(self) -> None:
+        """A triggered step whose frames did not come: trigger once more, then skip it."""
+        step = self._step
+        if not self._babbling or step is None or step.triggered_wall is None:
+            return
+        if time.monotonic() - step.triggered_wall < self.cfg.trigger_timeout_s:
+            return
+        if not step.retriggered:
+            step.retriggered, step.triggered_wall = True, time.monotonic()
+            self._trigger_pub.publish(Empty())
+            return
+        self._finish_babble_step(learned=False)
 
     def _advance_babble(self) -> None:
         """Learn once every camera has a hand pixel from after the settle point."""
@@ -226,27 +261,43 @@ class SofmControllerNode(Node):
             return
         fresh = all(cam in self._hand and self._hand[cam][1] > step.settled_ns
                     for cam in cfg.cameras)
-        now = self._now_ns()
+        if fresh and step.triggered_wall is not None:
+            # Theta of the captured state: published just before its frames
+            if self._theta_ns < max(self._hand[cam][1] for cam in cfg.cameras):
+                return
+            step.theta = self._theta
         if fresh:
             r = self._visual(self._hand)
             if r is None:
                 return
             assert self._map is not None and step.theta is not None
+            t0 = time.perf_counter()
             self._map.train_step(r, step.theta, step.motor)
-        elif now - step.settled_ns < int(cfg.observe_timeout_s * 1e9):
-            return                       # wait for the cameras
-        else:
+            self._update_s += time.perf_counter() - t0
+            self._updates += 1
+        elif step.triggered_wall is not None or \
+                self._now_ns() - step.settled_ns < int(cfg.observe_timeout_s * 1e9):
+            return                       # wait for the cameras (triggered: _check_trigger)
+        self._finish_babble_step(learned=fresh)
+
+    def _finish_babble_step(self, learned: bool) -> None:
+        step, cfg = self._step, self.cfg
+        assert step is not None and step.settled_ns is not None
+        if not learned:
             last = {cam: self._hand[cam][1] - step.settled_ns for cam in cfg.cameras
                     if cam in self._hand}
-            self.get_logger().debug(f'hand not seen by every camera within observe_timeout_s '
-                                    f'of settling (newest stamps - settle point, ns: {last})')
-        n = self._session.finish_step(updated=fresh, timed_out=step.timed_out)
+            self.get_logger().debug(f'hand not seen by every camera in time after settling '
+                                    f'(newest stamps - settle point, ns: {last})')
+        n = self._session.finish_step(updated=learned, timed_out=step.timed_out)
         self._step = None
         c = self._session.counts
         if n % cfg.progress_every == 0:
+            triggered = ' (triggered: the simulator counts them)' \
+                if step.triggered_wall is not None else ''
             self.get_logger().info(
                 f'babbling: {n} steps, {c.updates} updates, hand unseen {c.unseen}, settle '
-                f'timeouts {c.unsettled}; {self._describe()}')
+                f'timeouts {c.unsettled}{triggered}; map update '
+                f'{1e3 * self._update_s / max(1, self._updates):.2f} ms; {self._describe()}')
         if cfg.autosave_every and n % cfg.autosave_every == 0 and cfg.map_file:
             # Before the next command is drawn: the saved RNG state gives exactly that command.
             try:
@@ -254,7 +305,7 @@ class SofmControllerNode(Node):
             except OSError as exc:
                 self.get_logger().error(f'autosave to {cfg.map_file} failed: {exc}',
                                         throttle_duration_sec=30.0)
-        self._start_babble_step(now)
+        self._start_babble_step(self._now_ns())
 
     # --- services ----------------------------------------------------------------------------
 

@@ -22,7 +22,8 @@ class SimConfig:
 
     arm: str = 'planar'                  # shared key of every node (`/**`)
     speed_factor: float = 1.0            # simulated / wall time; 0 = as fast as possible
-    joint_state_rate_hz: float = 250.0   # joint_states (and sim/*, clock) per simulated s
+    joint_state_rate_hz: float = 250.0   # joint_states (and sim/*, clock) per simulated s,
+                                         # and at most per wall s
     camera_rate_hz: float = 10.0         # frames per simulated s, every camera
     publish_cameras: bool = True
     diagnostics_period_s: float = 1.0    # wall s

@@ -32,6 +32,11 @@ class SofmControllerConfig:
     settle_hold_s: float = 0.1      # ... for this long (node clock: sim time if use_sim_time)
     settle_timeout_s: float = 3.0   # then learn anyway from where the arm is
     observe_timeout_s: float = 1.0  # hand pixels of every camera after settling, else skip
+    # babble with the camera trigger (camera/trigger) when a simulator subscribes it: the
+    # frames of the state at rest, no settle detection here (the simulator runs through the
+    # movement); their wait is in wall time, then the trigger is sent again, then skipped
+    use_trigger: bool = True
+    trigger_timeout_s: float = 2.0  # wall s
     progress_every: int = 100       # babbling steps between log lines
     autosave_every: int = 0         # babbling steps between saves to map_file (with the
                                     # session, for resuming); 0 = never
@@ -39,7 +44,8 @@ class SofmControllerConfig:
     def validate(self) -> None:
         if not self.cameras:
             raise ConfigError('cameras: at least one camera is needed')
-        for key in ('settle_velocity', 'settle_hold_s', 'settle_timeout_s', 'observe_timeout_s'):
+        for key in ('settle_velocity', 'settle_hold_s', 'settle_timeout_s', 'observe_timeout_s',
+                    'trigger_timeout_s'):
             if not getattr(self, key) > 0:
                 raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
         if self.progress_every < 1:

@@ -34,16 +34,70 @@ def test_states_are_evenly_stamped_and_frames_carry_the_state_stamp():
     arm = make_arm('planar')
     runner = SimRunner(arm, speed_factor=0.0, state_rate_hz=250.0, camera_rate_hz=20.0,
                        on_state=states.append, on_frames=on_frames)
-    _run(runner, lambda: len(frames) >= 3 and len(states) >= 200)
+    _run(runner, lambda: len(frames) >= 5)
     stamps = np.array([s.stamp_ns for s in states])
-    assert np.all(np.diff(stamps) == 4_000_000)        # 2 steps of 2 ms
+    # 2 steps of 2 ms; lock-step, states are thinned to at most 250 per wall second
+    assert np.all(np.diff(stamps) > 0) and np.all(stamps % 4_000_000 == 0)
     state_stamps = set(stamps.tolist())
     for stamp, shapes in frames:
         assert stamp in state_stamps                    # a frame shows a published state
         assert shapes == {'overhead': (480, 640, 3)}
     frame_stamps = np.array([f[0] for f in frames])
-    assert np.all(np.diff(frame_stamps) >= 50_000_000)  # at most 20 Hz of simulated time
+    # lock-step: every frame due at 20 Hz of simulated time is made, none dropped
+    # (50 ms apart, each on the first 4 ms state at or after its due time)
+    assert np.all(np.abs(np.diff(frame_stamps) - 50_000_000) <= 4_000_000)
+    assert runner.stats.frames_dropped == 0
     assert set(states[-1].markers) == {'hand', 'wrist', 'target'}
+
+
+def test_a_capture_shows_the_arm_at_rest_after_the_movement_and_nothing_else():
+    states, frames = [], []
+    lock = threading.Lock()
+
+    def on_frames(stamp, images):
+        with lock:
+            frames.append(stamp)
+
+    arm = make_arm('planar')
+    runner = SimRunner(arm, speed_factor=0.0, state_rate_hz=250.0, camera_rate_hz=10.0,
+                       trigger_hold_s=60.0, on_state=states.append, on_frames=on_frames)
+    runner.start()
+    try:
+        deadline = time.monotonic() + 20
+        while len(frames) < 2 and time.monotonic() < deadline:   # periodic frames first
+            time.sleep(0.01)
+        assert runner.request_capture()
+        runner.with_arm(lambda a: a.apply_motor(np.array([0.9, 0.2, 0.7])))
+        while runner.stats.captures < 1 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.3)            # trigger mode: no periodic frame follows the capture
+    finally:
+        runner.stop()
+    assert runner.error is None, runner.error
+    assert runner.stats.captures == 1 and runner.stats.capture_timeouts == 0
+    with lock:
+        captured = frames[-1]
+        assert len(frames) == runner.stats.frames
+    by_stamp = {s.stamp_ns: s for s in states}
+    rest = by_stamp[captured]                  # the captured state was published
+    assert np.all(np.abs(rest.velocity) < arm.config.settle_velocity)
+    assert rest.position[0] > 0.5              # where the command took it, not home
+    assert captured - frames[-2] > int(0.1e9)  # it moved in between: a real settle
+
+
+def test_a_capture_without_movement_comes_at_the_settle_timeout():
+    frames = []
+    arm = make_arm('planar')
+    runner = SimRunner(arm, speed_factor=0.0, on_frames=lambda stamp, images: frames.append(stamp))
+    runner.start()
+    try:
+        runner.request_capture()
+        deadline = time.monotonic() + 20
+        while runner.stats.captures < 1 and time.monotonic() < deadline:
+            time.sleep(0.01)
+    finally:
+        runner.stop()
+    assert runner.stats.capture_timeouts == 1
 
 
 def test_commands_move_the_arm_and_reset_keeps_time_monotonic():

@@ -28,8 +28,6 @@
 #                its own settings: babbling from the last autosave (at most N steps are done
 #                again, with the same commands), the untrained baseline and the workspace
 #                measured so far kept; a run whose map stage had finished goes on to practice.
-# If a node of the graph is not there yet, it says which and runs the most complete
-# in-process experiment (`softarm experiment`, same classes, no ROS) instead.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
@@ -87,68 +85,45 @@ if [ -z "$resume" ]; then
     "$arm" "$steps" "$targets" "$seed" "$speed" "$autosave" > "$SA_RUN_DIR/demo.conf"
 fi
 GRAPH=(softarm_sim target_detector sofm_controller cerebellar_corrector)
-missing=()
-for n in "${GRAPH[@]}" experiment; do
-  sa_have_node "$n" || missing+=("$n")
-done
-
-if [ ${#missing[@]} -eq 0 ]; then
-  sa_say "arm $arm, $steps babbling steps, $targets targets, seed $seed, sim speed ${speed}x (0 = max)"
-  sa_start_node softarm_sim "$arm" "speed_factor=$speed"
-  sa_start_node target_detector "$arm"
-  # An existing map.npz (--resume) is loaded: the controller babbles on from its autosave.
-  sa_start_node sofm_controller "$arm" "map_file='$SA_RUN_DIR/map.npz'" \
-    "autosave_every=$autosave"
-  sa_start_node cerebellar_corrector "$arm"
-  for n in "${GRAPH[@]}"; do sa_wait_node "$n" "$arm" || exit 1; done
-  exp=("run_dir='$SA_RUN_DIR'" "map_file='$SA_RUN_DIR/map.npz'" "steps=$steps"
-       "targets=$targets" "seed=$seed")
-  # Stage map: untrained baseline, babbling, basic reaches. The corrector passes V_s through
-  # meanwhile (it has no workspace extent yet: that is measured while babbling).
-  if [ -n "$resume" ] && python -c 'import json, sys
+sa_say "arm $arm, $steps babbling steps, $targets targets, seed $seed, sim speed ${speed}x (0 = max)"
+sa_start_node softarm_sim "$arm" "speed_factor=$speed"
+sa_start_node target_detector "$arm"
+# An existing map.npz (--resume) is loaded: the controller babbles on from its autosave.
+sa_start_node sofm_controller "$arm" "map_file='$SA_RUN_DIR/map.npz'" \
+  "autosave_every=$autosave"
+sa_start_node cerebellar_corrector "$arm"
+for n in "${GRAPH[@]}"; do sa_wait_node "$n" "$arm" || exit 1; done
+exp=("run_dir='$SA_RUN_DIR'" "map_file='$SA_RUN_DIR/map.npz'" "steps=$steps"
+     "targets=$targets" "seed=$seed")
+# Stage map: untrained baseline, babbling, basic reaches. The corrector passes V_s through
+# meanwhile (it has no workspace extent yet: that is measured while babbling).
+if [ -n "$resume" ] && python -c 'import json, sys
 r = json.load(open(sys.argv[1]))
 sys.exit(0 if r.get("targets") and all(t.get("basic_m") is not None for t in r["targets"]) else 1)' \
-      "$SA_RUN_DIR/results.json" 2>/dev/null; then
-    sa_say "resume: the map stage of $SA_RUN_DIR had finished; going on to practice"
-  else
-    [ -n "$resume" ] && sa_say "resume: continuing the map stage of $SA_RUN_DIR"
-    SA_TEE=1 sa_start_node experiment "$arm" "${exp[@]}" "stage=map" \
-      "resume=$([ -n "$resume" ] && echo true || echo false)"
-    rc=0; sa_supervise experiment || rc=$?
-    [ "$rc" = 0 ] || exit "$rc"
-    sa_stop_one experiment
-  fi
-  # The corrector takes its delta-hat reference at start: restart it with the extent the
-  # babbling measured, its task memory kept in the map file.
-  extent_px="$(python -c 'import json, sys; print(json.load(open(sys.argv[1]))["workspace_extent_px"])' \
-    "$SA_RUN_DIR/results.json")"
-  [ "$extent_px" != None ] || sa_die "no workspace extent in pixels after babbling (hand never seen?)"
-  sa_say "restarting cerebellar_corrector with workspace_extent_px=$extent_px"
-  sa_stop_one cerebellar_corrector
-  sa_start_node cerebellar_corrector "$arm" "workspace_extent_px=$extent_px" \
-    "memory_file='$SA_RUN_DIR/map.npz'"
-  sa_wait_node cerebellar_corrector "$arm" || exit 1
-  # Stage practice: the cerebellar stage on the same targets, merged into results.json.
-  SA_TEE=1 sa_start_node experiment "$arm" "${exp[@]}" "stage=practice"
+    "$SA_RUN_DIR/results.json" 2>/dev/null; then
+  sa_say "resume: the map stage of $SA_RUN_DIR had finished; going on to practice"
+else
+  [ -n "$resume" ] && sa_say "resume: continuing the map stage of $SA_RUN_DIR"
+  SA_TEE=1 sa_start_node experiment "$arm" "${exp[@]}" "stage=map" \
+    "resume=$([ -n "$resume" ] && echo true || echo false)"
   rc=0; sa_supervise experiment || rc=$?
   [ "$rc" = 0 ] || exit "$rc"
-  echo
-  cat "$SA_RUN_DIR/results.md"
-else
-  echo "NOT THERE YET: ${missing[*]} (their node modules are missing), so the experiment" \
-       "cannot run over the ROS graph."
-  echo "Running the most complete in-process experiment instead (softarm experiment:" \
-       "the same classes, no ROS processes, cameras rendered and detected in the loop)."
-  stages=(basic)
-  softarm experiment --help 2>/dev/null | grep -q cerebellar && stages+=(cerebellar)
-  for stage in "${stages[@]}"; do
-    extra=()
-    [ "$stage" = basic ] && extra=(--save-map "$SA_RUN_DIR/map.npz")
-    echo "+ softarm experiment --stage $stage --arm $arm --steps $steps --targets $targets --seed $seed --vision rendered"
-    softarm experiment --stage "$stage" --arm "$arm" --steps "$steps" --targets "$targets" \
-      --seed "$seed" --vision rendered --json "$SA_RUN_DIR/inprocess_$stage.json" "${extra[@]}"
-  done
-  python -c 'import sys; from softarm_control.experiment.procedure import write_inprocess_results as w; w(sys.argv[1], sys.argv[2:])' "$SA_RUN_DIR" "${missing[@]}"
-  cat "$SA_RUN_DIR/results.md"
+  sa_stop_one experiment
 fi
+# The corrector takes its delta-hat reference at start: restart it with the extent the
+# babbling measured, its task memory kept in the map file.
+extent_px="$(python -c 'import json, sys; print(json.load(open(sys.argv[1]))["workspace_extent_px"])' \
+  "$SA_RUN_DIR/results.json")"
+[ "$extent_px" != None ] || sa_die "no workspace extent in pixels after babbling (hand never seen?)"
+sa_say "restarting cerebellar_corrector with workspace_extent_px=$extent_px"
+sa_stop_one cerebellar_corrector
+sa_start_node cerebellar_corrector "$arm" "workspace_extent_px=$extent_px" \
+  "memory_file='$SA_RUN_DIR/map.npz'"
+sa_wait_node cerebellar_corrector "$arm" || exit 1
+# Stage practice: the cerebellar stage on the same targets, merged into results.json.
+SA_TEE=1 sa_start_node experiment "$arm" "${exp[@]}" "stage=practice"
+rc=0; sa_supervise experiment || rc=$?
+[ "$rc" = 0 ] || exit "$rc"
+echo
+cat "$SA_RUN_DIR/results.md"
 sa_say "wall time $(( SECONDS - start_s )) s; results in $SA_RUN_DIR"

@@ -56,9 +56,6 @@ fi
 sa_setup
 sa_begin hardware.sh
 SA_SIM_TIME=0          # real arm: every node on wall-clock time
-for n in "${nodes[@]}"; do
-  sa_have_node "$n" || sa_die "node $n is not installed yet (its module is missing); use --only or --no-camera"
-done
 if [ "$emulate" = 1 ]; then
   [ -n "$port" ] || port="$SA_RUN_DIR/drive"
   scene="$SA_RUN_DIR/scene"

@@ -307,25 +307,11 @@ sa_node_topics() {  # NODE ARM
     camera|camera_*) echo "camera/*/image_raw" ;;
     target_detector) echo "camera/*/hand_px camera/*/target_px" ;;
     sofm_controller) echo "motor_command" ;;
-    cerebellar_corrector)
-      case "$2" in softarm|hardware) echo "pressure_command" ;; *) echo "joint_command" ;; esac ;;
+    cerebellar_corrector)  # the arm's command topic (softarm_core.arms decides); hardware: softarm
+      python -c 'import sys; from softarm_msgs.names import command_topic; print(command_topic(sys.argv[1]))' \
+        "$([ "$2" = hardware ] && echo softarm || echo "$2")" ;;
     *) echo "" ;;
   esac
-}
-
-# Is the executable of NODE installed? (Pieces of the graph land one by one.)
-sa_have_node() {
-  local mod
-  command -v "$1" >/dev/null 2>&1 || return 1
-  mod="$(python - "$1" <<'EOF'
-import sys
-from importlib.metadata import entry_points
-for ep in entry_points(group='console_scripts'):
-    if ep.name == sys.argv[1]:
-        print(ep.value.split(':')[0])
-EOF
-)"
-  [ -n "$mod" ] && python -c "import importlib.util, sys; sys.exit(importlib.util.find_spec('$mod') is None)" 2>/dev/null
 }
 
 # Start NODE of ARM with the arm's parameter file (then --params files, then KEY=VALUE

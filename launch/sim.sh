@@ -42,9 +42,6 @@ sa_select_nodes
 
 sa_setup
 sa_begin sim.sh
-for n in "${nodes[@]}"; do
-  sa_have_node "$n" || sa_die "node $n is not installed yet (its module is missing); use --only to start the others"
-done
 sa_say "arm $arm: ${nodes[*]}"
 sa_start_graph "$arm" "${nodes[@]}" || exit 1
 sa_say "graph up; Ctrl-C to stop"

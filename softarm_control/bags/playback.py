@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 from softarm_control.bags.storage import BagError, BagReader, replay_qos
@@ -164,7 +164,3 @@ class Player:
         if progress and stats.messages >= 1000:
             print(file=sys.stderr)
         return stats
-
-
-def outputs_summary(outputs: Sequence[Output]) -> str:
-    return ', '.join(f'{o.topic} [{o.msgtype}]' for o in outputs)

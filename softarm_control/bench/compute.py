@@ -16,7 +16,6 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -61,10 +60,6 @@ def _map_config(lattice: list[int], steps: int, seed: int) -> MapConfig:
     # the same settings as bench_sofm's table
     return MapConfig(lattice=lattice, steps=steps, sigma_start=max(lattice) / 4.0,
                      sigma_end=0.3, theta_weight=0.3, seed=seed)
-
-
-def best_time(fn: Callable[[], float], repeats: int) -> float:
-    return min(fn() for _ in range(max(1, repeats)))
 
 
 def training_throughput(neurons: list[int], steps: int, repeats: int, seed: int,

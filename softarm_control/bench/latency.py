@@ -21,7 +21,6 @@ cleanup stops every node; SIGKILL by pid for any left after the grace period).
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import signal
 import subprocess
@@ -36,10 +35,7 @@ import numpy as np
 from softarm_msgs import names
 
 ROOT = Path(__file__).resolve().parents[2]
-GRAPH_MODULES = {'softarm_sim': 'softarm_control.nodes.sim',
-                 'target_detector': 'softarm_control.nodes.target_detector',
-                 'sofm_controller': 'softarm_control.nodes.sofm_controller',
-                 'cerebellar_corrector': 'softarm_control.nodes.cerebellar_corrector'}
+GRAPH = ['softarm_sim', 'target_detector', 'sofm_controller', 'cerebellar_corrector']
 
 
 def percentiles_ms(values_s: list[float]) -> dict[str, Any]:
@@ -74,10 +70,6 @@ def pair_latencies(clock: list[tuple[float, int]], pixels: list[tuple[float, int
             if j < finals_a.size:
                 out['final_command'].append(finals_a[j] - wall_s)
     return out
-
-
-def _missing_nodes() -> list[str]:
-    return [n for n, m in GRAPH_MODULES.items() if importlib.util.find_spec(m) is None]
 
 
 def _train_map(arm: str, steps: int, seed: int, path: Path) -> float:
@@ -125,12 +117,8 @@ def measure_latency(arm: str, moves: int, babble_steps: int, seed: int,
                     log: Callable[[str], None], move_period_s: float = 2.0,
                     startup_timeout_s: float = 120.0) -> dict[str, Any]:
     """Run the graph and measure; {'available': False, 'reason': ...} if it cannot run."""
-    missing = _missing_nodes()
-    nodes = [n for n in GRAPH_MODULES if n not in missing]
-    if {'softarm_sim', 'target_detector', 'sofm_controller'} - set(nodes):
-        return {'available': False, 'reason': f'node modules missing: {missing}'}
+    nodes = GRAPH
     final_topic = names.command_topic(arm)
-    direct = 'cerebellar_corrector' in missing
     with tempfile.TemporaryDirectory(prefix='softarm-bench-latency-') as tmp:
         tmp_path = Path(tmp)
         map_file = tmp_path / 'map.npz'
@@ -139,7 +127,7 @@ def measure_latency(arm: str, moves: int, babble_steps: int, seed: int,
         params = tmp_path / 'bench.yaml'
         params.write_text(
             f'sofm_controller:\n  ros__parameters:\n    map_file: "{map_file}"\n'
-            f'    mode: reach\n    direct_output: {"true" if direct else "false"}\n'
+            f'    mode: reach\n'
             f'cerebellar_corrector:\n  ros__parameters:\n'
             f'    workspace_extent_px: {extent_px:.6f}\n')
         # the script claims a free ROS domain (and says which); ours must not leak into it
@@ -159,13 +147,13 @@ def measure_latency(arm: str, moves: int, babble_steps: int, seed: int,
                 return {'available': False, 'reason': 'launch/sim.sh did not start: '
                         + log_path.read_text(errors='replace')[-800:]}
             return _probe(proc, log_path, domain, arm, nodes, final_topic, moves,
-                          move_period_s, startup_timeout_s, direct, log)
+                          move_period_s, startup_timeout_s, log)
         finally:
             _stop(proc, log_path)
 
 
 def _probe(proc, log_path: Path, domain: int, arm: str, nodes: list[str], final_topic: str,
-           moves: int, move_period_s: float, startup_timeout_s: float, direct: bool,
+           moves: int, move_period_s: float, startup_timeout_s: float,
            log: Callable[[str], None]) -> dict[str, Any]:
     from geometry_msgs.msg import PointStamped
     from rosgraph_msgs.msg import Clock
@@ -240,7 +228,7 @@ def _probe(proc, log_path: Path, domain: int, arm: str, nodes: list[str], final_
     stages = {f'{cams[0]} image_raw (simulator)': percentiles_ms(image_lat),
               'target_px (detector)': percentiles_ms(lat['target_px']),
               'motor_command (sofm_controller)': percentiles_ms(lat['motor_command']),
-              f'{final_topic} ({"sofm direct_output" if direct else "cerebellar_corrector"})':
+              f'{final_topic} (cerebellar_corrector)':
                   percentiles_ms(lat['final_command'])}
     rates = ', '.join(f'{k} {v / measured_s:.1f} Hz' for k, v in counts.items())
     note = (f'{arm}, nodes: {", ".join(nodes)}; {measured_s:.0f} s measured; received by the '
@@ -248,9 +236,6 @@ def _probe(proc, log_path: Path, domain: int, arm: str, nodes: list[str], final_
             f'factor {sim_rtf:.2f}. Latency from the '
             'image stamp (scene instant, so it includes rendering) to the probe receiving the '
             'message; commands paired by order (no stamps on Float64MultiArray).')
-    if direct:
-        note += ' cerebellar_corrector not available: the final command is the controller\'s ' \
-                'direct_output.'
     return {'available': True, 'arm': arm, 'nodes': nodes, 'stages': stages, 'counts': counts,
             'sim_real_time_factor': sim_rtf, 'measured_s': measured_s, 'note': note}
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import sys
 
 # name -> (module, one-line help)
@@ -25,26 +24,17 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-def _available() -> dict[str, tuple[str, str]]:
-    found = {}
-    for name, (module, help_text) in SUBCOMMANDS.items():
-        if importlib.util.find_spec(module) is not None:
-            found[name] = (module, help_text)
-    return found
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(prog='softarm', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
-    available = _available()
-    for name, (_module, help_text) in available.items():
+    for name, (_module, help_text) in SUBCOMMANDS.items():
         sub.add_parser(name, help=help_text, add_help=False)
-    if not argv or argv[0] not in available:
+    if not argv or argv[0] not in SUBCOMMANDS:
         parser.parse_args(argv or ['--help'])
         return 2
-    module = importlib.import_module(available[argv[0]][0])
-    cmd = argparse.ArgumentParser(prog=f'softarm {argv[0]}', description=available[argv[0]][1])
+    module = importlib.import_module(SUBCOMMANDS[argv[0]][0])
+    cmd = argparse.ArgumentParser(prog=f'softarm {argv[0]}', description=SUBCOMMANDS[argv[0]][1])
     module.add_arguments(cmd)
     args = cmd.parse_args(argv[1:])
     try:

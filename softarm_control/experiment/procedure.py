@@ -593,32 +593,3 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
     results.phase_wall_s.update({p: clock.wall_s[p] for p in ran})
     results.phase_sim_s.update({p: clock.sim_s[p] for p in ran})
     return results
-
-
-# --- fallback: the in-process experiment's summaries -----------------------------------------
-
-def write_inprocess_results(run_dir: str | Path, missing: list[str]) -> dict[str, Path]:
-    """results.json / results.md from the `softarm experiment --json` files in `run_dir`
-    (inprocess_<stage>.json), for when the graph cannot run; says plainly what is missing."""
-    run_dir = Path(run_dir)
-    stages = {p.stem.removeprefix('inprocess_'): json.loads(p.read_text())
-              for p in sorted(run_dir.glob('inprocess_*.json'))}
-    note = (f'in-process experiment (softarm experiment), NOT over the ROS graph: not there '
-            f'yet: {", ".join(missing)}')
-    data = {'mode': 'in-process', 'missing': missing, 'note': note, 'stages': stages}
-    lines = ['# Reach error (in-process fallback)', '', f'**{note}.**', '',
-             'Error in % of the workspace extent (simulator ground truth).', '',
-             '| stage | key | value |', '|---|---|---|']
-    for stage, result in stages.items():
-        for key, value in result.items():
-            if isinstance(value, (int, float, str)) and not isinstance(value, bool):
-                shown = f'{value:.4g}' if isinstance(value, float) else str(value)
-                lines.append(f'| {stage} | {key} | {shown} |')
-    if not stages:
-        lines.append('| - | - | no in-process result was written |')
-    lines += ['', 'Per-target errors and plots need the graph run (launch/demo.sh with every '
-              'node present).']
-    out = {'json': run_dir / RESULTS_JSON, 'markdown': run_dir / RESULTS_MD}
-    atomic_write.write_text(out['json'], json.dumps(data, indent=2, default=_jsonable) + '\n')
-    atomic_write.write_text(out['markdown'], '\n'.join(lines) + '\n')
-    return out

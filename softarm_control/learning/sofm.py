@@ -22,13 +22,11 @@ posture branch, and V_j converges to the mean command of that piece, a consisten
 Reaching picks the winner on the visual part only (the target has no posture), optionally
 plus `reach_posture_weight` times the distance to the current posture (prefer a branch near
 where the arm is). `theta_weight = 0` gives the classic visual-only map, for comparison.
-Measured on the planar arm (3000 steps, `softarm experiment --consistency`, seeds 1/2/3): the
-hand lands 18.5/20.3/20.9 px (mean over neurons) from w_j^r when the motor vector V_j is
-commanded with theta_weight 0, 11.6/11.9/12.4 px with 0.1, 11.1 px (seed 1) with 0.3; mean
-reach error 3.2/3.3/3.5 % vs 2.6/2.8/2.5 % (0.3, the default). On the SoftArm the posture
-input does not pay (seed 1: 7.1 % with 0, 7.4 % with 0.1, 8.3 % with 0.3; prototypes 12.0 vs
-12.5 px): its 5 encoders include DOFs that barely move the hand (wrist roll), so neurons
-spent on them coarsen the visual resolution; config/softarm.yaml therefore sets 0.
+On the planar arm the posture input makes each V_j land the hand closer to its w_j^r and
+lowers the reach error; on the SoftArm it does not pay: its 5 encoders include DOFs that
+barely move the hand (wrist roll), so neurons spent on them coarsen the visual resolution,
+and config/softarm.yaml sets 0. The figures and the command that measures them:
+docs/design.md, "Design measurements".
 
 Reach output saturates at the motor range [0, 1] (the local linear term can point outside).
 A training step only touches the lattice window where h_js > 1e-20 (see H_CUTOFF_SIGMAS).

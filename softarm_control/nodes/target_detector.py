@@ -12,8 +12,8 @@ a stale point). Bad frames, missing calibration and silent cameras give throttle
 
 Transport: a 640x480 rgb8 frame (921,600 bytes) is larger than Fast DDS's default
 shared-memory segment (512 KiB); best effort over the UDP fallback loses most frames
-(simulator -> detector measured: 5 of ~40 frames per camera arrived, no stereo pair). The
-publisher's profile decides; `config/fastdds.xml` fixes it (the simulator and this node,
+(`python -m softarm_control.bench.detector` measures both transports). The publisher's
+profile decides; `config/fastdds.xml` fixes it (the simulator and this node,
 for its annotated frames, select it themselves unless a profile is set already).
 """
 

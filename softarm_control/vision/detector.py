@@ -18,10 +18,6 @@ Color markers, per object, in two passes so that a 640x480 frame costs a few ms:
      cuts a notch out of its silhouette; moments move with the notch, the fit does not.
      Spheres project to ellipses, rings seen obliquely too, so an ellipse, not a circle.
    - `moments`: the first moment of the soft silhouette (best when nothing occludes).
-   Measured on frames rendered by the simulator (40 poses x 2 cameras, 640x480), median /
-   p95 error against the exact projection, wrist marker (its own links partly hide it):
-   limb3d moments 0.60 / 1.49 px, ellipse 0.08 / 0.25 px; softarm moments 0.80 / 1.94 px,
-   ellipse 0.07 / 0.28 px; hand marker p95: moments 0.89-1.0 px, ellipse 0.24-0.26 px.
 
 Which blob is the object when several pass (the rule): the one with the largest
 area x roundness. Markers are the largest round blobs of their color by design; smaller or

@@ -5,11 +5,12 @@ of the arm (`arm.render(cam)`), runs `MarkerDetector` on each frame and returns 
 normalized pixel coordinates concatenated over cameras (`observation.normalize_pixels`), or
 None when the object is not visible in some camera.
 
-Rendering costs ~80-90 ms per frame, so one render per camera serves all three objects of the
-same scene: the detections are cached until the scene changes. The scene fingerprint is the
-simulated time and the markers' world positions (a target moved with `place_target` changes
-the scene without advancing time); it only decides when to render again, the observation
-itself comes from the pixels alone.
+Rendering is the expensive step (`python -m softarm_control.bench.sim` prints ms per frame),
+so one render per camera serves all three objects of the same scene: the detections are
+cached until the scene changes. The scene fingerprint is the simulated time and the markers'
+world positions (a target moved with `place_target` changes the scene without advancing
+time); it only decides when to render again, the observation itself comes from the pixels
+alone.
 """
 
 from __future__ import annotations

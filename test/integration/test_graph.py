@@ -68,7 +68,6 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
                    '--run-dir', str(run_dir)], script_env(domain))
     script_cleanup.append(demo)
     demo.wait_for_line(r'started experiment', timeout=120)
-    assert 'NOT THERE YET' not in demo.text
     # Every topic flows while the experiment runs (babbling: commands, frames, detections).
     with GraphProbe(domain) as probe:
         demo.wait_for_line(r'phase babble', timeout=120)

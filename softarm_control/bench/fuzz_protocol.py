@@ -43,7 +43,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from softarm_control.drive.bridge import BridgeConfig, CommandRejected, ServoBridge
+from softarm_control.drive.bridge import CommandRejected, ServoBridge
+from softarm_control.params.servo_bridge import ServoBridgeConfig
 from softarm_core import drive_protocol as dp
 from softarm_core.drive_calibration import (
     DriveCalibration,
@@ -117,7 +118,7 @@ def expected_accept_bound(candidates: int, confidence: float = 0.999) -> tuple[f
 class Fuzzer:
     """Makes the cases and checks the properties; one instance per run."""
 
-    def __init__(self, seed: int, cal: DriveCalibration, cfg: BridgeConfig) -> None:
+    def __init__(self, seed: int, cal: DriveCalibration, cfg: ServoBridgeConfig) -> None:
         self.rng = np.random.default_rng(seed)
         self.cal = cal
         self.cfg = cfg
@@ -346,7 +347,7 @@ class Fuzzer:
 
 def run(frames: int, seed: int, progress: bool = True) -> FuzzStats:
     cal = load_calibration(resolve_calibration_path('drive_calibration.yaml'))
-    cfg = BridgeConfig(max_kpa=min(500.0, cal.max_kpa))   # the shipped hardware.yaml limit
+    cfg = ServoBridgeConfig(max_kpa=min(500.0, cal.max_kpa))   # the shipped hardware.yaml limit
     fuzz = Fuzzer(seed, cal, cfg)
     start = time.perf_counter()
     step = max(frames // 20, 1)

@@ -7,13 +7,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from softarm_control.bench.fuzz_protocol import Fuzzer, expected_accept_bound
-from softarm_control.drive.bridge import BridgeConfig, CommandRejected, LinkState, ServoBridge
+from softarm_control.drive.bridge import CommandRejected, LinkState, ServoBridge
+from softarm_control.params.servo_bridge import ServoBridgeConfig
 from softarm_core import drive_protocol as dp
 from softarm_core.drive_calibration import load_calibration, resolve_calibration_path
 
 CAL = load_calibration(resolve_calibration_path('drive_calibration.yaml'))
 J = CAL.n_joints
-CFG = BridgeConfig(max_kpa=300.0)
+CFG = ServoBridgeConfig(max_kpa=300.0)
 
 
 def wire_pressures(out: bytes) -> list[np.ndarray]:

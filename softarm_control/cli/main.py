@@ -20,6 +20,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     'detect': ('softarm_control.cli.detect', 'run the detector over a camera bag'),
     'bench': ('softarm_control.cli.bench', 'benchmarks and the results report'),
     'render': ('softarm_control.cli.render', 'render every model from every camera to PNG'),
+    'calibrate': ('softarm_control.cli.calibrate',
+                  "cameras' intrinsics and poses from images of a printed chessboard"),
     'wait-topics': ('softarm_control.cli.wait_topics', 'wait until topics have publishers'),
 }
 

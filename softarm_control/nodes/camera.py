@@ -11,7 +11,8 @@ calibration for another size would be wrong), with a throttled warning.
 
 `source: emulated` is the camera of the emulated drive (`softarm emulate-drive --scene
 FILE`): camera `camera` of the arm's MuJoCo model renders the arm's state from `scene_file`
-at `rate_hz` wall-clock frames per second (`softarm_sim.emulated_camera`). Rendering runs
+at `rate_hz` wall-clock frames per second (`softarm_sim.emulated_camera`), triggered on a shared
+wall-clock grid so the cameras' frames carry equal stamps. Rendering runs
 here rather than in the emulator so the drive's 100 Hz loop never waits for a GL frame and
 each camera is its own process, as real cameras are; the node publishes exactly what it
 publishes for a device (same stamps, calibration files, warnings), so the graph downstream
@@ -54,9 +55,14 @@ def resolve(path: str) -> Path:
 
 
 class _Emulated:
-    """The subset of cv2.VideoCapture the capture loop uses, over an EmulatedCamera (RGB)."""
+    """The subset of cv2.VideoCapture the capture loop uses, over an EmulatedCamera (RGB).
 
-    def __init__(self, cfg: CameraConfig) -> None:
+    A hardware-triggered stereo rig: every emulated camera exposes on the same wall-clock
+    grid (multiples of 1 / rate_hz of the system clock, the nodes' clock on hardware) and is
+    stamped with its grid time, so the frames of one trigger carry equal stamps and the
+    detector triangulates them as it does the simulator's."""
+
+    def __init__(self, cfg: CameraConfig, stop: threading.Event) -> None:
         from softarm_sim.emulated_camera import EmulatedCamera
         try:
             self.camera = EmulatedCamera(cfg.arm, cfg.camera, Path(cfg.scene_file).expanduser(),
@@ -64,9 +70,15 @@ class _Emulated:
         except ValueError as exc:
             raise ConfigError(f'source emulated: {exc}') from None
         self.error = ''
+        self.period_ns = int(round(1e9 / cfg.rate_hz))
+        self.stamp_ns = 0
+        self._stop = stop
 
     def read(self) -> tuple[bool, np.ndarray | None]:
         from softarm_sim.emulated_camera import SceneFileError
+        trigger = (time.time_ns() // self.period_ns + 1) * self.period_ns
+        self._stop.wait(max(0.0, (trigger - time.time_ns()) * 1e-9))
+        self.stamp_ns = trigger
         try:
             rgb, _ = self.camera.read()
         except SceneFileError as exc:   # the emulator not (yet, or no longer) running
@@ -81,10 +93,10 @@ class _Emulated:
         self.camera.close()
 
 
-def open_source(cfg: CameraConfig) -> cv2.VideoCapture | _Emulated:
+def open_source(cfg: CameraConfig, stop: threading.Event) -> cv2.VideoCapture | _Emulated:
     """The opened capture, or FileNotFoundError naming the source."""
     if cfg.source == EMULATED:
-        return _Emulated(cfg)
+        return _Emulated(cfg, stop)
     src: int | str = int(cfg.source) if cfg.source.isdigit() else cfg.source
     if isinstance(src, str) and '://' not in src and not Path(src).expanduser().is_file():
         raise FileNotFoundError(f'source: no such video file {src!r}')
@@ -115,7 +127,8 @@ class CameraNode(Node):
             raise ConfigError(f'{cfg.extrinsics_file}: camera_name {extrinsics.camera_name!r} '
                               f'is not this camera ({cfg.camera!r})')
         self.frame_id = cfg.frame_id or names.optical_frame(cfg.camera)
-        self.cap = open_source(cfg)
+        self._stop = threading.Event()
+        self.cap = open_source(cfg, self._stop)
         self.emulated = cfg.source == EMULATED
         self.is_file = not cfg.source.isdigit() and not self.emulated
         fps = self.cap.get(cv2.CAP_PROP_FPS)
@@ -135,7 +148,6 @@ class CameraNode(Node):
                                       '(the detector gives pixels only, no world points)')
         self._warnings = ThrottledWarnings(self.get_logger())
         self.frames = 0
-        self._stop = threading.Event()
         self._thread = threading.Thread(target=self._capture_loop, daemon=True)
         self._thread.start()
         self.get_logger().info(f'camera {cfg.camera}: {cfg.source!r} -> {names.image_raw(cfg.camera)}'
@@ -166,7 +178,10 @@ class CameraNode(Node):
             if not self.context.ok():
                 return   # shutting down: rclpy's context is gone under this thread
             try:
-                self._publish(frame if self.emulated else cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
+                if self.emulated:
+                    self._publish(frame, self.cap.stamp_ns)   # paced by its trigger
+                    continue
+                self._publish(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
             except Exception:  # noqa: BLE001 - a publish racing the shutdown
                 if self._stop.is_set() or not self.context.ok():
                     return
@@ -179,8 +194,9 @@ class CameraNode(Node):
                 else:
                     next_t = time.monotonic()   # late: do not burst to catch up
 
-    def _publish(self, rgb) -> None:
-        stamp = self.get_clock().now().nanoseconds
+    def _publish(self, rgb: np.ndarray, stamp: int | None = None) -> None:
+        """Frame and camera_info, stamped `stamp` (ns; None: the node clock now)."""
+        stamp = self.get_clock().now().nanoseconds if stamp is None else stamp
         self.image_pub.publish(convert.image_to_msg(rgb, stamp, self.frame_id))
         self.frames += 1
         cal = self.calibration

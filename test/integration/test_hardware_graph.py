@@ -2,11 +2,17 @@
 
 - `launch/hardware.sh --emulate`: the whole graph comes up with no simulator: the cameras
   render the emulator's arm, the detector finds the hand in them, the corrector advertises
-  pressure_command, and no `sim/*` topic or /clock exists.
+  pressure_command,
+  the calibrated cameras (config/emulated, `softarm calibrate --emulate`) triangulate the hand
+  where the emulator's ground truth has it, and no `sim/*` topic or /clock exists.
 """
 
 from __future__ import annotations
 
+import time
+
+import mujoco
+import numpy as np
 import pytest
 from geometry_msgs.msg import PointStamped
 from sensor_msgs.msg import Image, JointState
@@ -14,7 +20,10 @@ from sensor_msgs.msg import Image, JointState
 from helpers.launch_script import Script, alive, script_env
 from helpers.ros_graph import next_domain_id
 from softarm_control.ros.graph_probe import GraphProbe
-from softarm_msgs import names, qos
+from softarm_control.ros.runtime import qos_profile
+from softarm_msgs import convert, names, qos
+from softarm_sim.arms import model_path
+from softarm_sim.emulated_camera import read_scene, scene_markers
 
 pytestmark = pytest.mark.integration
 
@@ -23,6 +32,7 @@ CAMERAS = ('left', 'right')
 
 def test_hardware_sh_emulate_runs_the_whole_graph_without_a_simulator(tmp_path, script_cleanup):
     domain = next_domain_id()
+    scene = tmp_path / 'run' / 'scene'
     hw = Script(['launch/hardware.sh', '--emulate', '--run-dir', str(tmp_path / 'run')],
                 script_env(domain))
     script_cleanup.append(hw)
@@ -34,6 +44,17 @@ def test_hardware_sh_emulate_runs_the_whole_graph_without_a_simulator(tmp_path, 
     with GraphProbe(domain) as probe:
         probe.wait_for_messages(topics, timeout=60)
         listed = [t for t, _ in probe.node.get_topic_names_and_types()]
+        seen = []
+        probe.node.create_subscription(
+            PointStamped, names.visual_point('hand'),
+            lambda m: seen.append((convert.point_from_msg(m)[0], read_scene(scene))), qos_profile(qos.STATE))
+        deadline = time.monotonic() + 60
+        while len(seen) < 5 and time.monotonic() < deadline:
+            time.sleep(0.1)
+    assert len(seen) >= 5, hw.text
+    model = mujoco.MjModel.from_xml_path(str(model_path('softarm')))
+    errors = [np.linalg.norm(p - scene_markers(model, snap)['hand']) for p, snap in seen]
+    assert np.median(errors) < 0.005, errors   # the vented arm hangs still: 5 mm
     assert '/' + names.PRESSURE_COMMAND in listed, listed   # commands only when asked to move
     assert not [t for t in listed if t.startswith('/sim/') or t == '/clock'], listed
     pids = hw.pids()

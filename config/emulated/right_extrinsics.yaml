@@ -1,0 +1,20 @@
+# softarm calibrate: camera right, 3 reference placement(s) of a 9x6 board, reprojection RMS 0.133 px
+frame_id: world
+camera_name: right
+position:
+- 0.7074896844719011
+- 2.4965930023052496
+- 1.604656658332552
+rotation:
+  rows: 3
+  cols: 3
+  data:
+  - -0.9523452863783642
+  - 0.08776372391075007
+  - -0.2921232347455932
+  - 0.3050180344287611
+  - 0.2789326233771843
+  - -0.9105825554496072
+  - 0.0015665842225927595
+  - -0.9562918594138714
+  - -0.2924096876518184

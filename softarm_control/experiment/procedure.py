@@ -563,6 +563,8 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
         enter(Phase.BABBLE)
         done = 0 if resume is None else resume.steps_done
         if checkpoint_dir is not None and resume is None:
+            results.phase_wall_s.update(clock.wall_s)      # the baseline's, kept on resume
+            results.phase_sim_s.update(clock.sim_s)
             BabbleResume.write_checkpoint(checkpoint_dir, results)
             (Path(checkpoint_dir) / BABBLE_LOG).unlink(missing_ok=True)
         workspace = resume.workspace if resume is not None else WorkspaceTracker(

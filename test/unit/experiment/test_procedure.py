@@ -304,6 +304,7 @@ def test_an_interrupted_run_resumed_equals_an_uninterrupted_one(tmp_path):
     assert [t.untrained_m for t in res.targets] == [t.untrained_m for t in whole.targets]
     assert [t.basic_m for t in res.targets] == [t.basic_m for t in whole.targets]
     assert 'resuming at babbling step 20 of 40 (20 workspace samples kept)' in said
+    assert list(res.phase_wall_s) == ['untrained', 'babble', 'basic']
     assert (run_b / 'babble_workspace.csv').read_text() == \
         (tmp_path / 'a' / 'babble_workspace.csv').read_text()
 

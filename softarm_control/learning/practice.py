@@ -131,8 +131,9 @@ class PracticeLoop:
         self.session = None
         self.phase = 'idle'
 
-    def on_hand(self, r: np.ndarray, now_ns: int) -> None:
-        self.hand = (np.asarray(r, dtype=np.float64), now_ns)
+    def on_hand(self, r: np.ndarray, stamp_ns: int) -> None:
+        """The hand seen in a frame taken at `stamp_ns` (the image stamp, on the loop's clock)."""
+        self.hand = (np.asarray(r, dtype=np.float64), stamp_ns)
 
     def on_wrist(self, r: np.ndarray) -> None:
         self.wrist = np.asarray(r, dtype=np.float64)
@@ -181,14 +182,14 @@ class PracticeLoop:
             self.command = command
 
     def _fresh_hand(self, after_ns: int) -> np.ndarray | None:
-        """The newest hand frame received after `after_ns` and not used yet."""
+        """The newest hand frame taken after `after_ns` and not used yet."""
         if self.hand is None or self.hand[1] <= max(after_ns, self._checked_ns):
             return None
         self._checked_ns = self.hand[1]
         return self.hand[0]
 
     def _view_at_rest(self, now_ns: int) -> tuple[bool, np.ndarray | None]:
-        """(ready, hand r): once at rest, the mean of `rest_frames` hand frames received after
+        """(ready, hand r): once at rest, the mean of `rest_frames` hand frames taken after
         the rest began (frame noise averages out); ready with fewer frames after the settle
         timeout, None if none came (the hand is out of view)."""
         if self._rested_ns is None:

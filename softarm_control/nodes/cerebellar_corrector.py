@@ -198,11 +198,12 @@ class CerebellarCorrectorNode(Node):
         loop = self._loop
         if r is None or loop is None or not self._active():
             return
-        now = self._now_ns()
         if obj == 'target':
-            loop.on_target(r, now)
+            loop.on_target(r, self._now_ns())
         elif obj == 'hand':
-            loop.on_hand(r, now)
+            # The image stamp, not the time of receipt: the loop takes a view "at rest" only
+            # from a frame of the arm at rest, never from an older frame still in flight.
+            loop.on_hand(r, self._pixels[obj][self.cfg.cameras[0]][1])
         else:
             loop.on_wrist(r)
 

@@ -64,11 +64,9 @@ class FakeArmAndCamera:
         self._thread.start()
 
     def _run(self) -> None:
-        i = 0
         self.pubs['pose'].publish(self.pose)
         while not self._stop.is_set():
-            i += 1
-            stamp = i * 50_000_000
+            stamp = time.time_ns()   # the graph's clock (the node runs without sim time), as a camera stamps
             self.pubs['info'].publish(self.info)
             self.pubs['joints'].publish(convert.joint_state_to_msg(
                 JOINTS, np.array([0.1, 0.5, 0.2]), np.zeros(3), stamp))

@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
-from softarm_control.bags.storage import BagError, BagReader, replay_qos
+from softarm_control.bags.storage import BagError, BagReader, qualified, replay_qos
 from softarm_msgs.qos import QosSpec
 
 _SPIN_S = 0.002  # the last stretch before a due time is busy-waited
@@ -50,7 +50,8 @@ class PlayOptions:
 
 
 def parse_remaps(items: Iterable[str]) -> tuple[tuple[str, str], ...]:
-    """['from:=to', ...] -> ((from, to), ...), leading slashes dropped (names are relative)."""
+    """['from:=to', ...] -> ((from, to), ...), leading slashes dropped (matched by contract name,
+    published fully qualified)."""
     out = []
     for item in items:
         src, sep, dst = item.partition(':=')
@@ -62,7 +63,8 @@ def parse_remaps(items: Iterable[str]) -> tuple[tuple[str, str], ...]:
 
 @dataclass(frozen=True)
 class Output:
-    """Where a bag topic goes: the published name, its type and QoS."""
+    """Where a bag topic goes: the published name (fully qualified, as `ros2 bag play`), its
+    type and QoS."""
 
     topic: str
     msgtype: str
@@ -109,7 +111,7 @@ class Player:
         self.outputs: dict[str, Output] = {}
         for t in chosen:
             info = reader.topics[t]
-            out = remap.get(_normalize(t), _normalize(t))
+            out = qualified(remap.get(_normalize(t), _normalize(t)))
             self.outputs[t] = Output(out, info.msgtype, replay_qos(info.qos))
         self.first_ns = reader.start_ns + int(round(opts.start_offset_s * 1e9))
         if reader.message_count and self.first_ns >= reader.end_ns:

@@ -8,13 +8,19 @@ Three jobs, one module, because they share the typestore, the error type and the
 - `BagWriter`: writes a derived bag (fixture, detections) into a hidden temporary folder
   next to the target and renames it into place on success, so a failure leaves nothing
   half-written. The target must not exist.
-- `SegmentedBagWriter`: live recording that survives a crash. `rosbags` commits only on
-  close (sqlite3: one transaction; mcap: the summary and chunk index are written at the
-  end), so a SIGKILL would lose the whole bag. This writer closes a segment every
-  `segment_s` seconds (wall clock): each closed segment is a complete storage file of the
-  bag, and `metadata.yaml` is rewritten (temp + rename) to list every closed segment. A
-  crash loses the open segment only, i.e. at most `segment_s` of data. The bag is a
-  standard split rosbag2 (like `ros2 bag record --max-bag-duration`).
+- `RecordingWriter`: live recording (`bag_record`), laid out as `ros2 bag record` does: one
+  storage file `<name>_0.<ext>` per recording, split into `<name>_1`, ... only when a
+  maximum duration or size is asked for. `rosbags` commits only on close (sqlite3: one
+  transaction; mcap: a 1 MB chunk in memory, the summary at the end), so every `flush_s`
+  (1 s) the open file is made durable (sqlite3: commit; mcap: the chunk is closed and
+  flushed): a SIGKILL loses at most about a second. `reindex` (`softarm bag-reindex`) then
+  turns such an interrupted recording into a complete bag (mcap: the file rewritten with
+  its summary; metadata.yaml from the files).
+
+Topic names: written fully qualified, as rosbag2 does (`/joint_states`), so every reader
+that asks for `/joint_states` finds it. `BagReader` gives topics by their contract name
+(`joint_states`, `softarm_msgs.names`) whichever way a bag spells them, so bags with
+unqualified names (older recordings) read the same.
 
 Messages stay CDR bytes end to end: the recorder writes what rclpy received with
 `raw=True`, the player publishes the bytes as they are.
@@ -27,14 +33,21 @@ import functools
 import heapq
 import importlib
 import shutil
+import sqlite3
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from io import StringIO
 from pathlib import Path
+from struct import error as struct_error
 from typing import Any
 
 import numpy as np
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType
+from mcap.writer import Writer as McapFileWriter
 from rosbags.interfaces import (
     Qos,
     QosDurability,
@@ -45,6 +58,7 @@ from rosbags.interfaces import (
 )
 from rosbags.rosbag2 import Reader, Writer
 from rosbags.rosbag2.enums import StoragePlugin
+from rosbags.rosbag2.writer import dump_qos_v9
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 from ruamel.yaml import YAML
@@ -55,7 +69,18 @@ STORAGES: dict[str, StoragePlugin] = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': 
 BAG_VERSION = 9
 METADATA = 'metadata.yaml'
 REPLAY_MIN_DEPTH = 100
-_OPEN_DIR = '.open'  # where the segment being written lives, inside the bag folder
+_OPEN_DIR = '.open'  # where the file being recorded lives, inside the bag folder
+_EXTENSIONS = {'.db3': 'sqlite3', '.mcap': 'mcap'}
+
+
+def qualified(topic: str) -> str:
+    """The fully qualified name rosbag2 stores: 'joint_states' -> '/joint_states'."""
+    return '/' + topic.lstrip('/')
+
+
+def contract_name(topic: str) -> str:
+    """The name of `softarm_msgs.names`: '/joint_states' -> 'joint_states'."""
+    return topic.lstrip('/')
 
 
 class BagError(Exception):
@@ -148,16 +173,25 @@ class BagReader:
     """A bag opened for reading. Use as a context manager.
 
     path: a rosbag2 folder (with metadata.yaml) or a bare .db3 / .mcap file.
+    recover: an interrupted recording (`bag_record` killed) is first made complete with
+    `reindex` (then `recovered` is True); without it, such a bag is a BagError saying so.
+    Topics (`topics`, `messages`, `require`) go by contract name (see the module docstring).
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, recover: bool = False) -> None:
         self.path = Path(path)
+        self.recovered = False
         if not self.path.exists():
             raise BagError(f'{self.path}: no such bag')
+        if interrupted(self.path):
+            if not recover:
+                raise BagError(f'{self.path}: an interrupted recording (its recorder was '
+                               f'killed); make it a complete bag with `softarm bag-reindex '
+                               f'{self.path}`')
+            reindex(self.path)
+            self.recovered = True
         if self.path.is_dir() and not (self.path / METADATA).is_file():
-            hint = ' (an interrupted recording that never closed a segment?)' \
-                if (self.path / _OPEN_DIR).exists() else ''
-            raise BagError(f'{self.path}: not a rosbag2 folder, no {METADATA}{hint}')
+            raise BagError(f'{self.path}: not a rosbag2 folder, no {METADATA}')
         self._reader = Reader(self.path)
         try:
             self._reader.open()
@@ -167,7 +201,7 @@ class BagReader:
         conns = self._reader.connections
         self._by_topic: dict[str, list[Any]] = {}
         for conn in conns:
-            self._by_topic.setdefault(conn.topic, []).append(conn)
+            self._by_topic.setdefault(contract_name(conn.topic), []).append(conn)
         self.topics: dict[str, TopicInfo] = {
             topic: TopicInfo(topic, cs[0].msgtype, sum(c.msgcount for c in cs),
                              tuple(q for c in cs for q in c.ext.offered_qos_profiles))
@@ -202,6 +236,7 @@ class BagReader:
 
     def require(self, topics: Iterable[str], msgtype: str | None = None) -> None:
         """BagError naming the bag and each topic that is absent (or of another type)."""
+        topics = [contract_name(t) for t in topics]
         missing = [t for t in topics if t not in self.topics]
         if missing:
             raise BagError(f'{self.path}: missing topic(s) {missing}; the bag has '
@@ -223,7 +258,7 @@ class BagReader:
     def messages(self, topics: Iterable[str] | None = None,
                  start_ns: int | None = None) -> Iterator[BagMessage]:
         """Messages in timestamp order (across split files too), optionally filtered."""
-        wanted = None if topics is None else set(topics)
+        wanted = None if topics is None else {contract_name(t) for t in topics}
         if wanted is not None:
             self.require(sorted(wanted))
         files = self._split_files()
@@ -301,11 +336,11 @@ class BagReader:
 
 def _file_messages(reader: Reader, wanted: set[str] | None,
                    start_ns: int | None) -> Iterator[BagMessage]:
-    conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+    conns = [c for c in reader.connections if wanted is None or contract_name(c.topic) in wanted]
     if not conns:
         return
     for conn, stamp, data in reader.messages(connections=conns, start=start_ns):
-        yield BagMessage(conn.topic, conn.msgtype, int(stamp), bytes(data))
+        yield BagMessage(contract_name(conn.topic), conn.msgtype, int(stamp), bytes(data))
 
 
 def _why(exc: BaseException) -> str:
@@ -335,6 +370,7 @@ class _Topics:
         self.items: dict[str, tuple[str, tuple[Qos, ...]]] = {}
 
     def add(self, topic: str, msgtype: str, qos: Sequence[Qos]) -> bool:
+        topic = qualified(topic)
         if topic in self.items:
             if self.items[topic][0] != msgtype:
                 raise BagError(f'topic {topic!r}: type {msgtype} conflicts with '
@@ -368,14 +404,15 @@ class BagWriter:
         self._conns: dict[str, Any] = {}
 
     def add_topic(self, topic: str, msgtype: str, qos: Sequence[Qos] = ()) -> None:
+        """topic: stored fully qualified (`qualified`), whichever way it is given."""
         if self._topics.add(topic, msgtype, qos):
-            self._conns[topic] = self._writer.add_connection(
-                topic, msgtype, typestore=typestore(), offered_qos_profiles=list(qos))
+            self._conns[qualified(topic)] = self._writer.add_connection(
+                qualified(topic), msgtype, typestore=typestore(), offered_qos_profiles=list(qos))
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
-        if topic not in self._conns:
+        if qualified(topic) not in self._conns:
             raise BagError(f'{self.path}: topic {topic!r} was not added before writing')
-        self._writer.write(self._conns[topic], int(timestamp_ns), data)
+        self._writer.write(self._conns[qualified(topic)], int(timestamp_ns), data)
 
     def close(self) -> None:
         self._writer.close()
@@ -455,81 +492,108 @@ def _dump_yaml_atomic(path: Path, data: dict[str, Any]) -> None:
     tmp.replace(path)
 
 
-# --- live recording in segments -------------------------------------------------------------
+# --- live recording ---------------------------------------------------------------------------
 
-class SegmentedBagWriter:
-    """A live recording that a crash cannot corrupt (see the module docstring).
+class RecordingWriter:
+    """A live recording that a crash cannot take more than about `flush_s` from (see the
+    module docstring).
 
-    Call `write` for each message and `tick()` regularly (the recorder does it from a timer);
-    both close the open segment once it is `segment_s` old and holds messages.
+    max_duration_s / max_size_bytes: start the next file once the open one is this old (wall
+    s) or big (0 = never: one file, as `ros2 bag record` without --max-bag-duration /
+    --max-bag-size). Call `write` for each message and `tick()` regularly (the recorder does it
+    from a timer): both flush the open file every `flush_s` and split when a limit is reached.
+    The file being written lives in `<bag>/.open/` until closed; `close` leaves a complete bag.
     """
 
-    def __init__(self, path: str | Path, storage: str = 'sqlite3', segment_s: float = 1.0) -> None:
+    def __init__(self, path: str | Path, storage: str = 'sqlite3', *, max_duration_s: float = 0.0,
+                 max_size_bytes: int = 0, flush_s: float = 1.0) -> None:
         self.path = Path(path)
         _check_new(self.path)
-        if not segment_s > 0:
-            raise BagError(f'segment length {segment_s} s must be positive')
+        if not flush_s > 0:
+            raise BagError(f'flush period {flush_s} s must be positive')
+        if max_duration_s < 0 or max_size_bytes < 0:
+            raise BagError(f'--max-bag-duration {max_duration_s}, --max-bag-size '
+                           f'{max_size_bytes}: must be >= 0 (0 = no split)')
         self._plugin = _storage(storage)
-        self.segment_s = float(segment_s)
+        self.max_duration_s = float(max_duration_s)
+        self.max_size_bytes = int(max_size_bytes)
+        self.flush_s = float(flush_s)
         self.path.mkdir()
         (self.path / _OPEN_DIR).mkdir()
         self._topics = _Topics()
-        self._closed: list[dict[str, Any]] = []  # metadata of each closed segment
+        self._closed: list[dict[str, Any]] = []  # metadata of each closed file
         self._writer: Writer | None = None
         self._conns: dict[str, Any] = {}
         self._count = 0
         self._opened_at = 0.0
+        self._flushed_at = 0.0
+        self._dirty = False
         self.message_count = 0
 
     @property
-    def segments(self) -> int:
+    def files(self) -> int:
+        """Storage files closed so far."""
         return len(self._closed)
 
     def add_topic(self, topic: str, msgtype: str, qos: Sequence[Qos] = ()) -> None:
+        """topic: stored fully qualified (`qualified`), whichever way it is given."""
         if self._topics.add(topic, msgtype, qos) and self._writer is not None:
-            self._conns[topic] = self._writer.add_connection(
-                topic, msgtype, typestore=typestore(), offered_qos_profiles=list(qos))
+            self._conns[qualified(topic)] = self._writer.add_connection(
+                qualified(topic), msgtype, typestore=typestore(), offered_qos_profiles=list(qos))
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
-        if topic not in self._topics.items:
+        if qualified(topic) not in self._topics.items:
             raise BagError(f'{self.path}: topic {topic!r} was not added before writing')
         if self._writer is None:
-            self._open_segment()
+            self._open_file()
         assert self._writer is not None
-        self._writer.write(self._conns[topic], int(timestamp_ns), data)
+        self._writer.write(self._conns[qualified(topic)], int(timestamp_ns), data)
         self._count += 1
+        self._dirty = True
         self.message_count += 1
         self.tick()
 
     def tick(self, now: float | None = None) -> None:
+        """Flush every `flush_s`; close the file (the next message opens another) at a limit."""
+        if self._writer is None:
+            return
         now = time.monotonic() if now is None else now
-        if self._writer is not None and self._count and now - self._opened_at >= self.segment_s:
-            self._close_segment()
+        if self._dirty and now - self._flushed_at >= self.flush_s:
+            _flush(self._writer)
+            self._flushed_at, self._dirty = now, False
+            if self.max_size_bytes and self._file_size() >= self.max_size_bytes:
+                self._close_file()
+                return
+        if self._count and self.max_duration_s and now - self._opened_at >= self.max_duration_s:
+            self._close_file()
 
     def close(self) -> None:
-        """Close the open segment and remove the scratch folder; no message: an empty bag."""
+        """Close the open file and remove the scratch folder; no message: an empty bag."""
         if self._writer is not None and not self._count and self._closed:
-            self._writer.abort()  # nothing since the last segment: no empty file
+            self._writer.abort()  # nothing since the last file: no empty file
             self._writer = None
         if self._writer is None and not self._closed:
-            self._open_segment()
+            self._open_file()
         if self._writer is not None:
-            self._close_segment()
+            self._close_file()
         shutil.rmtree(self.path / _OPEN_DIR, ignore_errors=True)
 
-    def _segment_name(self) -> str:
-        return f'{self.path.name}_{len(self._closed)}'
+    def _file_size(self) -> int:
+        assert self._writer is not None
+        return sum(f.stat().st_size for f in self._writer.path.iterdir())
 
-    def _open_segment(self) -> None:
-        folder = self.path / _OPEN_DIR / self._segment_name()
+    def _open_file(self) -> None:
+        name = f'{self.path.name}_{len(self._closed)}'
+        folder = self.path / _OPEN_DIR / name
         shutil.rmtree(folder, ignore_errors=True)
         self._writer = Writer(folder, version=BAG_VERSION, storage_plugin=self._plugin)
         self._writer.open()
         self._conns = self._topics.connect(self._writer)
         self._count = 0
-        self._opened_at = time.monotonic()
+        self._opened_at = self._flushed_at = time.monotonic()
+        self._dirty = False
 
-    def _close_segment(self) -> None:
+    def _close_file(self) -> None:
         assert self._writer is not None
         writer, self._writer = self._writer, None
         writer.close()
@@ -539,11 +603,144 @@ class SegmentedBagWriter:
         (folder / name).rename(self.path / name)  # same file system: atomic
         shutil.rmtree(folder, ignore_errors=True)
         self._closed.append(meta)
-        self._write_metadata()
-
-    def _write_metadata(self) -> None:
         _dump_yaml_atomic(self.path / METADATA,
                           {'rosbag2_bagfile_information': merge_segment_metadata(self._closed)})
+
+
+def _flush(writer: Writer) -> None:
+    """Make what `writer` took so far survive a crash. rosbags has no public flush: its
+    sqlite3 storage holds one transaction until close, its mcap storage the current chunk in
+    memory; so commit the transaction, or close the chunk and flush the file."""
+    storage = writer.storage
+    if isinstance(getattr(storage, 'conn', None), sqlite3.Connection):
+        storage.conn.commit()
+    elif hasattr(storage, 'close_chunk'):
+        if storage.chunk.msgs:
+            storage.close_chunk()
+        storage.bio.flush()
+    else:  # a rosbags version whose storages look otherwise: refuse rather than lose data
+        raise BagError(f'cannot flush a {type(storage).__name__}: unsupported rosbags version')
+
+
+# --- recovery of an interrupted recording ---------------------------------------------------
+
+def interrupted(path: str | Path) -> bool:
+    """True for a recording whose recorder died before closing it (`RecordingWriter`)."""
+    return (Path(path) / _OPEN_DIR).is_dir()
+
+
+def reindex(path: str | Path) -> int:
+    """Make the bag folder `path` complete again, as `ros2 bag reindex` does; returns the
+    number of messages it holds.
+
+    The file of an interrupted recording is moved into the folder (sqlite3: its transaction
+    journal rolled back first, keeping what was committed; mcap: the readable records up to
+    the last complete chunk rewritten into a file with its summary), and metadata.yaml is
+    written from the storage files themselves. A complete bag is only re-described.
+    """
+    path = Path(path)
+    if not path.is_dir():
+        raise BagError(f'{path}: not a bag folder')
+    open_dir = path / _OPEN_DIR
+    if open_dir.is_dir():
+        for folder in sorted(open_dir.iterdir()):
+            for f in sorted(folder.iterdir()) if folder.is_dir() else ():
+                if f.suffix == '.db3':
+                    _recover_sqlite(f)
+                    f.rename(path / f.name)
+                elif f.suffix == '.mcap':
+                    _recover_mcap(f, path / f.name)
+        shutil.rmtree(open_dir)
+    files = sorted((f for f in path.iterdir() if f.suffix in _EXTENSIONS), key=_file_index)
+    if not files:
+        raise BagError(f'{path}: no .db3 or .mcap storage file to index')
+    metas = [m for m in (_file_metadata(f) for f in files) if m is not None]
+    if not metas:
+        metas = [_file_metadata(files[0], keep_empty=True)]
+    merged = merge_segment_metadata(metas)
+    _dump_yaml_atomic(path / METADATA, {'rosbag2_bagfile_information': merged})
+    return int(merged['message_count'])
+
+
+def _file_index(f: Path) -> tuple[int, str]:
+    stem, _, index = f.stem.rpartition('_')
+    return (int(index), f.name) if stem and index.isdigit() else (-1, f.name)
+
+
+def _recover_sqlite(f: Path) -> None:
+    """Open read-write once: sqlite rolls back the hot journal a killed writer left."""
+    try:
+        conn = sqlite3.connect(f)
+        try:
+            conn.execute('SELECT count(*) FROM messages').fetchone()
+        finally:
+            conn.close()
+    except sqlite3.Error as exc:
+        raise BagError(f'{f}: cannot recover the sqlite3 file: {exc}') from None
+
+
+def _recover_mcap(src: Path, dst: Path) -> None:
+    """The records of `src` up to where it breaks off, rewritten as a complete MCAP `dst`."""
+    tmp = dst.with_suffix('.mcap.tmp')
+    schemas: dict[int, int] = {}
+    channels: dict[int, int] = {}
+    with src.open('rb') as fin, tmp.open('wb') as fout:
+        out = McapFileWriter(fout, compression=CompressionType.NONE)
+        out.start(profile='ros2', library='softarm_control reindex')
+        try:
+            for rec in StreamReader(fin, emit_chunks=False).records:
+                if isinstance(rec, Schema) and rec.id not in schemas:
+                    schemas[rec.id] = out.register_schema(rec.name, rec.encoding, rec.data)
+                elif isinstance(rec, Channel) and rec.id not in channels:
+                    channels[rec.id] = out.register_channel(
+                        rec.topic, rec.message_encoding, schemas.get(rec.schema_id, 0),
+                        dict(rec.metadata))
+                elif isinstance(rec, Message) and rec.channel_id in channels:
+                    out.add_message(channels[rec.channel_id], rec.log_time, rec.data,
+                                    rec.publish_time, rec.sequence)
+        except (McapError, EOFError, ValueError, struct_error):
+            pass  # the file breaks off where the recorder was killed: keep what came before
+        out.finish()
+    tmp.replace(dst)
+    src.unlink()
+
+
+def _file_metadata(f: Path, keep_empty: bool = False) -> dict[str, Any] | None:
+    """The `rosbag2_bagfile_information` of one storage file, read from the file itself
+    (None for a file without messages, unless keep_empty)."""
+    reader = Reader(f)
+    try:
+        reader.open()
+    except _READ_ERRORS as exc:
+        raise BagError(f'{f}: cannot read the storage file: {_why(exc)}') from None
+    try:
+        count = int(reader.message_count)
+        if count == 0 and not keep_empty:
+            return None
+        start = int(reader.start_time) if count else 0
+        duration = max(0, int(reader.end_time) - 1 - start) if count else 0
+        return {
+            'version': BAG_VERSION,
+            'storage_identifier': _EXTENSIONS[f.suffix],
+            'relative_file_paths': [f.name],
+            'duration': {'nanoseconds': duration},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': count,
+            'topics_with_message_count': [{
+                'topic_metadata': {
+                    'name': c.topic, 'type': c.msgtype,
+                    'serialization_format': c.ext.serialization_format,
+                    'offered_qos_profiles': dump_qos_v9(c.ext.offered_qos_profiles),
+                    'type_description_hash': c.digest},
+                'message_count': int(c.msgcount)} for c in reader.connections],
+            'compression_format': '', 'compression_mode': '',
+            'files': [{'path': f.name, 'starting_time': {'nanoseconds_since_epoch': start},
+                       'duration': {'nanoseconds': duration}, 'message_count': count}],
+            'custom_data': None,
+            'ros_distro': 'rosbags',
+        }
+    finally:
+        reader.close()
 
 
 def merge_segment_metadata(segments: Sequence[dict[str, Any]]) -> dict[str, Any]:

@@ -1,11 +1,16 @@
 """Bag benchmark: `python -m softarm_control.bench.bags [--messages N] [--images K]`.
 
 Prints, for a synthetic bag of N joint_states and K camera frames (sqlite3 and mcap):
-- write throughput of `BagWriter` and of the crash-safe `SegmentedBagWriter` (msg/s),
+- write throughput of `BagWriter` and of the crash-safe `RecordingWriter` (msg/s; it makes
+  the open file durable every second),
 - read + schedule throughput of `Player` at rate 0 with a no-op publisher (msg/s),
 - replay throughput of the real `bag_replay --rate 0` process over DDS (msg/s, its own
   count), once with no subscriber and once with a subscriber (a `GraphProbe` in this
-  process), and how many messages that subscriber got.
+  process), and how many messages that subscriber got;
+- the wall-clock timing of a real `bag_replay` at rate 1 (3 s of joint_states at 100 Hz):
+  each message's receive time at a subscriber against its bag time, up to a constant
+  offset (p50 / p95 / max ms). Figures only: the shared machine makes them noisy, so no test
+  asserts them (the player's schedule is tested on a fake clock).
 Everything is measured side by side in one run (the machines are noisy).
 """
 
@@ -27,7 +32,7 @@ from softarm_control.bags.playback import Player, PlayOptions
 from softarm_control.bags.storage import (
     BagReader,
     BagWriter,
-    SegmentedBagWriter,
+    RecordingWriter,
     offered_qos,
     to_cdr,
 )
@@ -104,6 +109,38 @@ def replay_process(bag: Path, env: dict[str, str], subscriber: bool) -> tuple[st
     return line, received
 
 
+def replay_timing(tmp: Path, storage: str, env: dict[str, str], n: int = 300) -> str:
+    """bag_replay at rate 1 of n joint_states at 100 Hz, timed at a subscriber (see above)."""
+    from sensor_msgs.msg import JointState
+
+    from softarm_control.ros.graph_probe import GraphProbe  # rclpy: only when needed
+    from softarm_control.ros.runtime import qos_profile
+    from softarm_msgs.qos import QosSpec
+    bag = tmp / f'timing_{storage}'
+    write_bag(BagWriter(bag, storage), synthetic_messages(n, 0, (1, 1)))
+    probe = GraphProbe(int(env['ROS_DOMAIN_ID']), name='bench_timing')
+    received: list[int] = []
+    try:
+        probe.node.create_subscription(
+            JointState, names.JOINT_STATES, lambda _d, info: received.append(info['received_timestamp']),
+            qos_profile(QosSpec(depth=1000)), raw=True)
+        proc = subprocess.run(['bag_replay', str(bag), '--wait-for-subscribers', '10', '--delay',
+                               '1'], env=env, capture_output=True, text=True, timeout=120)
+        time.sleep(0.5)
+    finally:
+        probe.close()
+    if len(received) != n:
+        return f'{len(received)}/{n} received ({proc.stderr.strip()[-200:]})'
+    got = np.array(received) / 1e9
+    want = np.arange(n) * 0.01                      # bag times of synthetic_messages
+    d = (got - got[0]) - want
+    err_ms = np.abs(d - np.median(d)) * 1e3
+    match = _SUMMARY.search(proc.stderr)
+    lateness = proc.stderr.strip().splitlines()[-1] if match else ''
+    return (f'receive time vs bag time: p50 {np.percentile(err_ms, 50):.2f} ms, p95 '
+            f'{np.percentile(err_ms, 95):.2f} ms, max {err_ms.max():.2f} ms ({lateness})')
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--messages', type=int, default=20000, help='joint_states messages')
@@ -121,11 +158,10 @@ def main(argv: list[str] | None = None) -> int:
         for storage in ('sqlite3', 'mcap'):
             bag = Path(tmp) / f'bag_{storage}'
             t_write = write_bag(BagWriter(bag, storage), messages)
-            t_seg = write_bag(SegmentedBagWriter(Path(tmp) / f'seg_{storage}', storage),
-                              messages)
+            t_seg = write_bag(RecordingWriter(Path(tmp) / f'rec_{storage}', storage), messages)
             n, rate = player_rate(bag)
             print(f'[{storage}] write: BagWriter {total / t_write:9.0f} msg/s, '
-                  f'SegmentedBagWriter {total / t_seg:9.0f} msg/s')
+                  f'RecordingWriter {total / t_seg:9.0f} msg/s')
             print(f'[{storage}] Player read+schedule, rate 0, no-op publish: {rate:9.0f} msg/s '
                   f'({n} messages)')
             line, _ = replay_process(bag, env, subscriber=False)
@@ -133,6 +169,7 @@ def main(argv: list[str] | None = None) -> int:
             line, got = replay_process(bag, env, subscriber=True)
             print(f'[{storage}] bag_replay --rate 0, one subscriber:  {line}; the subscriber '
                   f'got {got}/{args.messages} joint_states')
+            print(f'[{storage}] bag_replay --rate 1, timing: {replay_timing(Path(tmp), storage, env)}')
             sys.stdout.flush()
     return 0
 

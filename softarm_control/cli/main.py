@@ -18,6 +18,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
                       'emulated servo drive on a pseudo-terminal, backed by MuJoCo'),
     'train': ('softarm_control.cli.train', 'train the map offline from a babbling bag'),
     'detect': ('softarm_control.cli.detect', 'run the detector over a camera bag'),
+    'bag-reindex': ('softarm_control.cli.bag_reindex',
+                    'make an interrupted recording (bag_record killed) a complete bag'),
     'bench': ('softarm_control.cli.bench', 'benchmarks and the results report'),
     'render': ('softarm_control.cli.render', 'render every model from every camera to PNG'),
     'calibrate': ('softarm_control.cli.calibrate',

@@ -105,7 +105,10 @@ def train_from_bag(bag: str | Path, arm: str, *, config_path: Path | None = None
     rule = rule or PairingRule(settle_velocity=cfg.settle_velocity)
     if seed is not None:
         cfg.map.seed = seed
-    with BagReader(bag) as reader:
+    with BagReader(bag, recover=True) as reader:
+        if reader.recovered:
+            print(f'{bag}: an interrupted recording, reindexed first (softarm bag-reindex)',
+                  file=sys.stderr)
         reader.require([names.MOTOR_COMMAND], MOTOR_TYPE)
         reader.require([names.JOINT_STATES], JOINT_TYPE)
         reader.require([names.pixel_point(c, 'hand') for c in cams], PIXEL_TYPE)

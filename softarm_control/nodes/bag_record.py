@@ -1,12 +1,16 @@
-"""`bag_record -o DIR [-s sqlite3|mcap] [--cameras CAM...] [TOPIC...]`: record topics to a rosbag2.
+"""`bag_record -o DIR [-s sqlite3|mcap] [--max-bag-duration S] [--max-bag-size BYTES] [--cameras CAM...] [TOPIC...]`:
+record topics to a rosbag2.
 
 Like `ros2 bag record`: topics are subscribed once a publisher shows up on the graph (the
 type and QoS come from the publishers; reliable / transient local only if every publisher
 offers it), messages are stored as the CDR bytes received (`raw=True`) with the
 middleware's receive time (or the sim clock with `--ros-args -p use_sim_time:=true`). With no TOPIC,
-the contract's topics are recorded (`softarm_control.bags.topics`). The bag is written in
-segments of `--segment` seconds (`bag_io.SegmentedBagWriter`, default 0.5 s): a crash loses
-the open segment and what was still queued. DIR must not exist.
+the contract's topics are recorded (`softarm_control.bags.topics`). Topics are stored fully
+qualified (`/joint_states`). The bag is one storage file unless `--max-bag-duration` or
+`--max-bag-size` ask for splits (`storage.RecordingWriter`); the open file is made durable
+twice a second, so a SIGKILL loses at most about a second (with what was still queued), and
+`softarm bag-reindex DIR` (run by bag_replay and `softarm train` themselves) makes the rest
+a complete bag. DIR must not exist.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from rclpy.signals import SignalHandlerOptions
 from softarm_control.bags.storage import (
     STORAGES,
     BagError,
-    SegmentedBagWriter,
+    RecordingWriter,
     message_class,
     offered_qos,
     type_hash,
@@ -49,7 +53,7 @@ def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
 
 
 class BagRecordNode(Node):
-    def __init__(self, bag: SegmentedBagWriter, topics: list[str] | None,
+    def __init__(self, bag: RecordingWriter, topics: list[str] | None,
                  cameras: list[str] | None) -> None:
         super().__init__('bag_record')
         self.bag = bag
@@ -93,7 +97,7 @@ class BagRecordNode(Node):
         reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
         latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
         depth = max([p.qos_profile.depth for p in pubs if p.qos_profile.depth > 0] or [10])
-        # A deep queue: a burst (or a slow segment close) must not overflow the history.
+        # A deep queue: a burst (or a slow flush or file close) must not overflow the history.
         spec = QosSpec(depth=max(depth, 1000 if reliable else 100), reliable=reliable,
                        latched=latched)
         self.bag.add_topic(topic, msgtype, [offered_qos(depth, reliable, latched)])
@@ -120,11 +124,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument('-s', '--storage', choices=sorted(STORAGES), default='sqlite3')
     parser.add_argument('--cameras', nargs='+', metavar='CAM',
                         help='with the default topics: only these cameras (default: any)')
-    # Half a second: a crash loses the open segment plus whatever a busy recorder has not
-    # taken from the middleware yet; the other half second is the margin for that.
-    parser.add_argument('--segment', type=float, default=0.5, metavar='S',
-                        help='close a segment file every S seconds: a crash loses the open '
-                             'segment (at most S) and what was still queued')
+    # As `ros2 bag record`: one file unless a split is asked for.
+    parser.add_argument('-d', '--max-bag-duration', type=float, default=0.0, metavar='S',
+                        help='start a new storage file every S seconds (0 = one file)')
+    parser.add_argument('-b', '--max-bag-size', type=int, default=0, metavar='BYTES',
+                        help='start a new storage file once the open one has BYTES (0 = one file)')
     return parser.parse_args(argv)
 
 
@@ -132,7 +136,10 @@ def main(args: list[str] | None = None) -> int:
     ours, ros_args = split_ros_args(sys.argv if args is None else args)
     cli = parse_args(ours)
     try:
-        bag = SegmentedBagWriter(cli.output, cli.storage, cli.segment)
+        # Durable twice a second: a SIGKILL loses at most half a second of what was written,
+        # plus what a busy recorder had not taken from the middleware yet.
+        bag = RecordingWriter(cli.output, cli.storage, max_duration_s=cli.max_bag_duration,
+                              max_size_bytes=cli.max_bag_size, flush_s=0.5)
     except BagError as exc:
         print(f'[bag_record] error: {exc}', file=sys.stderr)
         return 1
@@ -161,7 +168,7 @@ def main(args: list[str] | None = None) -> int:
     finally:
         bag.close()
         print(f'[bag_record] {bag.message_count} messages on {len(node.subs) if node else 0} '
-              f'topic(s) in {bag.segments} segment(s) -> {bag.path}', file=sys.stderr, flush=True)
+              f'topic(s) in {bag.files} file(s) -> {bag.path}', file=sys.stderr, flush=True)
         executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()
@@ -169,7 +176,7 @@ def main(args: list[str] | None = None) -> int:
     return code
 
 
-def drain(executor: SingleThreadedExecutor, bag: SegmentedBagWriter, quiet_s: float = 0.2,
+def drain(executor: SingleThreadedExecutor, bag: RecordingWriter, quiet_s: float = 0.2,
           limit_s: float = 5.0) -> None:
     """Take what is still queued: until no message came for `quiet_s` (at most `limit_s`)."""
     deadline = time.monotonic() + limit_s

@@ -91,7 +91,10 @@ def main(args: list[str] | None = None) -> int:
         opts = PlayOptions(rate=cli.rate, loop=cli.loop, start_offset_s=cli.start_offset,
                            topics=tuple(cli.topics) if cli.topics else None,
                            remap=parse_remaps(cli.remap), clock_hz=cli.clock or 100.0)
-        reader = BagReader(cli.bag)
+        reader = BagReader(cli.bag, recover=True)
+        if reader.recovered:
+            print(f'[bag_replay] {cli.bag}: an interrupted recording, reindexed first '
+                  '(softarm bag-reindex)', file=sys.stderr)
         player = Player(reader, opts)
         for topic, out in player.outputs.items():
             try:

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from helpers.bad_bags import FIXTURE
 from softarm_control.bags.playback import Player, PlayOptions, parse_remaps
 from softarm_control.bags.storage import BagError, BagReader, BagWriter, offered_qos, to_cdr
 from softarm_msgs import convert, names
@@ -13,6 +14,7 @@ from softarm_msgs import convert, names
 JS = 'sensor_msgs/msg/JointState'
 PX = 'geometry_msgs/msg/PointStamped'
 T0 = 5_000_000_000
+JS_OUT, PX_OUT = '/joint_states', '/camera/c/hand_px'   # published fully qualified
 
 
 class FakeTime:
@@ -58,10 +60,10 @@ def play(bag: Path, **opts) -> tuple[list[tuple[float, str]], list[int], object]
 
 def test_original_timing_at_rate_1_and_2(bag: Path):
     out, _, stats = play(bag)
-    times = [t for t, topic in out if topic == names.JOINT_STATES]
+    times = [t for t, topic in out if topic == JS_OUT]
     assert times == pytest.approx([i * 0.1 for i in range(10)], abs=1e-9)
-    assert [topic for _, topic in out].count('camera/c/hand_px') == 2
-    assert [t for t, topic in out if topic != names.JOINT_STATES] == pytest.approx([0.25, 0.75])
+    assert [topic for _, topic in out].count(PX_OUT) == 2
+    assert [t for t, topic in out if topic != JS_OUT] == pytest.approx([0.25, 0.75])
     assert stats.messages == 12
     out2, _, _ = play(bag, rate=2.0)
     assert [t for t, _ in out2][-1] == pytest.approx(0.45)
@@ -74,15 +76,22 @@ def test_rate_zero_does_not_wait(bag: Path):
 
 def test_start_offset_skips_and_shifts(bag: Path):
     out, _, _ = play(bag, start_offset_s=0.5)
-    assert [t for t, topic in out if topic == names.JOINT_STATES] == pytest.approx(
+    assert [t for t, topic in out if topic == JS_OUT] == pytest.approx(
         [0.0, 0.1, 0.2, 0.3, 0.4])
-    assert [t for t, topic in out if topic != names.JOINT_STATES] == pytest.approx([0.25])
+    assert [t for t, topic in out if topic != JS_OUT] == pytest.approx([0.25])
 
 
 def test_topic_filter_and_remap(bag: Path):
     out, _, _ = play(bag, topics=('/camera/c/hand_px',),
                      remap=parse_remaps(['camera/c/hand_px:=/other/px']))
-    assert [topic for _, topic in out] == ['other/px', 'other/px']
+    assert [topic for _, topic in out] == ['/other/px', '/other/px']
+
+
+def test_unqualified_names_of_an_older_bag_play_fully_qualified():
+    with BagReader(FIXTURE) as reader:
+        assert all(not t.startswith('/') for t in reader.topics)   # as it was recorded
+        player = Player(reader, PlayOptions(rate=0.0))
+        assert {o.topic for o in player.outputs.values()} == {f'/{t}' for t in reader.topics}
 
 
 def test_loop_replays_until_stopped(bag: Path):

@@ -1,7 +1,10 @@
-"""bag_io: segmented crash-safe writing, atomic writing, CDR without rclpy, bad bags."""
+"""storage: crash-safe recording (one file, splits on request, recovery after a kill), atomic
+writing, CDR without rclpy, bad bags."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -16,8 +19,9 @@ from softarm_control.bags.storage import (
     BagError,
     BagReader,
     BagWriter,
-    SegmentedBagWriter,
+    RecordingWriter,
     offered_qos,
+    reindex,
     to_cdr,
     typestore,
 )
@@ -31,14 +35,31 @@ def joint_cdr(i: int) -> bytes:
 
 
 @pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
-def test_segments_read_back_in_order_by_both_readers(tmp_path: Path, storage: str):
-    bag = SegmentedBagWriter(tmp_path / 'rec', storage, segment_s=1.0)
+def test_one_file_per_recording_with_fully_qualified_names(tmp_path: Path, storage: str):
+    bag = RecordingWriter(tmp_path / 'rec', storage)
     bag.add_topic(names.JOINT_STATES, JS, [offered_qos(10, True, False)])
     for i in range(30):
         bag.write(names.JOINT_STATES, i * 1000, joint_cdr(i))
-        bag.tick(now=time.monotonic() + 2.0 if i % 10 == 9 else None)  # force 3 rotations
+        bag.tick(now=time.monotonic() + 2.0 * i)   # flushes, never splits
     bag.close()
-    assert bag.segments == 3
+    ext = '.db3' if storage == 'sqlite3' else '.mcap'
+    assert sorted(p.name for p in (tmp_path / 'rec').iterdir()) == ['metadata.yaml', f'rec_0{ext}']
+    with AnyReader([tmp_path / 'rec'], default_typestore=typestore()) as anyreader:
+        assert [c.topic for c in anyreader.connections] == ['/joint_states']
+        assert len(list(anyreader.messages())) == 30
+    with BagReader(tmp_path / 'rec') as reader:   # by contract name
+        assert reader.topics[names.JOINT_STATES].count == 30
+
+
+@pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
+def test_splits_read_back_in_order_by_both_readers(tmp_path: Path, storage: str):
+    bag = RecordingWriter(tmp_path / 'rec', storage, max_duration_s=1.0)
+    bag.add_topic(names.JOINT_STATES, JS, [offered_qos(10, True, False)])
+    for i in range(30):
+        bag.write(names.JOINT_STATES, i * 1000, joint_cdr(i))
+        bag.tick(now=time.monotonic() + 2.0 if i % 10 == 9 else None)  # force 3 files
+    bag.close()
+    assert bag.files == 3
     with BagReader(tmp_path / 'rec') as reader:
         assert reader.topics[names.JOINT_STATES].count == 30
         got = [deserialize_message(m.data, JointState).position[0] for m in reader.messages()]
@@ -48,22 +69,61 @@ def test_segments_read_back_in_order_by_both_readers(tmp_path: Path, storage: st
                 for c, _, raw in anyreader.messages()] == got
 
 
-def test_an_unclosed_recording_keeps_its_closed_segments(tmp_path: Path):
-    bag = SegmentedBagWriter(tmp_path / 'rec', 'sqlite3')
+def test_size_limit_splits(tmp_path: Path):
+    bag = RecordingWriter(tmp_path / 'rec', 'sqlite3', max_size_bytes=1)
     bag.add_topic(names.JOINT_STATES, JS)
-    for i in range(5):
+    for i in range(4):
         bag.write(names.JOINT_STATES, i, joint_cdr(i))
-    bag.tick(now=time.monotonic() + 5.0)   # segment 0 closed
-    for i in range(5, 8):
-        bag.write(names.JOINT_STATES, i, joint_cdr(i))
-    # No close(): as after a crash. The open segment is lost, the closed one is readable.
-    with BagReader(tmp_path / 'rec') as reader:
-        assert reader.message_count == 5
-        assert len(list(reader.messages())) == 5
+        bag.tick(now=time.monotonic() + 5.0)     # a flush finds the file over the limit
+    bag.close()
+    assert bag.files == 4
+
+
+_KILLED = """
+import os, sys, time
+from pathlib import Path
+from softarm_control.bags.storage import RecordingWriter, to_cdr
+from softarm_msgs import convert
+bag = RecordingWriter(Path(sys.argv[1]), sys.argv[2], max_duration_s=float(sys.argv[3]))
+bag.add_topic('joint_states', 'sensor_msgs/msg/JointState')
+def msg(i):
+    return to_cdr(convert.joint_state_to_msg(['a'], [float(i)], [0.0], i))
+for i in range(5):
+    bag.write('joint_states', i, msg(i))
+bag.tick(now=time.monotonic() + 5.0)        # flushed (and, with a duration limit, closed)
+for i in range(5, 7):
+    bag.write('joint_states', i, msg(i))
+bag.tick(now=time.monotonic() + 10.0)       # flushed (a split file: the second one)
+bag.max_duration_s = 0.0
+for i in range(7, 9):
+    bag.write('joint_states', i, msg(i))    # never flushed: lost with the process
+os._exit(9)                                 # as SIGKILL: no close, no clean-up
+"""
+
+
+@pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
+@pytest.mark.parametrize('split_s', [0.0, 1.0])
+def test_a_killed_recording_is_recovered_up_to_its_last_flush(tmp_path: Path, storage: str,
+                                                              split_s: float):
+    rec = tmp_path / 'rec'
+    done = subprocess.run([sys.executable, '-c', _KILLED, str(rec), storage, str(split_s)],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 9, done.stderr
+    with pytest.raises(BagError, match='interrupted recording.*softarm bag-reindex'):
+        BagReader(rec)
+    with BagReader(rec, recover=True) as reader:
+        assert reader.recovered
+        stamps = [m.timestamp_ns for m in reader.messages()]
+    assert stamps == list(range(7))
+    # a standard reader now reads it as it is, fully qualified names and all
+    with AnyReader([rec], default_typestore=typestore()) as anyreader:
+        assert {c.topic for c in anyreader.connections} == {'/joint_states'}
+        assert sorted(t for _, t, _ in anyreader.messages()) == list(range(7))
+    assert reindex(rec) == 7                    # idempotent
 
 
 def test_empty_recording_is_a_valid_empty_bag(tmp_path: Path):
-    bag = SegmentedBagWriter(tmp_path / 'rec', 'mcap')
+    bag = RecordingWriter(tmp_path / 'rec', 'mcap')
     bag.add_topic(names.JOINT_STATES, JS)
     bag.close()
     with BagReader(tmp_path / 'rec') as reader:
@@ -72,7 +132,7 @@ def test_empty_recording_is_a_valid_empty_bag(tmp_path: Path):
 
 def test_writers_refuse_an_existing_folder(tmp_path: Path):
     (tmp_path / 'x').mkdir()
-    for make in (SegmentedBagWriter, BagWriter):
+    for make in (RecordingWriter, BagWriter):
         with pytest.raises(BagError, match='exists already'):
             make(tmp_path / 'x')
 
@@ -153,7 +213,7 @@ def test_corrupt_message_payload_names_topic(tmp_path: Path):
 @pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
 def test_overlapping_segments_are_merged_in_time_order(tmp_path: Path, storage: str):
     """A busy recorder writes in the order it takes messages: segments overlap in time."""
-    bag = SegmentedBagWriter(tmp_path / 'rec', storage)
+    bag = RecordingWriter(tmp_path / 'rec', storage, max_duration_s=1.0)
     bag.add_topic(names.JOINT_STATES, JS)
     bag.add_topic('other', JS)
     order = [(names.JOINT_STATES, 10), (names.JOINT_STATES, 30), ('other', 20),   # segment 0
@@ -163,7 +223,7 @@ def test_overlapping_segments_are_merged_in_time_order(tmp_path: Path, storage: 
         if i == 2:
             bag.tick(now=time.monotonic() + 5.0)
     bag.close()
-    assert bag.segments == 2
+    assert bag.files == 2
     with BagReader(tmp_path / 'rec') as reader:
         assert [m.timestamp_ns for m in reader.messages()] == [10, 20, 25, 30, 35, 40]
         assert [m.timestamp_ns for m in reader.messages(['other'], start_ns=22)] == [25, 35]

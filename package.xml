@@ -8,20 +8,44 @@
   <maintainer email="softarm@example.org">softarm_control developers</maintainer>
   <license>Apache-2.0</license>
 
+  <buildtool_depend>ament_python</buildtool_depend>
+
+  <!-- ROS 2 packages (rosdep keys = package names) -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <!-- share/softarm_control/launch/*.launch.py (ros2 launch) -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+
+  <!-- Python libraries with rosdep system keys -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-serial</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-ruamel.yaml</exec_depend>
+
+  <!-- Python libraries without a system package: rosdep's pip keys (versions pinned in
+       requirements.txt / constraints.txt, which `pip install -c constraints.txt -r
+       requirements.txt` installs exactly) -->
+  <exec_depend>python3-mujoco-pip</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-minisom-pip</exec_depend>
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-mcap-ros2-support-pip</test_depend>
+  <test_depend>python3-yourdfpy-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

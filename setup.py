@@ -17,6 +17,7 @@ NODES = {
     'experiment': 'softarm_control.nodes.experiment:main',
     'bag_record': 'softarm_control.nodes.bag_record:main',
     'bag_replay': 'softarm_control.nodes.bag_replay:main',
+    'viewer': 'softarm_control.nodes.viewer:main',
     # Offline work: one command with subcommands.
     'softarm': 'softarm_control.cli.main:main',
 }

@@ -2,9 +2,9 @@
 # The paper's experiment over the node graph: babble, reach, practice; then the table.
 #
 #   launch/demo.sh [--arm planar|limb3d|softarm] [--steps N] [--targets N] [--seed S]
-#                  [--speed F] [--autosave-every N] [--network] [--run-dir DIR]
+#                  [--speed F] [--autosave-every N] [--network] [--view] [--run-dir DIR]
 #                  [--params FILE] [--timeout S]
-#   launch/demo.sh --resume RUN_DIR [--network] [--params FILE] [--timeout S]
+#   launch/demo.sh --resume RUN_DIR [--network] [--view] [--params FILE] [--timeout S]
 #
 # Starts the graph of launch/sim.sh (simulator with cameras, target_detector,
 # sofm_controller, cerebellar_corrector: separate processes over DDS) and the `experiment`
@@ -28,6 +28,9 @@
 #                its own settings: babbling from the last autosave (at most N steps are done
 #                again, with the same commands), the untrained baseline and the workspace
 #                measured so far kept; a run whose map stage had finished goes on to practice.
+#   --view       watch it live: a Foxglove WebSocket on ws://127.0.0.1:8765 (--view-port P):
+#                camera images with the detections, the map's lattice unfolding over them,
+#                the arm from its URDF, the reach error per target (the `viewer` node)
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
@@ -93,6 +96,7 @@ sa_start_node sofm_controller "$arm" "map_file='$SA_RUN_DIR/map.npz'" \
   "autosave_every=$autosave"
 sa_start_node cerebellar_corrector "$arm"
 for n in "${GRAPH[@]}"; do sa_wait_node "$n" "$arm" || exit 1; done
+sa_start_view "$arm" || exit 1
 exp=("run_dir='$SA_RUN_DIR'" "map_file='$SA_RUN_DIR/map.npz'" "steps=$steps"
      "targets=$targets" "seed=$seed")
 # Stage map: untrained baseline, babbling, basic reaches. The corrector passes V_s through

@@ -2,7 +2,8 @@
 #
 # A script calls, in order:
 #   sa_setup                      set-up (idempotent) and the environment (scripts/env.sh)
-#   sa_parse_common ARGS...       --network, --run-dir DIR, --params FILE, --timeout S, --grace S
+#   sa_parse_common ARGS...       --network, --view, --view-port P, --run-dir DIR, --params FILE,
+#                                 --timeout S, --grace S
 #   sa_begin NAME                 run dir, ROS domain, traps; NAME prefixes the messages
 #   sa_start NAME CMD...          one process in its own session, log in $SA_RUN_DIR/NAME.log
 #   sa_wait_topics NAME TOPIC...  until NAME's topics have publishers (fails if NAME dies)
@@ -33,6 +34,8 @@ SA_INTERRUPTED=''
 SA_STOPPED=0
 SA_DOMAIN_LOCK=''
 SA_NETWORK=0
+SA_VIEW=0           # --view: the live Foxglove view (viewer node) on localhost
+SA_VIEW_PORT=8765
 SA_RUN_DIR=''
 SA_EXTRA_PARAMS=()
 SA_TIMEOUT="${SA_TIMEOUT:-60}"
@@ -54,6 +57,11 @@ sa_parse_common() {
   while [ $# -gt 0 ]; do
     case "$1" in
       --network) SA_NETWORK=1 ;;
+      --view) SA_VIEW=1 ;;
+      --view-port) [ $# -ge 2 ] || sa_die "--view-port needs a TCP port"
+                   [[ "$2" =~ ^[0-9]+$ ]] && [ "$2" -ge 1 ] && [ "$2" -le 65535 ] \
+                     || sa_die "--view-port: '$2' is not a TCP port (1..65535)"
+                   SA_VIEW=1; SA_VIEW_PORT="$2"; shift ;;
       --run-dir) [ $# -ge 2 ] || sa_die "--run-dir needs a directory"; SA_RUN_DIR="$2"; shift ;;
       --params) [ $# -ge 2 ] || sa_die "--params needs a parameter file"
                 [ -f "$2" ] || sa_die "--params: no such file: $2"
@@ -366,6 +374,26 @@ sa_start_graph() {  # ARM NODE...
   for node in "$@"; do
     sa_wait_node "$node" "$arm" || return 1
   done
+}
+
+# --view: start the `viewer` node (Foxglove WebSocket on 127.0.0.1:SA_VIEW_PORT) and wait
+# until it listens; reports and returns 1 if it dies or does not come up in time.
+sa_start_view() {  # ARM
+  [ "$SA_VIEW" = 1 ] || return 0
+  command -v viewer >/dev/null 2>&1 || sa_die "--view: the viewer node is not installed (run scripts/setup.sh)"
+  sa_start_node viewer "$1" "port=$SA_VIEW_PORT"
+  local i deadline=$(( SECONDS + SA_TIMEOUT ))
+  i="$(sa_index viewer)"
+  until grep -q 'Foxglove view on' "$SA_RUN_DIR/viewer.log" 2>/dev/null; do
+    [ -n "$SA_INTERRUPTED" ] && return 130
+    if sa_reap "$i"; then
+      sa_report_failure viewer "exited (code ${SA_RC[$i]}) before serving the view"; return 1
+    fi
+    [ $SECONDS -lt $deadline ] || { sa_report_failure viewer "not serving after $SA_TIMEOUT s"; return 1; }
+    sleep 0.2
+  done
+  sa_say "live view: ws://127.0.0.1:$SA_VIEW_PORT (in Foxglove: Open connection -> Foxglove" \
+         "WebSocket -> that URL; channels listed in softarm_control/view/foxglove_view.py)"
 }
 
 # sa_select_nodes: set `nodes` to the script's GRAPH, or to the --only subset in `only`,

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The node graph on a simulated arm, each node its own process over real DDS.
 #
-#   launch/sim.sh [planar|limb3d|softarm] [--only NODE...] [--network] [--run-dir DIR]
+#   launch/sim.sh [planar|limb3d|softarm] [--only NODE...] [--network] [--view] [--run-dir DIR]
 #                 [--params FILE] [--timeout S] [--grace S]
 #
 # Starts softarm_sim, target_detector, sofm_controller and cerebellar_corrector with
@@ -12,6 +12,9 @@
 #   --only NODE...  start a subset (for a graph spread over several hosts)
 #   --network       DDS across hosts: discovery on the subnet, UDP on every interface
 #                   (config/fastdds_network.xml; shared memory within a host)
+#   --view          the live view: a Foxglove WebSocket on ws://127.0.0.1:8765 (--view-port P)
+#                   with the camera images and detections, the map's lattice over them, the
+#                   arm from its URDF and the reach error (the `viewer` node)
 #   --params FILE   an extra parameter file applied after the arm's (e.g. smaller sizes)
 #   --timeout S     how long a node may take to bring its topics up (default 60)
 #   --grace S       SIGINT-to-SIGKILL grace period when stopping (default 10)
@@ -44,5 +47,6 @@ sa_setup
 sa_begin sim.sh
 sa_say "arm $arm: ${nodes[*]}"
 sa_start_graph "$arm" "${nodes[@]}" || exit 1
+sa_start_view "$arm" || exit 1
 sa_say "graph up; Ctrl-C to stop"
 sa_supervise

@@ -30,6 +30,8 @@ from softarm_msgs.practice import PracticeEvent
 PRESSURE_DIMS = ('joint', 'chamber')
 CHAMBERS = ('agonist', 'antagonist')
 MOTOR_DIM = 'motor'
+#: dimension labels of a lattice in one camera: one `lattice` per lattice axis, then `uv`.
+LATTICE_DIM, PIXEL_DIM = 'lattice', 'uv'
 
 
 # --- time ------------------------------------------------------------------------------------
@@ -178,6 +180,34 @@ def _check_layout(field: str, msg: Float64MultiArray, labels: tuple[str, ...],
             for (label, size), (want_label, want_size) in zip(got, want)):
         raise MessageError(f'{field}.layout.dim: {got} contradicts the expected {want} '
                            '(or send an empty layout with the data in that order)')
+
+
+# --- the map's lattice on an image ------------------------------------------------------------
+
+def lattice_to_msg(grid_px: np.ndarray) -> Float64MultiArray:
+    """grid_px (*lattice, 2) px: every neuron's visual prototype in one camera (u, v)."""
+    arr = finite_array('lattice.data', grid_px, (None,) * (np.ndim(grid_px) - 1) + (2,))
+    if arr.ndim < 2:
+        raise MessageError(f'lattice.data: shape {arr.shape}, expected (*lattice, 2)')
+    msg = Float64MultiArray()
+    strides = np.cumprod(arr.shape[::-1])[::-1]
+    msg.layout.dim = [MultiArrayDimension(label=LATTICE_DIM if i < arr.ndim - 1 else PIXEL_DIM,
+                                          size=int(n), stride=int(st))
+                      for i, (n, st) in enumerate(zip(arr.shape, strides))]
+    msg.data = arr.ravel().tolist()
+    return msg
+
+
+def lattice_from_msg(msg: Float64MultiArray) -> np.ndarray:
+    """`camera/<cam>/lattice_px` -> (*lattice, 2) px."""
+    dims = msg.layout.dim
+    labels = [d.label for d in dims]
+    if len(dims) < 2 or labels[-1] != PIXEL_DIM or any(x != LATTICE_DIM for x in labels[:-1]) \
+            or dims[-1].size != 2:
+        raise MessageError(f'lattice.layout.dim: {[(d.label, d.size) for d in dims]}, expected '
+                           f"one or more '{LATTICE_DIM}' then ('{PIXEL_DIM}', 2)")
+    shape = tuple(int(d.size) for d in dims)
+    return finite_array('lattice.data', msg.data, (int(np.prod(shape)),)).reshape(shape)
 
 
 def check_unit_interval(field: str, arr: np.ndarray) -> None:

@@ -68,6 +68,11 @@ def pixel_point(cam: str, obj: str) -> str:
     return f'camera/{_check_name("camera", cam)}/{_check_name("object", obj, OBJECTS)}_px'
 
 
+def lattice_px(cam: str) -> str:
+    """The map's visual prototypes w_j^r in camera `cam`, pixels (Float64MultiArray, latched)."""
+    return f'camera/{_check_name("camera", cam)}/lattice_px'
+
+
 def visual_point(obj: str) -> str:
     """World position of `obj` triangulated from calibrated cameras."""
     return f'visual/{_check_name("object", obj, OBJECTS)}'

@@ -26,6 +26,10 @@ to `joint_command` / `pressure_command`. For testing without the corrector, `dir
 true` also publishes each command on `joint_command` (position-servo arms only: the softarm
 simulator takes `pressure_command` and ignores it).
 
+`camera/<cam>/lattice_px` (latched, every `lattice_period_s` while the map changes): the
+map's visual prototypes w_j^r in each camera's pixels, lattice-shaped (the live view draws
+the map unfolding over the image).
+
 Services `sofm_controller/save` and `sofm_controller/load` (std_srvs/Trigger) write / read
 `map_file`; a `map_file` that exists at start is loaded. With `autosave_every` N > 0 the map
 is saved to `map_file` after every N babbling steps, with the babbling session (RNG state,
@@ -118,6 +122,13 @@ class SofmControllerNode(Node):
                                      lambda m, c=cam: self._on_pixel(self._hand, c, m), state_qos)
             self.create_subscription(PointStamped, names.pixel_point(cam, 'target'),
                                      lambda m, c=cam: self._on_target(c, m), state_qos)
+        # The map's visual prototypes on each camera's image (for the live view), latched.
+        self._lattice_pubs = {cam: self.create_publisher(Float64MultiArray, names.lattice_px(cam),
+                                                         qos_profile(qos.LATCHED))
+                              for cam in cfg.cameras}
+        self._lattice_shown: tuple[int, int] | None = None
+        if cfg.lattice_period_s > 0:
+            self.create_timer(cfg.lattice_period_s, self._publish_lattice)
         self.create_service(SetBool, names.SOFM_SET_BABBLE, self._on_set_babble)
         # trigger waits are in wall time: simulated time runs on during a capture
         self.create_timer(0.05, self._check_trigger, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -166,6 +177,22 @@ class SofmControllerNode(Node):
         self._motor_pub.publish(msg)
         if self._joint_pub is not None:
             self._joint_pub.publish(msg)
+
+    def _publish_lattice(self) -> None:
+        """`camera/<cam>/lattice_px`: w_j^r in pixels, when the map has changed."""
+        smap = self._map
+        if smap is None or not self._cameras.ready():
+            return
+        shown = (id(smap), smap.t)
+        if shown == self._lattice_shown:
+            return
+        self._lattice_shown = shown
+        cams = self.cfg.cameras
+        px = smap.weights[:, :smap.dims.n_visual].reshape(-1, len(cams), 2) \
+            * np.asarray(self._cameras.sizes(), dtype=np.float64)        # (N, cameras, 2)
+        for i, cam in enumerate(cams):
+            self._lattice_pubs[cam].publish(
+                convert.lattice_to_msg(px[:, i].reshape(smap.shape + (2,))))
 
     # --- callbacks ---------------------------------------------------------------------------
 

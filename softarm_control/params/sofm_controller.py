@@ -38,6 +38,8 @@ class SofmControllerConfig:
     use_trigger: bool = True
     trigger_timeout_s: float = 2.0  # wall s
     progress_every: int = 100       # babbling steps between log lines
+    lattice_period_s: float = 0.5   # camera/<cam>/lattice_px at most this often (node clock),
+                                    # while the map changes; 0 = never
     autosave_every: int = 0         # babbling steps between saves to map_file (with the
                                     # session, for resuming); 0 = never
 
@@ -50,6 +52,8 @@ class SofmControllerConfig:
                 raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
         if self.progress_every < 1:
             raise ConfigError(f'progress_every: {self.progress_every} must be >= 1')
+        if self.lattice_period_s < 0:
+            raise ConfigError(f'lattice_period_s: {self.lattice_period_s} must be >= 0 (0 = never)')
         if self.autosave_every < 0:
             raise ConfigError(f'autosave_every: {self.autosave_every} must be >= 0')
 

@@ -1,0 +1,139 @@
+"""`viewer`: the graph as a live Foxglove view on a local WebSocket (thin: messages in,
+`FoxgloveView` calls; the channels are listed in softarm_control.view.foxglove_view).
+
+    viewer --ros-args --params-file config/<arm>.yaml [-p port:=8765] [-p use_sim_time:=true]
+    # then in Foxglove: Open connection -> Foxglove WebSocket -> ws://127.0.0.1:8765
+
+Subscribes `robot_description` (latched URDF: the arm is drawn from it, its transforms
+computed here since tf2 is not needed), `joint_states`, every camera it finds in the graph
+(`camera/<cam>/image_raw`, `camera/<cam>/<object>_px`, `camera/<cam>/lattice_px`), and
+`sim/target` + `sim/hand` (or `visual/*` with reach_source visual) for the reach error.
+Publishes nothing on ROS.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+
+from geometry_msgs.msg import PointStamped
+from rclpy.node import Node
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from softarm_control.params.viewer import NODE_NAME, ViewerConfig
+from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.view.foxglove_view import FoxgloveView, ViewRates
+from softarm_core.urdf import UrdfError, parse_urdf
+from softarm_msgs import convert, names, qos
+from softarm_msgs.errors import MessageError
+
+_IMAGE_TOPIC = re.compile(r'^/?(?:.*/)?camera/([A-Za-z0-9_]+)/image_raw$')
+
+
+class ViewerNode(Node):
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        self.cfg = declare_config(self, ViewerConfig)
+        cfg = self.cfg
+        self.view = FoxgloveView(cfg.host, cfg.port, ViewRates(
+            image_hz=cfg.image_rate_hz, transforms_hz=cfg.transforms_rate_hz,
+            reach_hz=cfg.reach_rate_hz), cfg.jpeg_quality, names.WORLD_FRAME)
+        self._cameras: set[str] = set()
+        self._target = None
+        state = qos_profile(qos.STATE)
+        self.create_subscription(String, names.ROBOT_DESCRIPTION, self._on_description,
+                                 qos_profile(qos.LATCHED))
+        self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state)
+        point = names.sim_point if cfg.reach_source == 'sim' else names.visual_point
+        self.create_subscription(PointStamped, point('target'), self._on_target, state)
+        self.create_subscription(PointStamped, point('hand'), self._on_hand, state)
+        self.create_timer(cfg.discovery_period_s, self._discover_cameras)
+        self._discover_cameras()
+        self.get_logger().info(
+            f'Foxglove view on {self.view.url} (Foxglove: Open connection -> Foxglove '
+            f'WebSocket -> {self.view.url}); reach from {point("hand")}, {point("target")}')
+
+    def _warn(self, what: str, exc: Exception) -> None:
+        self.get_logger().warning(f'ignoring {what}: {exc}', throttle_duration_sec=5.0)
+
+    def _discover_cameras(self) -> None:
+        for topic, _types in self.get_topic_names_and_types():
+            m = _IMAGE_TOPIC.match(topic)
+            if m and m.group(1) not in self._cameras:
+                self._add_camera(m.group(1))
+
+    def _add_camera(self, cam: str) -> None:
+        self._cameras.add(cam)
+        self.create_subscription(Image, names.image_raw(cam), lambda m: self._on_image(cam, m),
+                                 qos_profile(qos.IMAGE))
+        for obj in names.OBJECTS:
+            self.create_subscription(PointStamped, names.pixel_point(cam, obj),
+                                     lambda m, o=obj: self._on_pixel(cam, o, m),
+                                     qos_profile(qos.STATE))
+        self.create_subscription(Float64MultiArray, names.lattice_px(cam),
+                                 lambda m: self._on_lattice(cam, m), qos_profile(qos.LATCHED))
+        self.get_logger().info(f'showing camera {cam}')
+
+    def _on_description(self, msg: String) -> None:
+        try:
+            model = parse_urdf(msg.data)
+        except UrdfError as exc:
+            self._warn(names.ROBOT_DESCRIPTION, exc)
+            return
+        self.view.set_robot(model)
+        self.get_logger().info(f'robot {model.name!r}: {len(model.links)} links, '
+                               f'joints {list(model.joint_names)}')
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        try:
+            position, velocity = convert.joint_state_from_msg(msg, list(msg.name))
+        except MessageError as exc:
+            self._warn(names.JOINT_STATES, exc)
+            return
+        self.view.show_joints(list(msg.name), position, velocity,
+                              convert.stamp_to_ns(msg.header.stamp))
+
+    def _on_image(self, cam: str, msg: Image) -> None:
+        try:
+            rgb = convert.image_from_msg(msg)
+        except MessageError as exc:
+            self._warn(names.image_raw(cam), exc)
+            return
+        self.view.show_image(cam, rgb, convert.stamp_to_ns(msg.header.stamp),
+                             msg.header.frame_id or names.optical_frame(cam))
+
+    def _on_pixel(self, cam: str, obj: str, msg: PointStamped) -> None:
+        try:
+            uv, stamp = convert.pixel_from_msg(msg)
+        except MessageError as exc:
+            self._warn(names.pixel_point(cam, obj), exc)
+            return
+        self.view.show_detection(cam, obj, uv, stamp)
+
+    def _on_lattice(self, cam: str, msg: Float64MultiArray) -> None:
+        try:
+            grid = convert.lattice_from_msg(msg)
+        except MessageError as exc:
+            self._warn(names.lattice_px(cam), exc)
+            return
+        self.view.show_lattice(cam, grid, self.get_clock().now().nanoseconds)
+
+    def _on_target(self, msg: PointStamped) -> None:
+        self._target = convert.point_from_msg(msg)[0]
+
+    def _on_hand(self, msg: PointStamped) -> None:
+        if self._target is not None:
+            hand, stamp = convert.point_from_msg(msg)
+            self.view.show_points(self._target, hand, stamp)
+
+    def close(self) -> None:
+        self.view.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run(ViewerNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

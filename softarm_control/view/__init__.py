@@ -1,0 +1,1 @@
+"""The live view of the graph (Foxglove WebSocket): conversions and the reach tracker."""

@@ -1,6 +1,11 @@
-"""Reaching a visual target with a trained map: one coarse movement, then K visually guided
-fine corrections (Ritter, Martinetz & Schulten: the observed hand error times the local
-Jacobian). Pure: talks to the arm through the Arm API and to the camera through an Observer.
+"""Reaching a visual target with a trained map: one coarse movement, then up to K visually
+guided fine corrections (Ritter, Martinetz & Schulten: the observed hand error times the local
+Jacobian), until the observed error is within a tolerance.
+
+`CorrectedReach` is the procedure as a pure state machine (commands out, observations at rest
+in), so the `sofm_controller` node and the in-process experiments run the same class:
+`reach_with_map` drives it through the Arm API and an Observer; the node drives it with the
+hand pixels of the arm at rest (its settle detection or the simulator's camera trigger).
 """
 
 from __future__ import annotations
@@ -16,10 +21,63 @@ from softarm_core.arm_api import Arm
 
 @dataclass
 class ReachTrace:
-    """The commands sent (K + 1, m) and the hand observations after each (None = unseen)."""
+    """The commands sent (k + 1, m) and the hand observations after each (None = unseen)."""
 
     motors: list[np.ndarray] = field(default_factory=list)
     observed: list[np.ndarray | None] = field(default_factory=list)
+
+
+class CorrectedReach:
+    """One reach: `command` is what to send; after the arm has come to rest there, `observe`
+    takes the hand's r and says whether another (corrected) command follows. Once `done`,
+    `command` is the reach's last command (the K-th correction is sent without a view after it).
+
+    corrections K = 0 is the map's answer alone (with the local linear term when the map has
+    Jacobians). A correction is made while fewer than K were made, the hand is in view and
+    the observed error |r_target - r_hand| (Euclidean, in r's normalized pixel units) is above
+    `tolerance`.
+    """
+
+    def __init__(self, smap: SensoryMotorMap, r_target: np.ndarray, theta: np.ndarray | None,
+                 corrections: int = 0, tolerance: float = 0.0) -> None:
+        if corrections < 0:
+            raise ValueError(f'corrections: {corrections} must be >= 0')
+        if tolerance < 0:
+            raise ValueError(f'tolerance: {tolerance} must be >= 0')
+        if corrections > 0 and smap.jacobians is None:
+            raise ValueError('corrections need local linear maps (map.llm: true)')
+        self.smap = smap
+        self.r_target = np.asarray(r_target, dtype=np.float64)
+        self.corrections = corrections
+        self.tolerance = tolerance
+        posture = theta if smap.config.reach_posture_weight > 0 else None
+        self.command = smap.reach(self.r_target, posture)
+        self.trace = ReachTrace(motors=[self.command])
+        self.done = corrections == 0
+
+    @property
+    def made(self) -> int:
+        """Corrections sent so far."""
+        return len(self.trace.motors) - 1
+
+    def observed_error(self) -> float:
+        """|r_target - r_hand| of the last view (inf: none yet, or the hand was out of view)."""
+        last = self.trace.observed[-1] if self.trace.observed else None
+        return float('inf') if last is None else float(np.linalg.norm(self.r_target - last))
+
+    def observe(self, r_hand: np.ndarray | None, theta: np.ndarray) -> bool:
+        """The hand at rest after `command` (None: out of view). True: a corrected `command`
+        is to be sent next; False: the reach is done (K made, within tolerance, or blind)."""
+        if self.done:
+            raise RuntimeError('the reach is done: nothing to observe for')
+        self.trace.observed.append(None if r_hand is None else np.asarray(r_hand, np.float64))
+        if r_hand is None or self.observed_error() <= self.tolerance:
+            self.done = True          # close enough, or blind: nothing to correct with
+            return False
+        self.command = self.smap.correct(self.command, self.r_target, r_hand, theta)
+        self.trace.motors.append(self.command)
+        self.done = self.made >= self.corrections   # the last correction needs no view
+        return True
 
 
 def move(arm: Arm, u: np.ndarray) -> None:
@@ -29,20 +87,12 @@ def move(arm: Arm, u: np.ndarray) -> None:
 
 
 def reach_with_map(arm: Arm, smap: SensoryMotorMap, observer: Observer, r_target: np.ndarray,
-                   corrections: int = 0) -> ReachTrace:
-    """Move `arm` to the visual target r_target (n_r,); returns what was commanded."""
-    if corrections > 0 and smap.jacobians is None:
-        raise ValueError('corrections need local linear maps (map.llm: true)')
-    trace = ReachTrace()
-    theta = arm.joint_angles() if smap.config.reach_posture_weight > 0 else None
-    u = smap.reach(r_target, theta)
-    for k in range(corrections + 1):
-        if k > 0:
-            r_hand = trace.observed[-1]
-            if r_hand is None:      # hand out of view: no visual feedback to correct with
-                break
-            u = smap.correct(u, r_target, r_hand, arm.joint_angles())
-        move(arm, u)
-        trace.motors.append(u)
-        trace.observed.append(observer.observe(arm, 'hand') if k < corrections else None)
-    return trace
+                   corrections: int = 0, tolerance: float = 0.0) -> ReachTrace:
+    """Move `arm` to the visual target r_target (n_r,) with `CorrectedReach`; returns what
+    was commanded and seen."""
+    reach = CorrectedReach(smap, r_target, arm.joint_angles(), corrections, tolerance)
+    move(arm, reach.command)
+    while not reach.done:
+        if reach.observe(observer.observe(arm, 'hand'), arm.joint_angles()):
+            move(arm, reach.command)
+    return reach.trace

@@ -329,15 +329,16 @@ class SensoryMotorMap:
 
     # --- reaching ----------------------------------------------------------------------------
 
-    def reach(self, r_target: np.ndarray, theta: np.ndarray | None = None) -> np.ndarray:
+    def reach(self, r_target: np.ndarray, theta: np.ndarray | None = None,
+              linear: bool = True) -> np.ndarray:
         """Motor command (m,) in [0, 1] for the visual target r_target (n_r,).
 
-        Basic map: V_s of the visual winner s. With local linear maps:
-        V_s + A_s (r_target - w_s^r), saturated at the motor range.
+        Basic map (or `linear` False): V_s of the visual winner s (paper eq. 3). With local
+        linear maps: V_s + A_s (r_target - w_s^r), saturated at the motor range.
         """
         s = self.visual_winner(r_target, theta)
         u = self.motors[s].copy()
-        if self.jacobians is not None:
+        if linear and self.jacobians is not None:
             u += self.jacobians[s] @ (np.asarray(r_target, dtype=np.float64)
                                       - self.weights[s, :self.dims.n_visual])
         return np.clip(u, 0.0, 1.0)

@@ -64,8 +64,9 @@ def test_reach_trace_and_corrections_need_jacobians():
     smap = SensoryMotorMap(MapConfig(lattice=[3, 3], llm=True), MapDims('planar', 2, 3, 3))
     r = observer.observe(arm, 'hand')
     trace = reach_with_map(arm, smap, observer, r, corrections=2)
-    assert len(trace.motors) == 3 and len(trace.observed) == 3
-    assert trace.observed[-1] is None          # the last movement is not observed for a fix
+    # a view after every command but the last (the K-th correction needs none)
+    assert len(trace.motors) == 3 and len(trace.observed) == 2
+    assert all(v is not None for v in trace.observed)
     basic = SensoryMotorMap(MapConfig(lattice=[3, 3]), MapDims('planar', 2, 3, 3))
     with pytest.raises(ValueError, match='local linear maps'):
         reach_with_map(arm, basic, observer, r, corrections=1)

@@ -1,0 +1,70 @@
+"""CorrectedReach: the reach procedure the node and the in-process experiments share."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from softarm_control.learning.babbling import babble
+from softarm_control.learning.reaching import CorrectedReach
+from softarm_control.learning.sofm import MapConfig, MapDims, SensoryMotorMap
+from softarm_control.vision.observation import ProjectedObserver
+from softarm_sim.arms import make_arm
+
+
+@pytest.fixture(scope='module')
+def trained():
+    arm = make_arm('planar')
+    smap = SensoryMotorMap(MapConfig(lattice=[8, 8], llm=True), MapDims('planar', 2, 3, 3))
+    babble(arm, smap, ProjectedObserver(pixel_noise_px=0.0, seed=3), 400,
+           np.random.default_rng(4), progress=False)
+    return smap
+
+
+def _target(seed: int) -> np.ndarray:
+    arm = make_arm('planar')
+    arm.apply_motor(np.random.default_rng(seed).uniform(0.2, 0.8, 3))
+    arm.settle()
+    return ProjectedObserver(pixel_noise_px=0.0).observe(arm, 'hand')
+
+
+def test_k_corrections_follow_the_maps_correction_chain(trained):
+    r = _target(11)
+    theta = np.zeros(3)
+    reach = CorrectedReach(trained, r, theta, corrections=3)
+    assert not reach.done
+    np.testing.assert_array_equal(reach.command, trained.reach(r))
+    hands = [r + 0.05, r + 0.02, r - 0.01]
+    expected = reach.command
+    for k, hand in enumerate(hands):
+        assert reach.observe(hand, theta) is True
+        expected = trained.correct(expected, r, hand, theta)
+        np.testing.assert_array_equal(reach.command, expected)
+        assert reach.made == k + 1
+    assert reach.done and len(reach.trace.observed) == 3      # no view after the last one
+    with pytest.raises(RuntimeError, match='done'):
+        reach.observe(r, theta)
+
+
+def test_stops_within_tolerance_and_when_blind(trained):
+    r = _target(12)
+    close = CorrectedReach(trained, r, None, corrections=5, tolerance=0.01)
+    assert close.observe(r + 0.005, np.zeros(3)) is False and close.done and close.made == 0
+    assert close.observed_error() == pytest.approx(np.linalg.norm([0.005, 0.005]))
+    blind = CorrectedReach(trained, r, None, corrections=5)
+    assert blind.observe(None, np.zeros(3)) is False and blind.done
+    assert blind.observed_error() == float('inf')
+    assert CorrectedReach(trained, r, None, corrections=0).done   # the map's answer alone
+
+
+def test_linear_term_and_bad_arguments(trained):
+    r = _target(13)
+    s = trained.visual_winner(r)
+    np.testing.assert_array_equal(trained.reach(r, linear=False), trained.motors[s])
+    basic = SensoryMotorMap(MapConfig(lattice=[3, 3]), MapDims('planar', 2, 3, 3))
+    with pytest.raises(ValueError, match='local linear maps'):
+        CorrectedReach(basic, r, None, corrections=1)
+    for kwargs, match in (({'corrections': -1}, 'corrections'), ({'tolerance': -0.1}, 'tolerance')):
+        with pytest.raises(ValueError, match=match):
+            CorrectedReach(trained, r, None, **kwargs)
+

@@ -58,6 +58,8 @@ def test_ament_index_marker_and_share(workspace):
     assert (prefix / 'share/softarm_control/package.xml').is_file()
     configs = sorted(p.name for p in (prefix / 'share/softarm_control/config').glob('*.yaml'))
     assert {'planar.yaml', 'limb3d.yaml', 'softarm.yaml', 'hardware.yaml'} <= set(configs)
+    launches = sorted(p.name for p in (prefix / 'share/softarm_control/launch').glob('*.launch.py'))
+    assert launches == ['demo.launch.py', 'hardware.launch.py', 'sim.launch.py']
 
 
 def test_installed_command_runs_from_the_install_space(workspace):

@@ -94,13 +94,16 @@ sa_start_node target_detector "$arm"
 # An existing map.npz (--resume) is loaded: the controller babbles on from its autosave.
 sa_start_node sofm_controller "$arm" "map_file='$SA_RUN_DIR/map.npz'" \
   "autosave_every=$autosave"
-sa_start_node cerebellar_corrector "$arm"
+# The corrector runs from start to end: the workspace extent it needs (delta-hat's
+# reference) is measured while babbling, and the experiment hands it over as the parameter
+# workspace_extent_px before practice (no restart); its task memory goes into the map file.
+sa_start_node cerebellar_corrector "$arm" "memory_file='$SA_RUN_DIR/map.npz'"
 for n in "${GRAPH[@]}"; do sa_wait_node "$n" "$arm" || exit 1; done
 sa_start_view "$arm" || exit 1
 exp=("run_dir='$SA_RUN_DIR'" "map_file='$SA_RUN_DIR/map.npz'" "steps=$steps"
      "targets=$targets" "seed=$seed")
 # Stage map: untrained baseline, babbling, basic reaches. The corrector passes V_s through
-# meanwhile (it has no workspace extent yet: that is measured while babbling).
+# meanwhile (the stage is off, and it has no workspace extent yet).
 if [ -n "$resume" ] && python -c 'import json, sys
 r = json.load(open(sys.argv[1]))
 sys.exit(0 if r.get("targets") and all(t.get("basic_m") is not None for t in r["targets"]) else 1)' \
@@ -114,17 +117,8 @@ else
   [ "$rc" = 0 ] || exit "$rc"
   sa_stop_one experiment
 fi
-# The corrector takes its delta-hat reference at start: restart it with the extent the
-# babbling measured, its task memory kept in the map file.
-extent_px="$(python -c 'import json, sys; print(json.load(open(sys.argv[1]))["workspace_extent_px"])' \
-  "$SA_RUN_DIR/results.json")"
-[ "$extent_px" != None ] || sa_die "no workspace extent in pixels after babbling (hand never seen?)"
-sa_say "restarting cerebellar_corrector with workspace_extent_px=$extent_px"
-sa_stop_one cerebellar_corrector
-sa_start_node cerebellar_corrector "$arm" "workspace_extent_px=$extent_px" \
-  "memory_file='$SA_RUN_DIR/map.npz'"
-sa_wait_node cerebellar_corrector "$arm" || exit 1
-# Stage practice: the cerebellar stage on the same targets, merged into results.json.
+# Stage practice: the cerebellar stage on the same targets, merged into results.json (the
+# experiment first sets the corrector's workspace_extent_px to the one babbling measured).
 SA_TEE=1 sa_start_node experiment "$arm" "${exp[@]}" "stage=practice"
 rc=0; sa_supervise experiment || rc=$?
 [ "$rc" = 0 ] || exit "$rc"

@@ -266,6 +266,9 @@ class ExperimentResults:
     babble_steps_seen: int = 0
     workspace_extent_px: float | None = None
     notes: list[str] = field(default_factory=list)
+    # False until the last phase is done: results written on the way (`run_experiment`'s
+    # checkpoint) or by a run that failed or was stopped are the results so far
+    complete: bool = False
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ExperimentResults:
@@ -282,7 +285,7 @@ class ExperimentResults:
                        phase_sim_s=dict(data['phase_sim_s']),
                        babble_steps_seen=int(data['babble_steps_seen']),
                        workspace_extent_px=data.get('workspace_extent_px'),
-                       notes=list(data['notes']))
+                       notes=list(data['notes']), complete=bool(data.get('complete', True)))
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f'not a results file of this experiment ({exc!r})') from None
 
@@ -329,7 +332,7 @@ class ExperimentResults:
                 'babble_steps_seen': self.babble_steps_seen,
                 'workspace_extent_px': self.workspace_extent_px,
                 'phase_wall_s': self.phase_wall_s, 'phase_sim_s': self.phase_sim_s,
-                'notes': self.notes,
+                'notes': self.notes, 'complete': self.complete,
                 'targets': [{**asdict(t), **{f'{stage}_error_pct': t.error_pct(
                     stage, self.workspace_extent_m) for stage in STAGES}}
                     for t in self.targets]}
@@ -385,6 +388,9 @@ class ExperimentResults:
             lines.append('- wall time per phase: ' + ', '.join(
                 f'{k} {v:.0f} s' for k, v in self.phase_wall_s.items()))
         lines += [f'- note: {n}' for n in self.notes]
+        if not self.complete:
+            lines.append('- INCOMPLETE: the run ended before its last phase; these are the '
+                         'results so far')
         return '\n'.join(lines) + '\n'
 
     def text_table(self) -> str:
@@ -462,6 +468,10 @@ class GraphPort(Protocol):
 
     def save_map(self) -> str: ...
 
+    def set_corrector_extent(self, extent_px: float) -> None:
+        """Give the corrector the workspace extent measured in the cameras while babbling
+        (its delta-hat reference), without restarting it."""
+
     def reach(self, target: np.ndarray) -> ReachOutcome: ...
 
     def practice(self, target: np.ndarray) -> PracticeReport: ...
@@ -512,13 +522,17 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
                    wall_clock: Callable[[], float], say: Callable[[str], None],
                    previous: ExperimentResults | None = None,
                    resume: BabbleResume | None = None,
-                   checkpoint_dir: str | Path | None = None) -> ExperimentResults:
+                   checkpoint_dir: str | Path | None = None,
+                   checkpoint: Callable[[ExperimentResults], None] = lambda results: None,
+                   ) -> ExperimentResults:
     """The phases of `cfg.stage` over `port`: untrained baseline (optional), babbling, basic
     reaches (stages all, map); cerebellar practice (stages all, practice: continuing
     `previous`, which must be of the same targets). targets (n, 3) world, m. With `resume`,
     babbling continues at `resume.steps_done` (the baseline is not reached again). With
     `checkpoint_dir`, the results so far go to resume.json there before babbling, and every
-    babbling step's hand to its babble_workspace.csv (what `BabbleResume.load` reads)."""
+    babbling step's hand to its babble_workspace.csv (what `BabbleResume.load` reads).
+    `checkpoint(results)` gets the results so far (complete False) after every target scored
+    and after babbling, so that a run that dies keeps what it measured."""
     clock = PhaseClock(wall_clock(), port.sim_time_ns())
     if cfg.stage == 'practice':
         if previous is None:
@@ -527,6 +541,7 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
         if known.shape != np.shape(targets) or not np.allclose(known, targets, atol=1e-9):
             raise ValueError('the previous results are of other targets (another seed or arm?)')
         results = previous
+        results.complete = False
         clock.phase = Phase.BASIC        # continue where stage map ended
     else:
         results = ExperimentResults(cfg.arm, cfg.steps, cfg.seed, 'graph', float('nan'),
@@ -547,6 +562,7 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
                                      f'arm settled ({cfg.reach_timeout_s:g} s sim timeout)')
             say(f'{stage} target {rec.index + 1}/{len(records)}: '
                 f'{1000 * getattr(rec, f"{stage}_m"):.1f} mm')
+            checkpoint(results)
 
     if cfg.stage != 'practice':
         port.set_cerebellar(False)
@@ -575,9 +591,14 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
         results.workspace_extent_px = workspace.extent_px
         say(f'babbling done: {results.babble_steps_seen} steps, workspace '
             f'{results.workspace_extent_m:.3f} m; ' + port.save_map())
+        checkpoint(results)
         enter(Phase.BASIC)
         reach_all('basic')
     if cfg.stage != 'map':
+        if results.workspace_extent_px is None:
+            raise ValueError('no workspace extent in pixels after babbling (was the hand never '
+                             'seen by every camera?): the corrector has no delta-hat reference')
+        port.set_corrector_extent(results.workspace_extent_px)
         enter(Phase.PRACTICE)
         port.set_cerebellar(True)
         for rec, target in zip(records, targets):
@@ -588,10 +609,12 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
             rec.curve_m = list(rep.curve_m)
             say(f'practice target {rec.index + 1}/{len(records)}: {rep.iterations} iterations, '
                 f'{"reached" if rep.success else "not reached"}, {1000 * rec.cerebellar_m:.1f} mm')
+            checkpoint(results)
         port.set_cerebellar(False)
     enter(Phase.DONE)
     # A continued run re-entered from 'basic' without running it: keep stage map's figure.
     ran = [p for p in clock.wall_s if not (cfg.stage == 'practice' and p == Phase.BASIC.value)]
     results.phase_wall_s.update({p: clock.wall_s[p] for p in ran})
     results.phase_sim_s.update({p: clock.sim_s[p] for p in ran})
+    results.complete = True
     return results

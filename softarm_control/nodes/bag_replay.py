@@ -9,6 +9,7 @@ with `use_sim_time:=true` on recorded data. Timing and options: `bag_playback.Pl
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import threading
 import time
@@ -18,12 +19,13 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from softarm_control.bags.playback import Player, PlayOptions, parse_remaps
 from softarm_control.bags.storage import BagError, BagReader, message_class
 from softarm_control.nodes.bag_record import split_ros_args
-from softarm_control.ros.runtime import qos_profile
+from softarm_control.ros.runtime import health
 from softarm_msgs import names, qos
 from softarm_msgs.convert import clock_msg
 
@@ -31,15 +33,16 @@ from softarm_msgs.convert import clock_msg
 class BagReplayNode(Node):
     """Publishers for the player's outputs (and `clock`); the player drives them."""
 
-    def __init__(self, player: Player, with_clock: bool) -> None:
+    def __init__(self, player: Player, with_clock: bool, stop: threading.Event) -> None:
         super().__init__('bag_replay')
         self.player = player
+        self.stop = stop
+        # Guarded: a failed publish is counted and warned about, and playback goes on.
+        pub = health(self).publisher
         self.pubs: dict[str, Any] = {}
         for out in player.outputs.values():
-            self.pubs[out.topic] = self.create_publisher(
-                message_class(out.msgtype), out.topic, qos_profile(out.qos))
-        self.clock_pub = self.create_publisher(Clock, names.CLOCK, qos_profile(qos.CLOCK)) \
-            if with_clock else None
+            self.pubs[out.topic] = pub(message_class(out.msgtype), out.topic, out.qos)
+        self.clock_pub = pub(Clock, names.CLOCK, qos.CLOCK) if with_clock else None
 
     def publish(self, topic: str, data: bytes) -> None:
         self.pubs[topic].publish(data)
@@ -51,7 +54,7 @@ class BagReplayNode(Node):
     def wait_for_subscribers(self, timeout_s: float) -> None:
         """Until every publisher has a subscriber, at most `timeout_s` (then a warning)."""
         deadline = time.monotonic() + timeout_s
-        while rclpy.ok():
+        while rclpy.ok() and not self.stop.is_set():
             lonely = [t for t, p in self.pubs.items() if p.get_subscription_count() == 0]
             if not lonely:
                 return
@@ -110,13 +113,19 @@ def main(args: list[str] | None = None) -> int:
     # (config/fastdds.xml); set before rclpy creates the participant.
     from softarm_control.ros.runtime import use_large_frame_transport
     use_large_frame_transport()
-    rclpy.init(args=ros_args)
+    # Our own SIGINT / SIGTERM handling (as bag_record): rclpy's would shut the context down
+    # under a publish in flight ("publisher's context is invalid" and a traceback); here a
+    # signal stops the player between two messages, then the summary, then the shutdown.
+    rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     node = None
     code = 0
     executor = SingleThreadedExecutor()
     spinner = None
     try:
-        node = BagReplayNode(player, with_clock=cli.clock is not None)
+        node = BagReplayNode(player, with_clock=cli.clock is not None, stop=stop)
         executor.add_node(node)
         # Spin in the background (parameters, graph); playback timing stays in this thread.
         spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
@@ -124,9 +133,9 @@ def main(args: list[str] | None = None) -> int:
         if cli.wait_for_subscribers > 0:
             node.wait_for_subscribers(cli.wait_for_subscribers)
         if cli.delay > 0:
-            time.sleep(cli.delay)
+            stop.wait(cli.delay)
         stats = player.run(node.publish, node.publish_clock if node.clock_pub else None,
-                           stop=lambda: not rclpy.ok(), progress=True)
+                           stop=lambda: stop.is_set() or not rclpy.ok(), progress=True)
         print(f'[bag_replay] {stats.messages} messages in {stats.wall_s:.3f} s '
               f'({stats.rate_hz:.0f} msg/s), {stats.passes} pass(es), '
               f'max lateness {stats.max_late_s * 1e3:.2f} ms', file=sys.stderr, flush=True)

@@ -30,13 +30,16 @@ that file after every stored task.
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped, PoseStamped
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import SetBool
@@ -96,6 +99,7 @@ class CerebellarCorrectorNode(Node):
                                          lambda m, c=cam, o=obj: self._on_pixel(o, c, m),
                                          state_qos)
         self.create_service(SetBool, names.CEREBELLAR_ENABLE, self._on_enable)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(1.0 / cfg.control_rate_hz, self._on_tick)
         self._last_msg: Float64MultiArray | None = None
         if cfg.hold_rate_hz > 0:
@@ -267,6 +271,37 @@ class CerebellarCorrectorNode(Node):
         response.message = 'enabled' if self._enabled else 'disabled: passing V_s through'
         self.get_logger().info(response.message)
         return response
+
+    #: Parameters that may change while the node runs (`ros2 param set`, SetParameters): the
+    #: extent the experiment measures while babbling reaches the corrector this way.
+    LIVE_PARAMETERS = ('workspace_extent_px', 'workspace_extent_m')
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        changes: dict[str, float] = {}
+        for p in params:
+            if p.name not in self.LIVE_PARAMETERS:
+                continue
+            v = p.value
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                    or v < 0:
+                return SetParametersResult(successful=False,
+                                           reason=f'{p.name}: {v!r} must be a number >= 0')
+            changes[p.name] = float(v)
+        if not changes:
+            return SetParametersResult(successful=True)
+        for key, v in changes.items():
+            setattr(self.cfg, key, v)
+        cfg = self.cfg
+        world = len(cfg.cameras) >= 2 and cfg.workspace_extent_m > 0
+        extent = cfg.workspace_extent_m if world else cfg.workspace_extent_px
+        if self._cb is not None and extent > 0:
+            self._cb.extent = extent      # a loaded memory keeps its tasks, on the new scale
+        # Rebuilt on the next V_s with the new reference (a session in flight starts over).
+        self._loop = None
+        self.get_logger().info(
+            'workspace extent ' + ', '.join(f'{k} = {v:g}' for k, v in changes.items())
+            + f': delta-hat reference now {extent:g} {"m" if world else "px"}')
+        return SetParametersResult(successful=True)
 
     def _active(self) -> bool:
         return self._enabled and not self._babbling

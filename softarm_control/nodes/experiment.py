@@ -28,7 +28,10 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped
+from rcl_interfaces.srv import SetParameters
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
@@ -44,6 +47,7 @@ from softarm_control.experiment.procedure import (
     run_experiment,
 )
 from softarm_control.experiment.progress import Progress
+from softarm_control.params.cerebellar_corrector import NODE_NAME as CORRECTOR_NODE
 from softarm_control.params.experiment import NODE_NAME, ExperimentConfig
 from softarm_control.ros.runtime import declare_config, qos_profile, run
 from softarm_control.ros.throttled import ThrottledWarnings
@@ -83,13 +87,16 @@ class ExperimentNode(Node):
         self._stop = threading.Event()
         # latest observations (guarded by _cv)
         self._now_ns = 0                      # stamp of the newest joint_states (sim time)
-        self._last_state_wall = time.monotonic()
+        # Wall time each node the experiment depends on was last heard from (see _watch):
+        # simulated time advancing (softarm_sim), pixels (target_detector), motor_command
+        # (sofm_controller), the final command (cerebellar_corrector).
+        self._heard: dict[str, float] = {'clock': time.monotonic()}
+        self._silent: dict[str, float] = {}   # warned about as silent: heard last then
         self._hand: tuple[np.ndarray, int] | None = None
         self._target: tuple[np.ndarray, int] | None = None
         self._target_px_ns: dict[str, int] = {}
         self._hand_px: dict[str, np.ndarray] = {}
         self._motor_count = 0
-        self._last_motor_wall = time.monotonic()
         self._command: np.ndarray | None = None
         self._command_ns = 0                  # message time of the last change of the command
         self._settle: SettleDetector | None = None
@@ -114,10 +121,15 @@ class ExperimentNode(Node):
         self._save_srv = self.create_client(Trigger, names.SOFM_SAVE)
         self.create_subscription(DiagnosticStatus, names.CEREBELLAR_PRACTICE, self._on_practice,
                                  qos_profile(qos.EVENTS))
+        self._corrector_params = self.create_client(SetParameters,
+                                                    f'/{CORRECTOR_NODE}/set_parameters')
         self._cameras: list[str] = []
         self._notes: list[str] = []
+        self._results: ExperimentResults | None = None   # so far (see _checkpoint)
         self._jobs: list[tuple[Callable[[], object], list, threading.Event]] = []
-        self.create_timer(0.01, self._run_jobs)
+        # On the wall clock: a sim-time timer never fires once /clock stops, and the worker
+        # waiting for its job would wait for ever.
+        self.create_timer(0.01, self._run_jobs, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._worker = threading.Thread(target=self._main, name='experiment', daemon=True)
         self._worker.start()
 
@@ -131,8 +143,7 @@ class ExperimentNode(Node):
             return
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         with self._cv:
-            self._now_ns = max(self._now_ns, stamp)
-            self._last_state_wall = time.monotonic()
+            self._advance(stamp)
             if self._settle is not None and not self._settled:
                 # Settled only when the joints are still AND the command has not changed for
                 # the hold time: a command ramp (interpolated movement) is not a rest.
@@ -144,8 +155,14 @@ class ExperimentNode(Node):
         xyz, stamp = point_from_msg(msg)
         with self._cv:
             self._hand = (xyz, stamp)
-            self._now_ns = max(self._now_ns, stamp)
-            self._last_state_wall = time.monotonic()
+            self._advance(stamp)
+
+    def _advance(self, stamp: int) -> None:
+        """Message time `stamp` seen (under the lock): only newer time counts as progress, so
+        a simulator that keeps sending the same stamp is as stalled as a silent one."""
+        if stamp > self._now_ns:
+            self._now_ns = stamp
+            self._heard['clock'] = time.monotonic()
 
     def _on_target(self, msg: PointStamped) -> None:
         xyz, stamp = point_from_msg(msg)
@@ -156,17 +173,19 @@ class ExperimentNode(Node):
         _uv, stamp = pixel_from_msg(msg)
         with self._cv:
             self._target_px_ns[cam] = max(stamp, self._target_px_ns.get(cam, 0))
+            self._heard['pixels'] = time.monotonic()
             self._cv.notify_all()
 
     def _on_hand_px(self, cam: str, msg: PointStamped) -> None:
         uv, _stamp = pixel_from_msg(msg)
         with self._cv:
             self._hand_px[cam] = uv
+            self._heard['pixels'] = time.monotonic()
 
     def _on_motor(self, _msg: Float64MultiArray) -> None:
         with self._cv:
             self._motor_count += 1
-            self._last_motor_wall = time.monotonic()
+            self._heard['motor'] = time.monotonic()
             if self._babble_workspace is not None:
                 # The map commands the next movement once the previous one has settled: the
                 # hand now is where the previous babbling step took it (none before the
@@ -196,6 +215,7 @@ class ExperimentNode(Node):
     def _on_final_command(self, msg: Float64MultiArray) -> None:
         data = np.asarray(msg.data, dtype=np.float64)
         with self._cv:
+            self._heard['final'] = time.monotonic()
             if self._command is None or data.shape != self._command.shape \
                     or not np.allclose(data, self._command, atol=1e-9):
                 self._command = data
@@ -212,9 +232,13 @@ class ExperimentNode(Node):
         box: list[object] = []
         with self._cv:
             self._jobs.append((fn, box, done))
+        deadline = time.monotonic() + self.cfg.stall_timeout_s
         while not done.wait(0.05):
             if self._stop.is_set() or not rclpy.ok(context=self.context):
                 raise Stopped()
+            if time.monotonic() > deadline:
+                raise GraphError(f'the executor did not run a job for {self.cfg.stall_timeout_s:.0f} '
+                                 's (the experiment node itself is stuck)')
         if isinstance(box[0], BaseException):
             raise box[0]
         return box[0]
@@ -238,32 +262,66 @@ class ExperimentNode(Node):
 
     # --- waiting ---------------------------------------------------------------------------
 
+    #: Each watched dependency: (what is heard, what its silence means, the likely cause).
+    _WATCHED = {
+        'clock': ('simulated time', 'simulated time stopped (no newer joint_states or '
+                  'sim/hand)', 'has softarm_sim (or the servo bridge) stopped?'),
+        'pixels': ('target_detector', 'no camera/*/hand_px or target_px',
+                   'has target_detector stopped?'),
+        'motor': ('sofm_controller', 'no motor_command', 'has sofm_controller stopped?'),
+        'final': ('cerebellar_corrector', 'no joint_command / pressure_command',
+                  'has cerebellar_corrector stopped?'),
+    }
+
     def _wait(self, ready: Callable[[], bool], what: str, sim_timeout_s: float | None = None,
-              watch_motor: bool = False) -> bool:
+              watch: tuple[str, ...] = ()) -> bool:
         """Until ready() (called under the lock). False at the timeout: `sim_timeout_s` of
         message time AND `min_wait_s` of wall time (the cameras' frames come at the renderer's
-        wall-clock pace, however fast the simulator runs). GraphError when the graph stalls (no
-        joint_states, or no motor_command if watch_motor, for stall_timeout_s wall)."""
+        wall-clock pace, however fast the simulator runs). Simulated time, the detector's
+        pixels (once the cameras are known) and the dependencies in `watch` ('motor',
+        'final': heard from this wait on) are watched in wall time: see _watch."""
+        keys = ('clock', *(('pixels',) if self._cameras else ()), *watch)
         with self._cv:
+            begun = time.monotonic()
             deadline = None if sim_timeout_s is None else self._now_ns + int(sim_timeout_s * 1e9)
-            wall_deadline = time.monotonic() + self.cfg.min_wait_s
+            wall_deadline = begun + self.cfg.min_wait_s
             while not ready():
                 if self._stop.is_set() or not rclpy.ok(context=self.context):
                     raise Stopped()
                 wall = time.monotonic()
                 if deadline is not None and self._now_ns >= deadline and wall >= wall_deadline:
                     return False
-                stall = self.cfg.stall_timeout_s
-                if wall - self._last_state_wall > stall:
-                    raise GraphError(f'{what}: no joint_states for {stall:.0f} s '
-                                     '(is the simulator or the bridge running?)')
-                if watch_motor and wall - self._last_motor_wall > stall:
-                    raise GraphError(f'{what}: no motor_command for {stall:.0f} s '
-                                     '(has sofm_controller stopped?)')
+                self._watch(what, keys, watch, begun, wall)
                 self._cv.wait(POLL_S)
+            self._watch(what, keys, watch, begun, time.monotonic())
             return True
 
-    def _call(self, client, request, what: str):
+    def _watch(self, what: str, keys: tuple[str, ...], fresh: tuple[str, ...], begun: float,
+               wall: float) -> None:
+        """Under the lock: a dependency silent for `silence_warn_s` wall gets a warning (and
+        another when it is back); silent for `stall_timeout_s`, GraphError naming it. The
+        `fresh` ones count as heard at `begun` (they speak only when asked, e.g. the map
+        commands only while babbling)."""
+        cfg = self.cfg
+        for key in keys:
+            heard = self._heard.get(key, begun)
+            if key in fresh:
+                heard = max(heard, begun)
+            silent = wall - heard
+            who, text, hint = self._WATCHED[key]
+            if silent > cfg.stall_timeout_s:
+                raise GraphError(f'{what}: {text} for {silent:.0f} s ({hint})')
+            if silent > cfg.silence_warn_s and key not in self._silent:
+                self._silent[key] = heard
+                self.get_logger().warning(f'{what}: {text} for {silent:.1f} s ({hint}); '
+                                          f'failing after {cfg.stall_timeout_s:.0f} s')
+            elif silent <= cfg.silence_warn_s and key in self._silent:
+                gap = heard - self._silent.pop(key)
+                self.get_logger().warning(f'{what}: {who} back after {gap:.1f} s of silence; '
+                                          'going on')
+
+    def _call(self, client, request, what: str,
+              verdict: Callable[[object], tuple[bool, str]] = lambda r: (r.success, r.message)):
         if not client.wait_for_service(timeout_sec=self.cfg.service_timeout_s):
             raise GraphError(f'service {client.srv_name} not available after '
                              f'{self.cfg.service_timeout_s:.0f} s ({what})')
@@ -276,8 +334,9 @@ class ExperimentNode(Node):
                 raise GraphError(f'service {client.srv_name} did not answer ({what})')
             time.sleep(0.01)
         response = future.result()
-        if not response.success:
-            raise GraphError(f'service {client.srv_name} refused ({what}): {response.message}')
+        ok, message = verdict(response)
+        if not ok:
+            raise GraphError(f'service {client.srv_name} refused ({what}): {message}')
         return response
 
     # --- GraphPort ---------------------------------------------------------------------------
@@ -295,6 +354,14 @@ class ExperimentNode(Node):
     def save_map(self) -> str:
         return self._call(self._save_srv, Trigger.Request(), 'save the map').message
 
+    def set_corrector_extent(self, extent_px: float) -> None:
+        request = SetParameters.Request(parameters=[
+            Parameter('workspace_extent_px', value=float(extent_px)).to_parameter_msg()])
+        self._call(self._corrector_params, request, f'workspace_extent_px {extent_px:.1f}',
+                   verdict=lambda r: (all(x.successful for x in r.results),
+                                      '; '.join(x.reason for x in r.results)))
+        self.get_logger().info(f'{CORRECTOR_NODE}: workspace_extent_px = {extent_px:.1f}')
+
     def prime_map(self) -> None:
         """sofm_controller makes its map on its first babbling step: one random command,
         then back to reach before that step can settle and be learned (it learns only from
@@ -304,14 +371,13 @@ class ExperimentNode(Node):
         self.set_babble(True)
         try:
             self._wait(lambda: self._motor_count > start, 'the controller making its map',
-                       watch_motor=True)
+                       watch=('motor',))
         finally:
             self.set_babble(False)
 
     def babble(self, steps: int, workspace: WorkspaceTracker) -> int:
         with self._cv:
             start = self._babble_start = self._motor_count
-            self._last_motor_wall = time.monotonic()
             self._babble_workspace = workspace
         bar = Progress(steps, 'babbling')
         self.set_babble(True)       # after `start`: its first command must be counted
@@ -323,7 +389,7 @@ class ExperimentNode(Node):
                 # Command k + 1 is sent once step k has settled and been learned (or skipped).
                 if done >= steps + 1:
                     break
-                self._wait(lambda: self._motor_count - start > done, 'babbling', watch_motor=True)
+                self._wait(lambda: self._motor_count - start > done, 'babbling', watch=('motor',))
         finally:
             with self._cv:
                 self._babble_workspace = None
@@ -381,7 +447,7 @@ class ExperimentNode(Node):
         with self._cv:
             seen_count = self._motor_count
         self._wait(lambda: self._motor_count >= seen_count + 2, 'the map answering the target',
-                   sim_timeout_s=self.cfg.reach_timeout_s)
+                   sim_timeout_s=self.cfg.reach_timeout_s, watch=('motor',))
 
     def practice(self, target: np.ndarray) -> PracticeReport:
         """Place the target and follow the corrector's reports of the task
@@ -415,7 +481,7 @@ class ExperimentNode(Node):
                 heard = len(self._practice)
             if self._wait(lambda: outcome() is not None or len(self._practice) > heard,
                           f'practice ({names.CEREBELLAR_PRACTICE})',
-                          sim_timeout_s=self.cfg.practice_timeout_s):
+                          sim_timeout_s=self.cfg.practice_timeout_s, watch=('final',)):
                 with self._cv:
                     result = outcome()
                 if result is not None:
@@ -481,12 +547,16 @@ class ExperimentNode(Node):
         try:
             self.exit_code = self._experiment()
         except Stopped:
+            self._write_so_far('stopped (SIGINT/SIGTERM: the launch script stops the graph '
+                               'when a node dies or on Ctrl-C)')
             self.exit_code = 130
         except (GraphError, ValueError, RuntimeError) as exc:
             self.get_logger().error(f'experiment failed: {exc}')
+            self._write_so_far(f'failed: {exc}')
             self.exit_code = 1
         except Exception:  # noqa: BLE001 - report, then end the process
             self.get_logger().error('experiment failed:\n' + traceback.format_exc())
+            self._write_so_far('failed: internal error (see the experiment log)')
             self.exit_code = 1
         finally:
             if not self._stop.is_set():
@@ -516,6 +586,8 @@ class ExperimentNode(Node):
         cfg = self.cfg
         log = self.get_logger()
         self._cameras = self._discover_cameras()
+        with self._cv:
+            self._heard['pixels'] = time.monotonic()
         for cam in self._cameras:
             self._subscribe(PointStamped, names.pixel_point(cam, 'target'),
                             lambda m, c=cam: self._on_target_px(c, m))
@@ -532,7 +604,8 @@ class ExperimentNode(Node):
         previous = ExperimentResults.read(cfg.run_dir) if cfg.stage == 'practice' else None
         resume = self._resume_point(targets) if cfg.resume and cfg.stage != 'practice' else None
         results = run_experiment(cfg, self, targets, time.monotonic, log.info, previous,
-                                 resume=resume, checkpoint_dir=cfg.run_dir)
+                                 resume=resume, checkpoint_dir=cfg.run_dir,
+                                 checkpoint=self._checkpoint)
         results.notes += self._notes
         with self._cv:
             hand_px = {c: np.array(v).reshape(-1, 2) for c, v in self.babble_hand_px.items()}
@@ -546,6 +619,23 @@ class ExperimentNode(Node):
             log.info(f'workspace extent in the cameras: {results.workspace_extent_px:.1f} px')
         log.info('wrote ' + ', '.join(str(p) for p in paths))
         return 0
+
+    def _checkpoint(self, results: ExperimentResults) -> None:
+        """The results so far on disk (complete False): a run that dies keeps them."""
+        self._results = results
+        results.write(self.cfg.run_dir)
+
+    def _write_so_far(self, how: str) -> None:
+        results = self._results
+        if results is None or results.complete:
+            return
+        results.notes.append(f'run {how}')
+        try:
+            paths = results.write(self.cfg.run_dir)
+        except OSError as exc:
+            self.get_logger().error(f'could not write the results so far: {exc}')
+            return
+        self.get_logger().warning(f'results so far (incomplete) in {paths["json"]}')
 
     def close(self) -> None:
         self._stop.set()

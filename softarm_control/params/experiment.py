@@ -38,7 +38,11 @@ class ExperimentConfig:
     practice_timeout_s: float = 30.0  # sim s without a word from the corrector: give up
     target_tolerance_m: float = 1e-3  # sim/target must be this close to where we placed it
     service_timeout_s: float = 60.0   # wall s to wait for a service or the graph to come up
-    stall_timeout_s: float = 60.0     # wall s without progress (no message) before failing
+    # wall s a node the experiment depends on may be silent (simulated time not advancing, no
+    # pixels, no command while one is due) before the experiment fails naming it; more than
+    # a node's stall of a few s, which gets a warning after silence_warn_s
+    stall_timeout_s: float = 30.0
+    silence_warn_s: float = 2.0
     min_wait_s: float = 3.0           # wall s a sim-time timeout lasts at least (frames come
                                       # at the renderer's pace however fast the sim runs)
 
@@ -51,6 +55,10 @@ class ExperimentConfig:
         if not self.run_dir:
             raise ConfigError('run_dir: required (the directory results are written to)')
         for key in ('settle_velocity', 'settle_hold_s', 'reach_timeout_s', 'practice_timeout_s',
-                    'target_tolerance_m', 'service_timeout_s', 'stall_timeout_s', 'min_wait_s'):
+                    'target_tolerance_m', 'service_timeout_s', 'stall_timeout_s', 'min_wait_s',
+                    'silence_warn_s'):
             if not getattr(self, key) > 0:
                 raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
+        if self.silence_warn_s >= self.stall_timeout_s:
+            raise ConfigError(f'silence_warn_s: {self.silence_warn_s} must be less than '
+                              f'stall_timeout_s ({self.stall_timeout_s})')

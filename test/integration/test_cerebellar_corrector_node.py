@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 import yaml
 from geometry_msgs.msg import PointStamped, PoseStamped
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
@@ -28,11 +30,11 @@ JOINTS = ('shoulder', 'elbow', 'wrist')
 V_S = np.array([0.2, 0.4, 0.6])
 
 
-def _start(ros_graph: RosGraph, enabled: bool):
+def _start(ros_graph: RosGraph, enabled: bool, extent_px: float = 400.0):
     # node-specific keys of a params file win over -p, so the overrides go in a file
     tree = yaml.safe_load(arm_config('planar').read_text())
     params = tree['cerebellar_corrector']['ros__parameters']
-    params.update(enabled=enabled, workspace_extent_px=400.0)
+    params.update(enabled=enabled, workspace_extent_px=extent_px)
     params['movement']['duration_s'] = 0.2
     path = ros_graph.log_dir / 'planar.yaml'
     path.write_text(yaml.safe_dump(tree))
@@ -148,6 +150,36 @@ def test_enabled_practises_and_the_service_switches_it_off(ros_graph: RosGraph):
     assert after, ros_graph.logs()
     for c in after:
         np.testing.assert_array_equal(c, V_S)
+
+
+def _set_extent(probe, value) -> SetParameters.Response:
+    request = SetParameters.Request(parameters=[
+        Parameter('workspace_extent_px', value=value).to_parameter_msg()])
+    return probe.call('/cerebellar_corrector/set_parameters', SetParameters, request)
+
+
+def test_the_workspace_extent_arrives_as_a_parameter_change(ros_graph: RosGraph):
+    """Started without an extent (as in the demo, before babbling has measured it) the corrector
+    passes V_s through; set as a parameter while it runs, the corrector practises (no
+    restart), and a bad value is refused with the reason."""
+    probe = _start(ros_graph, enabled=True, extent_px=0.0)
+    fake = FakeArmAndCamera(probe)
+    stop = threading.Event()
+    _publish_v_s(probe, stop)
+    try:
+        before = _commands(probe, 2.0)
+        assert before and all(np.array_equal(c, V_S) for c in before), ros_graph.logs()
+        refused = _set_extent(probe, -5.0)
+        assert not refused.results[0].successful
+        assert 'workspace_extent_px' in refused.results[0].reason
+        assert _set_extent(probe, 400.0).results[0].successful
+        after = _commands(probe, 6.0)
+    finally:
+        stop.set()
+        fake.close()
+    assert [c for c in after if not np.allclose(c, V_S)], f'no practice\n{ros_graph.logs()}'
+    log = ros_graph.log('corrector')
+    assert 'delta-hat reference now 400 px' in log and 'practice iteration' in log, log
 
 
 def test_disabled_corrector_drives_the_simulated_arm_to_v_s(ros_graph: RosGraph):

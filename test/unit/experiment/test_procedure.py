@@ -165,6 +165,9 @@ class FakePort:
         self.calls.append(('save',))
         return 'saved'
 
+    def set_corrector_extent(self, extent_px):
+        self.calls.append(('extent', round(extent_px)))
+
     def _error(self):
         return 0.2 / (1 + self.trained / 10)
 
@@ -188,7 +191,7 @@ def test_procedure_runs_the_phases_in_order_and_scores_them():
                          lambda: float(next(wall)), said.append)
     assert port.calls == [('cerebellar', False), ('prime',), ('reach',), ('reach',),
                           ('babble', True), ('steps', 90), ('babble', False), ('save',),
-                          ('reach',), ('reach',), ('cerebellar', True), ('practice',),
+                          ('reach',), ('reach',), ('extent', 99), ('cerebellar', True), ('practice',),
                           ('practice',), ('cerebellar', False)]
     s = res.summary()
     extent = res.workspace_extent_m
@@ -227,8 +230,8 @@ def test_stage_practice_continues_the_results_of_stage_map(tmp_path):
     wall = iter(range(100))
     res = run_experiment(cfg, port, targets, lambda: float(next(wall)), lambda s: None,
                          previous=again)
-    assert port.calls == [('cerebellar', True), ('practice',), ('practice',),
-                          ('cerebellar', False)]
+    assert port.calls == [('extent', round(first.workspace_extent_px)), ('cerebellar', True),
+                          ('practice',), ('practice',), ('cerebellar', False)]
     s = res.summary()
     assert s['basic']['mean_error_pct'] == pytest.approx(first.summary()['basic']['mean_error_pct'])
     assert s['cerebellar']['mean_error_pct'] < s['basic']['mean_error_pct']
@@ -323,3 +326,38 @@ def test_resume_refuses_a_checkpoint_of_another_experiment(tmp_path):
         BabbleResume.load(cfg, targets + 1, 0)
     with pytest.raises(ValueError, match='holds 11 babbling steps'):
         BabbleResume.load(cfg, targets, 11)
+
+
+class FailingPort(FakePort):
+    """Dies in the middle of babbling, as a node of the graph would."""
+
+    def babble(self, steps, workspace):
+        raise RuntimeError('sofm_controller stopped')
+
+
+def test_checkpoints_keep_the_results_so_far_marked_incomplete(tmp_path):
+    cfg = ExperimentConfig(steps=10, targets=2, run_dir=str(tmp_path))
+    saved = []
+
+    def checkpoint(results):
+        assert not results.complete
+        results.write(tmp_path)
+        saved.append(ExperimentResults.read(tmp_path))
+
+    targets = np.array([[0.1, 0, 0], [0.2, 0, 0]])
+    with pytest.raises(RuntimeError, match='sofm_controller stopped'):
+        run_experiment(cfg, FailingPort(), targets, lambda: 0.0, lambda s: None,
+                       checkpoint=checkpoint)
+    assert len(saved) == 2                                # after each untrained target
+    data = json.loads((tmp_path / 'results.json').read_text())
+    assert data['complete'] is False
+    assert data['targets'][1]['untrained_m'] == pytest.approx(0.2)
+    assert data['targets'][1]['basic_m'] is None
+    assert 'INCOMPLETE' in (tmp_path / 'results.md').read_text()
+    res = run_experiment(cfg, FakePort(), targets, lambda: 0.0, lambda s: None,
+                         checkpoint=checkpoint)
+    assert len(saved) == 2 + 2 + 1 + 2 + 2                # untrained, babble, basic, practice
+    assert res.complete
+    res.write(tmp_path)
+    assert ExperimentResults.read(tmp_path).complete
+    assert 'INCOMPLETE' not in (tmp_path / 'results.md').read_text()

@@ -1,0 +1,165 @@
+"""The fault matrix: what the graph does when one of its processes dies, stalls or restarts.
+
+- SIGKILL of each node in the middle of a demo.sh run (babbling): the script stops the graph,
+  names the node, and results.json holds the results so far, marked incomplete.
+- SIGSTOP of the detector for 5 s: the experiment warns, and carries on when it is back.
+- SIGSTOP of the simulator for good (simulated time stops): the experiment fails naming it
+  within its stall timeout, and demo.sh shows that message.
+- Twenty SIGKILLed restarts of a subscriber while the simulator publishes images and
+  joint_states: the simulator keeps publishing.
+Small: 320x240 frames, one target, few practice movements; each in its own ROS domain.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from sensor_msgs.msg import Image, JointState
+
+from helpers.launch_script import Script, alive
+from helpers.ros_graph import RosGraph, next_domain_id
+from softarm_core.paths import arm_config
+from softarm_msgs import convert, names, qos
+
+pytestmark = pytest.mark.integration
+
+GRAPH = ['softarm_sim', 'target_detector', 'sofm_controller', 'cerebellar_corrector']
+STALL_S = 10.0     # the experiment's stall_timeout_s here: more than the 5 s stop below
+SMALL = f"""
+softarm_sim:
+  ros__parameters:
+    model:
+      camera_width: 320
+      camera_height: 240
+cerebellar_corrector:
+  ros__parameters:
+    max_iterations: 10
+experiment:
+  ros__parameters:
+    stall_timeout_s: {STALL_S}
+    silence_warn_s: 2.0
+"""
+
+
+@pytest.fixture
+def demo(tmp_path):
+    started: list[Script] = []
+
+    def start(steps: int) -> Script:
+        small = tmp_path / 'small.yaml'
+        small.write_text(SMALL)
+        env = {**os.environ, 'ROS_DOMAIN_ID': str(next_domain_id()), 'PYTHONUNBUFFERED': '1'}
+        script = Script(['launch/demo.sh', '--steps', str(steps), '--targets', '1',
+                         '--seed', '3', '--speed', '4', '--grace', '5', '--params', str(small),
+                         '--run-dir', str(tmp_path / 'run')], env)
+        started.append(script)
+        return script
+
+    yield start
+    for s in started:
+        s.kill()
+
+
+def _babbling(script: Script) -> dict[str, int]:
+    """Once the experiment babbles (the untrained baseline is scored): the pids."""
+    script.wait_for_line(r'phase babble', timeout=150)
+    return script.pids()
+
+
+@pytest.mark.parametrize('node', [*GRAPH, 'experiment'])
+def test_a_node_killed_mid_run_stops_the_graph_named_with_the_results_so_far(
+        node, demo, tmp_path):
+    script = demo(steps=3000)
+    pids = _babbling(script)
+    os.kill(pids[node], signal.SIGKILL)
+    code = script.wait(timeout=60)
+    assert code != 0, script.text
+    assert f'FAILED: {node} exited with code 137' in script.text, script.text
+    assert not [n for n, p in pids.items() if alive(p)], 'processes left after demo.sh'
+    results = json.loads((tmp_path / 'run' / 'results.json').read_text())
+    assert results['complete'] is False, results
+    assert results['targets'][0]['untrained_m'] is not None      # the baseline, kept
+    assert 'INCOMPLETE' in (tmp_path / 'run' / 'results.md').read_text()
+    if node != 'experiment':       # it was stopped by the script, and says so
+        assert any(n.startswith('run stopped') for n in results['notes']), results['notes']
+
+
+def test_a_detector_stopped_for_5_s_is_warned_about_and_the_run_goes_on(demo, tmp_path):
+    script = demo(steps=60)
+    pids = _babbling(script)
+    os.kill(pids['target_detector'], signal.SIGSTOP)
+    try:
+        time.sleep(5.0)
+    finally:
+        os.kill(pids['target_detector'], signal.SIGCONT)
+    code = script.wait(timeout=240)
+    assert code == 0, script.text
+    log = (tmp_path / 'run' / 'experiment.log').read_text()
+    assert 'no camera/*/hand_px or target_px for' in log, log[-3000:]
+    assert 'target_detector back after' in log, log[-3000:]
+    assert json.loads((tmp_path / 'run' / 'results.json').read_text())['complete'] is True
+
+
+def test_simulated_time_stopping_fails_the_experiment_with_the_reason(demo, tmp_path):
+    script = demo(steps=3000)
+    pids = _babbling(script)
+    os.kill(pids['softarm_sim'], signal.SIGSTOP)     # alive, but /clock and everything stop
+    code = script.wait(timeout=STALL_S + 60)
+    assert code == 1, script.text
+    assert 'experiment failed: babbling: simulated time stopped' in script.text, script.text
+    assert 'has softarm_sim (or the servo bridge) stopped?' in script.text
+    assert 'FAILED: experiment exited with code 1' in script.text
+    assert not [n for n, p in pids.items() if alive(p)], 'processes left after demo.sh'
+    assert json.loads((tmp_path / 'run' / 'results.json').read_text())['complete'] is False
+
+
+SUBSCRIBER = textwrap.dedent('''
+    import sys, rclpy
+    from sensor_msgs.msg import Image, JointState
+    from softarm_control.ros.runtime import qos_profile
+    from softarm_msgs import names, qos
+    rclpy.init()
+    node = rclpy.create_node('listener')
+    got = set()
+    def seen(what):
+        got.add(what)
+        if len(got) == 2:
+            print('got both', flush=True)
+    node.create_subscription(Image, names.image_raw('overhead'), lambda m: seen('image'),
+                             qos_profile(qos.IMAGE))
+    node.create_subscription(JointState, names.JOINT_STATES, lambda m: seen('joints'),
+                             qos_profile(qos.STATE))
+    rclpy.spin(node)
+''')
+
+
+def test_twenty_killed_subscribers_leave_the_simulator_publishing(ros_graph: RosGraph,
+                                                                   tmp_path: Path):
+    params = tmp_path / 'small.yaml'
+    params.write_text(SMALL)
+    sim = ros_graph.start('softarm_sim', '--ros-args', '--params-file', str(arm_config('planar')),
+                          '--params-file', str(params), name='softarm_sim')
+    ros_graph.wait_for_topics([names.JOINT_STATES, names.image_raw('overhead')], timeout=30)
+    for k in range(20):
+        name = f'listener{k}'
+        ros_graph.start(sys.executable, '-c', SUBSCRIBER, name=name)
+        deadline = time.monotonic() + 30
+        while 'got both' not in ros_graph.log(name):
+            ros_graph.assert_alive()
+            assert time.monotonic() < deadline, ros_graph.logs()
+            time.sleep(0.05)
+        ros_graph.stop(name, sig=signal.SIGKILL)
+    assert sim.poll() is None, ros_graph.log('softarm_sim')
+    probe = ros_graph.probe
+    before = convert.stamp_to_ns(probe.wait_for_message(
+        names.JOINT_STATES, JointState, timeout=10).header.stamp)
+    probe.wait_for_message(names.image_raw('overhead'), Image, timeout=10, qos=qos.IMAGE,
+                           condition=lambda m: convert.stamp_to_ns(m.header.stamp) > before)
+    assert 'core stopped' not in ros_graph.log('softarm_sim')

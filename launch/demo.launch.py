@@ -4,25 +4,23 @@
         [seed:=1] [speed:=0] [autosave_every:=100] [run_dir:=DIR] [params_file:=FILE]
 
 The graph of sim.launch.py and the `experiment` node: stage map (untrained baseline,
-babbling, basic reaches); then cerebellar_corrector restarted with the workspace extent the
-babbling measured and the task memory in the map file; then stage practice. Results in
+babbling, basic reaches); then stage practice, whose experiment hands the workspace extent
+the babbling measured to cerebellar_corrector as a parameter (no restart; its task memory
+goes into the map file). Results in
 run_dir (default runs/<UTC time>): results.json, results.md, map.npz, plots.
 """
 
-import json
 import os
 import time
 
 from launch.actions import (
     DeclareLaunchArgument,
-    EmitEvent,
     LogInfo,
     OpaqueFunction,
     RegisterEventHandler,
     Shutdown,
 )
 from launch.event_handlers import OnProcessExit
-from launch.events.process import ShutdownProcess
 from launch_ros.actions import Node
 
 from launch import LaunchDescription
@@ -59,30 +57,17 @@ def _demo(context, *_args, **_kwargs):
     controller = graph_node('sofm_controller', arm_file, extra=extra,
                             params={'map_file': map_file,
                                     'autosave_every': int(arg(context, 'autosave_every'))})
-    # The first corrector passes V_s through (no workspace extent yet); its exit is the
-    # planned restart, so it does not end the launch.
-    corrector = Node(package=PACKAGE, executable='cerebellar_corrector',
-                     name='cerebellar_corrector', output='screen',
-                     parameters=[arm_file, *extra, {'use_sim_time': True}])
+    # Passes V_s through until the practice stage sets its workspace_extent_px.
+    corrector = graph_node('cerebellar_corrector', arm_file, extra=extra,
+                           params={'memory_file': map_file})
     map_stage = _experiment(arm_file, extra, run, 'map')
 
     def practice(event, _context):
         if event.returncode != 0:
             return [LogInfo(msg=f'experiment (stage map) failed with code {event.returncode}'),
                     Shutdown(reason='map stage failed')]
-        with open(os.path.join(run_dir, 'results.json')) as f:
-            extent = json.load(f).get('workspace_extent_px')
-        if extent is None:
-            return [LogInfo(msg='no workspace extent in pixels after babbling (hand never seen?)'),
-                    Shutdown(reason='map stage without a workspace extent')]
-        practised = graph_node('cerebellar_corrector', arm_file, extra=extra,
-                               params={'workspace_extent_px': float(extent),
-                                       'memory_file': map_file})
         practice_stage = _experiment(arm_file, extra, run, 'practice')
-        return [LogInfo(msg=f'restarting cerebellar_corrector with workspace_extent_px={extent}'),
-                EmitEvent(event=ShutdownProcess(
-                    process_matcher=lambda action: action is corrector)),
-                practised, practice_stage,
+        return [practice_stage,
                 RegisterEventHandler(OnProcessExit(
                     target_action=practice_stage,
                     on_exit=[LogInfo(msg=f'results in {run_dir}/results.md'),

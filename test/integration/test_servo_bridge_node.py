@@ -77,7 +77,9 @@ def test_limits_never_reach_the_wire_and_the_watchdog_vents_in_time(ros_graph, t
     sent_good = 0
     for i in range(60):                       # 50 Hz for 1.2 s: good, bad, good, bad, ...
         if i % 2 == 0:
-            pub.publish(pressures_to_msg(good))
+            # every other good one as ROS users send it: plain data, kPa, (ago, ant) per joint
+            pub.publish(pressures_to_msg(good) if i % 4 else
+                        Float64MultiArray(data=good.ravel().tolist()))
             sent_good += 1
         elif i % 6 == 1:
             pub.publish(nan)

@@ -10,9 +10,11 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader
+from std_msgs.msg import Float64MultiArray
 
+from helpers import bad_bags
 from softarm_control.bags.playback import Player, PlayOptions
-from softarm_control.bags.storage import BagReader, RecordingWriter, offered_qos, to_cdr
+from softarm_control.bags.storage import BagReader, RecordingWriter, offered_qos, reindex, to_cdr
 from softarm_control.cli.train import train_from_bag
 from softarm_msgs import convert, names
 
@@ -28,14 +30,9 @@ def record(path: Path, storage: str) -> Path:
     for i in range(20):
         bag.write(names.JOINT_STATES, 1000 + i, to_cdr(convert.joint_state_to_msg(
             ['shoulder'], [0.1 * i], [0.0], 1000 + i)))
-        bag.write(names.JOINT_COMMAND, 1000 + i, to_cdr(Float64(i)))
+        bag.write(names.JOINT_COMMAND, 1000 + i, to_cdr(Float64MultiArray(data=[i / 20.0])))
     bag.close()
     return path
-
-
-def Float64(i: int):
-    from std_msgs.msg import Float64MultiArray
-    return Float64MultiArray(data=[i / 20.0])
 
 
 def test_mcap_readers_find_what_a_ros2_bag_record_bag_has(tmp_path: Path):
@@ -52,6 +49,17 @@ def test_mcap_readers_find_what_a_ros2_bag_record_bag_has(tmp_path: Path):
         positions = [m.position[0] for _, c, _, m in reader.iter_decoded_messages(
             topics=['/joint_states'])]
     assert positions == pytest.approx([0.1 * i for i in range(20)])
+
+
+def test_mcap_readers_read_a_killed_recording_after_reindex(tmp_path: Path):
+    bag = bad_bags.killed_recording(tmp_path / 'rec', 'mcap')
+    assert reindex(bag) == 7
+    (storage_file,) = bag.glob('*.mcap')
+    with storage_file.open('rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_summary() is not None, 'rewritten with its summary'
+        got = [(c.topic, m.position[0]) for _, c, _, m in reader.iter_decoded_messages()]
+    assert got == [('/joint_states', float(i)) for i in range(7)]
 
 
 def test_rosbags_reader_finds_what_a_ros2_bag_record_bag_has(tmp_path: Path):

@@ -3,8 +3,6 @@ writing, CDR without rclpy, bad bags."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -79,36 +77,11 @@ def test_size_limit_splits(tmp_path: Path):
     assert bag.files == 4
 
 
-_KILLED = """
-import os, sys, time
-from pathlib import Path
-from softarm_control.bags.storage import RecordingWriter, to_cdr
-from softarm_msgs import convert
-bag = RecordingWriter(Path(sys.argv[1]), sys.argv[2], max_duration_s=float(sys.argv[3]))
-bag.add_topic('joint_states', 'sensor_msgs/msg/JointState')
-def msg(i):
-    return to_cdr(convert.joint_state_to_msg(['a'], [float(i)], [0.0], i))
-for i in range(5):
-    bag.write('joint_states', i, msg(i))
-bag.tick(now=time.monotonic() + 5.0)        # flushed (and, with a duration limit, closed)
-for i in range(5, 7):
-    bag.write('joint_states', i, msg(i))
-bag.tick(now=time.monotonic() + 10.0)       # flushed (a split file: the second one)
-bag.max_duration_s = 0.0
-for i in range(7, 9):
-    bag.write('joint_states', i, msg(i))    # never flushed: lost with the process
-os._exit(9)                                 # as SIGKILL: no close, no clean-up
-"""
-
-
 @pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
 @pytest.mark.parametrize('split_s', [0.0, 1.0])
 def test_a_killed_recording_is_recovered_up_to_its_last_flush(tmp_path: Path, storage: str,
                                                               split_s: float):
-    rec = tmp_path / 'rec'
-    done = subprocess.run([sys.executable, '-c', _KILLED, str(rec), storage, str(split_s)],
-                          capture_output=True, text=True, timeout=60)
-    assert done.returncode == 9, done.stderr
+    rec = bad_bags.killed_recording(tmp_path / 'rec', storage, split_s)
     with pytest.raises(BagError, match='interrupted recording.*softarm bag-reindex'):
         BagReader(rec)
     with BagReader(rec, recover=True) as reader:

@@ -13,6 +13,9 @@ servo_bridge:
     link_timeout_s: 0.25                     # no encoder frame for this long: link stalled
     reconnect_min_s: 0.1                     # reopen back-off, doubling up to reconnect_max_s
     reconnect_max_s: 2.0
+    first_move_kpa_s: 100.0                  # after every vent (start, watchdog, e-stop reset) the
+                                             # first movement is slewed at most this fast per chamber
+    dry_run: false                           # true: log the pressures, never send them (--dry-run)
 target_detector:
   ros__parameters:
     cameras: [left, right]   # order of r; each: image_raw, camera_info, pose

@@ -2,7 +2,7 @@
 # The node graph on the real arm: servo_bridge on the drive's serial line and a camera source
 # instead of the simulator, each node its own process over real DDS, wall-clock time.
 #
-#   launch/hardware.sh --port /dev/ttyX [--emulate] [--no-camera] [--only NODE...]
+#   launch/hardware.sh --port /dev/ttyX [--emulate] [--dry-run] [--no-camera] [--only NODE...]
 #                      [--network] [--run-dir DIR] [--params FILE] [--timeout S] [--grace S]
 #
 # Starts servo_bridge (port from --port), a `camera` process per `camera_<name>:` section of
@@ -16,6 +16,12 @@
 #                  PATH is --port if given, else <run dir>/drive; the cameras are emulated
 #                  too (source emulated: MuJoCo renderings of the emulator's arm, shared
 #                  through <run dir>/scene) with the settings of config/hardware_emulated.yaml
+#   --dry-run      servo_bridge logs the pressures it would send and never sends them (VENT,
+#                  heartbeats and encoders go on): try a graph on the real arm without moving it
+#   Safety on the real arm (config/hardware.yaml, servo_bridge): pressure limits, watchdog,
+#   slow first movement after every vent; `ros2 topic pub --once /emergency_stop
+#   std_msgs/msg/Empty` (or the servo_bridge/emergency_stop service) vents at once; Ctrl-C
+#   vents before the bridge exits.
 #   --no-camera    do not start the `camera` node (images come from elsewhere)
 #   --only NODE... start a subset (for a graph spread over several hosts)
 set -euo pipefail
@@ -28,6 +34,7 @@ usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d; s/^# \{0,1\}//'
 sa_parse_common "$@"
 port=''
 emulate=0
+bridge_args=()
 camera=1
 only=()
 set -- ${SA_REST[@]+"${SA_REST[@]}"}
@@ -36,6 +43,7 @@ while [ $# -gt 0 ]; do
     -h|--help) usage ;;
     --port) [ $# -ge 2 ] || sa_die "--port needs a device path"; port="$2"; shift ;;
     --emulate) emulate=1 ;;
+    --dry-run) bridge_args+=("dry_run=true") ;;
     --no-camera) camera=0 ;;
     --only) shift
             while [ $# -gt 0 ] && [ "${1#--}" = "$1" ]; do only+=("$1"); shift; done
@@ -90,7 +98,7 @@ done
 sa_say "hardware: ${procs[*]}"
 for n in "${procs[@]}"; do
   case "$n" in
-    servo_bridge) sa_start_node servo_bridge hardware "port='$port'" ;;
+    servo_bridge) sa_start_node servo_bridge hardware "port='$port'" ${bridge_args[@]+"${bridge_args[@]}"} ;;
     camera_*) if [ "$emulate" = 1 ]; then
                 sa_start_named "$n" camera hardware "scene_file='$scene'"
               else

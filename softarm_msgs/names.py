@@ -18,6 +18,9 @@ ROBOT_DESCRIPTION = 'robot_description'
 # std_msgs/Empty: the simulated cameras' trigger: frames of every camera once the arm has
 # moved and come to rest (or settle_timeout_s later). A real camera node ignores it.
 CAMERA_TRIGGER = 'camera/trigger'
+# std_msgs/Empty, reliable: any message vents the arm at once and latches the emergency stop
+# (servo_bridge refuses commands until its reset service is called).
+EMERGENCY_STOP = 'emergency_stop'
 
 # Services (std_srvs). Each node owns the ones under its name.
 SIM_RESET = 'sim/reset'                                # Trigger: reset the arm (and target)
@@ -26,6 +29,8 @@ SOFM_SET_BABBLE = 'sofm_controller/set_babble'         # SetBool: true = babble,
 SOFM_SAVE = 'sofm_controller/save'                     # Trigger: save the map to its `map_file`
 SOFM_LOAD = 'sofm_controller/load'                     # Trigger: load the map from its `map_file`
 CEREBELLAR_ENABLE = 'cerebellar_corrector/enable'      # SetBool: cerebellar stage on / off
+BRIDGE_EMERGENCY_STOP = 'servo_bridge/emergency_stop'  # Trigger: vent now, refuse commands
+BRIDGE_RESET_EMERGENCY_STOP = 'servo_bridge/reset_emergency_stop'  # Trigger: accept again
 # std_msgs/Bool, latched, optional: true while the sofm_controller babbles (the corrector
 # then passes V_s through); nobody publishes it yet, the enable service does the same.
 SOFM_BABBLING = 'sofm_controller/babbling'

@@ -22,6 +22,16 @@ Safety rules
   VENT to `safe_vent_kpa` once (again after the next valid command times out). VENT is
   always safe, so it is also sent right after every (re)connect (the drive's state after a
   drop is unknown) and by `shutdown()`.
+- Slow first movement: after every vent (start-up, reconnect, watchdog, emergency stop) the
+  pressures the drive gets approach the commanded ones at most `first_move_kpa_s` per
+  chamber (from the vent level; the bridge keeps stepping between commands), until a
+  command was reached; then commands go out as they come. The arm's first movement, to
+  the rest posture the controllers command first, is slow whatever they command.
+- Emergency stop (`emergency_stop`): VENT at once, then every command is refused until
+  `reset_emergency_stop` (the next movement is slewed again).
+- Dry run (`dry_run`): SET_PRESSURES is never written; an event says what would have been
+  sent (at most one per `dry_run_print_s`, with the count since the last). VENT, heartbeats
+  and encoder reads go on, so the rest of the graph runs as on the real arm.
 - Reopening backs off: reconnect_min_s, doubling per failed attempt, up to reconnect_max_s;
   back to the minimum once encoders were read.
 """
@@ -61,6 +71,7 @@ class BridgeCounters:
     bad_payload: int = 0         # CRC-valid frames that do not decode or have the wrong J
     acks: int = 0
     nacks: int = 0
+    emergency_stops: int = 0
 
 
 @dataclass(frozen=True)
@@ -124,6 +135,16 @@ class ServoBridge:
         self._drive_s = 0.0          # the drive's clock, unwrapped
         self._prev_us: int | None = None
         self.last_reading: JointReading | None = None
+        self.estopped = False
+        self.shut_down = False
+        # The slow first movement: pressures (J, 2) last given to the drive, and the command
+        # they approach; None = not slewing.
+        self._sent = np.full((cal.n_joints, 2), cfg.safe_vent_kpa)
+        self._slew_to: np.ndarray | None = None
+        self._slew_armed = cfg.first_move_kpa_s > 0
+        self._slew_at = 0.0
+        self._dry_printed = -math.inf
+        self._dry_count = 0
 
     # --- output and events -------------------------------------------------------------------
 
@@ -221,6 +242,10 @@ class ServoBridge:
         feeds the watchdog even when the link is not ready, since it shows the controller lives,
         but it is sent only in ACTIVE.
         """
+        if self.estopped or self.shut_down:
+            self.counters.commands_rejected += 1
+            raise CommandRejected('bridge shut down (vented)' if self.shut_down else
+                                  'emergency stop engaged (reset_emergency_stop to move again)')
         try:
             p = self.check(pressures_kpa)
         except CommandRejected:
@@ -231,8 +256,57 @@ class ServoBridge:
         if self.state is not LinkState.ACTIVE:
             self.counters.not_ready += 1
             return False
-        self._send(dp.SetPressures(self.cal.kpa_to_units(p)))
+        if self._slew_armed:                  # the first movement since a vent: start slewing
+            self._slew_armed, self._slew_at = False, now
+            self._slew_to = p
+            self._slew_step(now)
+        elif self._slew_to is not None:       # slewing: a new goal, same pace
+            self._slew_to = p
+            self._slew_step(now)
+        else:
+            self._set_pressures(p, now)
         self.counters.commands_sent += 1
+        return True
+
+    def _vent_kpa(self) -> np.ndarray:
+        return np.full((self.cal.n_joints, 2), self.cfg.safe_vent_kpa)
+
+    def _slew_step(self, now: float) -> None:
+        """Move the drive's pressures towards the slew target by what the rate allows."""
+        step = self.cfg.first_move_kpa_s * max(0.0, now - self._slew_at)
+        self._slew_at = now
+        p = self._sent + np.clip(self._slew_to - self._sent, -step, step)
+        if np.array_equal(p, self._slew_to):
+            self._slew_to = None              # reached: commands go out as they come
+            self._event('info', 'first movement done: commands pass unslewed')
+        self._set_pressures(p, now)
+
+    def _set_pressures(self, p: np.ndarray, now: float) -> None:
+        self._sent = p
+        if not self.cfg.dry_run:
+            self._send(dp.SetPressures(self.cal.kpa_to_units(p)))
+            return
+        self._dry_count += 1
+        if now - self._dry_printed >= self.cfg.dry_run_print_s:
+            rows = ', '.join(f'{n} {a:.1f}/{b:.1f}' for n, (a, b) in zip(self.cal.joint_names, p))
+            self._event('info', f'dry-run, not sent ({self._dry_count} command(s)): '
+                                f'SET_PRESSURES kPa {rows}')
+            self._dry_printed, self._dry_count = now, 0
+
+    def emergency_stop(self, now: float, reason: str) -> None:
+        """Vent at once and refuse every command until `reset_emergency_stop`."""
+        self.estopped = True
+        self.counters.emergency_stops += 1
+        self._vent(now)
+        self._event('error', f'EMERGENCY STOP ({reason}): vented to {self.cfg.safe_vent_kpa:g} '
+                             'kPa; commands refused until reset_emergency_stop')
+
+    def reset_emergency_stop(self, now: float) -> bool:
+        """Accept commands again (the next movement is slewed). False if none was engaged."""
+        if not self.estopped:
+            return False
+        self.estopped = False
+        self._event('warn', 'emergency stop reset: commands accepted again (first movement slow)')
         return True
 
     def _watchdog_expired(self, now: float) -> bool:
@@ -241,10 +315,15 @@ class ServoBridge:
     def _vent(self, now: float) -> None:
         self._send(dp.Vent(self._vent_units))
         self._vented = True
+        self._sent = self._vent_kpa()
+        self._slew_to = None
+        self._slew_armed = self.cfg.first_move_kpa_s > 0
         self.counters.vents += 1
 
     def shutdown(self, now: float) -> bytes:
-        """The last bytes to write before closing: vent to the safe pressure."""
+        """The last bytes to write before closing: vent to the safe pressure; commands are
+        refused from now on."""
+        self.shut_down = True
         if self.state is not LinkState.DISCONNECTED:
             self._vent(now)
             self._event('info', f'shutdown: venting to {self.cfg.safe_vent_kpa:g} kPa')
@@ -257,6 +336,8 @@ class ServoBridge:
         if self.state is LinkState.DISCONNECTED:
             return
         if self.state is LinkState.ACTIVE:
+            if self._slew_to is not None and not self._vented and now - self._slew_at >= 0.01:
+                self._slew_step(now)   # keep moving between commands
             if now - self._last_encoder > self.cfg.link_timeout_s:
                 self.counters.stalls += 1
                 self._set_state(LinkState.SYNCING, now)
@@ -371,7 +452,14 @@ class ServoBridge:
             level, message = 2, 'port open, no encoder frames'
         else:
             level, message = 2, f'disconnected from {self.cfg.port}'
-        values = {'state': self.state.value, 'port': self.cfg.port,
+        if self.estopped:
+            level, message = 2, f'EMERGENCY STOP engaged; {message}'
+        elif self.cfg.dry_run:
+            message = f'dry run (no SET_PRESSURES sent); {message}'
+        values = {'emergency_stop': str(self.estopped).lower(),
+                  'dry_run': str(self.cfg.dry_run).lower(),
+                  'first_move_slewing': str(self._slew_to is not None).lower(),
+                  'state': self.state.value, 'port': self.cfg.port,
                   'encoder_age_s': 'never' if math.isinf(age) else f'{age:.3f}',
                   'vented': str(self._vented).lower(),
                   'drive_faults': ','.join(dp.fault_names(self.faults)) or 'none',

@@ -42,21 +42,15 @@ class SerialLink:
         self._thread.start()
 
     def stop(self) -> None:
-        """Vent, flush and close (the bridge's shutdown rule), then end the thread."""
+        """Vent first (the bridge's shutdown rule; it refuses commands from then on), then
+        end the thread and close the port."""
+        with self._lock:
+            self._write_now(self.bridge.shutdown(self._clock()))
+            events = self.bridge.take_events()
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
-        with self._lock:
-            out = self.bridge.shutdown(self._clock())
-            events = self.bridge.take_events()
-        if self._port is not None:
-            try:
-                if out:
-                    self._port.write(out)
-                    self._port.flush()
-            except (serial.SerialException, OSError):
-                pass
-            self._close()
+        self._close()
         self._emit([], events)
 
     # --- calls from other threads ------------------------------------------------------------
@@ -65,6 +59,33 @@ class SerialLink:
         """ServoBridge.command under the lock; raises CommandRejected."""
         with self._lock:
             return self.bridge.command(pressures_kpa, self._clock())
+
+    def emergency_stop(self, reason: str) -> None:
+        """Vent now: the VENT frame is written from the calling thread, not at the port
+        thread's next turn."""
+        with self._lock:
+            self.bridge.emergency_stop(self._clock(), reason)
+            out = self.bridge.take_output()
+            events = self.bridge.take_events()
+            self._write_now(out)
+        self._emit([], events)
+
+    def reset_emergency_stop(self) -> bool:
+        with self._lock:
+            done = self.bridge.reset_emergency_stop(self._clock())
+            events = self.bridge.take_events()
+        self._emit([], events)
+        return done
+
+    def _write_now(self, out: bytes) -> None:
+        """Write under the lock (the port thread writes under it too: frames never interleave)."""
+        port = self._port
+        if out and port is not None:
+            try:
+                port.write(out)
+                port.flush()
+            except (serial.SerialException, OSError):
+                pass   # the port thread sees the failure on its next read and reconnects
 
     def reject(self, reason: str) -> None:
         with self._lock:
@@ -122,16 +143,19 @@ class SerialLink:
                 self._drop(f'read: {exc}')
                 continue
             now = self._clock()
+            failed = ''
             with self._lock:
                 readings = self.bridge.receive(data, now) if data else []
                 self.bridge.tick(now)
                 out = self.bridge.take_output()
                 reopen = self.bridge.wants_reopen
-            if out:
-                try:
-                    self._port.write(out)
-                except (serial.SerialException, OSError) as exc:
-                    self._drop(f'write: {exc}')
+                if out:
+                    try:
+                        self._port.write(out)
+                    except (serial.SerialException, OSError) as exc:
+                        failed = f'write: {exc}'
+            if failed:
+                self._drop(failed)
             if reopen and self._port is not None:
                 self._drop(f'no encoder frames for {self.bridge.cfg.reopen_after_s:g} s')
             with self._lock:

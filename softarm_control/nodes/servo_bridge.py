@@ -7,6 +7,11 @@ comes at the drive's rate; diagnostics every `diagnostics_period_s` and on every
 `pressure_command`: gauge kPa, (agonist, antagonist) per joint, as plain `data` of length
 2 x joints (empty layout, like forward_command_controller) or with the `joint` x `chamber`
 layout; a bad one is rejected with a throttled warning and never sent to the drive.
+Safety (config/hardware.yaml; `ServoBridge` has the rules): pressure limits, the watchdog,
+the slow first movement after every vent (`first_move_kpa_s`), `dry_run` (SET_PRESSURES
+logged, never sent); any message on `emergency_stop` (std_msgs/Empty) or a call of
+`servo_bridge/emergency_stop` (Trigger) vents at once and refuses commands until
+`servo_bridge/reset_emergency_stop`; Ctrl-C / SIGTERM vent before the node exits.
 `robot_description` (latched): the URDF of the arm behind the drive (`arm`, generated from
 its MJCF by softarm_sim.urdf, without the simulator's cameras), for robot_state_publisher.
 
@@ -20,7 +25,8 @@ import sys
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Empty, Float64MultiArray, String
+from std_srvs.srv import Trigger
 
 from softarm_control.drive.bridge import (
     CommandRejected,
@@ -64,11 +70,28 @@ class ServoBridgeNode(Node):
         self.create_timer(self.cfg.diagnostics_period_s, self._publish_diagnostics)
         self._publish_description(cal.joint_names)
         self.link = SerialLink(self.bridge, self._on_reading, self._on_event)
+        self.create_subscription(Empty, names.EMERGENCY_STOP,
+                                 lambda _msg: self.link.emergency_stop(f'{names.EMERGENCY_STOP} topic'),
+                                 qos_profile(qos.COMMAND))
+        self.create_service(Trigger, names.BRIDGE_EMERGENCY_STOP, self._on_estop)
+        self.create_service(Trigger, names.BRIDGE_RESET_EMERGENCY_STOP, self._on_reset_estop)
         self.link.start()
         self.get_logger().info(
             f'drive on {self.cfg.port} at {self.cfg.baud} baud, joints {list(cal.joint_names)}, '
             f'limits [{self.cfg.min_kpa:g}, {self.cfg.max_kpa:g}] kPa, watchdog '
-            f'{self.cfg.watchdog_timeout_s * 1e3:.0f} ms -> {self.cfg.safe_vent_kpa:g} kPa')
+            f'{self.cfg.watchdog_timeout_s * 1e3:.0f} ms -> {self.cfg.safe_vent_kpa:g} kPa, first '
+            f'movement {f"at most {self.cfg.first_move_kpa_s:g} kPa/s" if self.cfg.first_move_kpa_s else "unslewed"}'
+            f'{", DRY RUN: no pressure is sent" if self.cfg.dry_run else ""}')
+
+    def _on_estop(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        self.link.emergency_stop(f'{names.BRIDGE_EMERGENCY_STOP} service')
+        resp.success, resp.message = True, f'vented to {self.cfg.safe_vent_kpa:g} kPa; commands refused'
+        return resp
+
+    def _on_reset_estop(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        resp.success = self.link.reset_emergency_stop()
+        resp.message = 'commands accepted again' if resp.success else 'no emergency stop was engaged'
+        return resp
 
     def _publish_description(self, joints: tuple[str, ...]) -> None:
         try:

@@ -38,6 +38,12 @@ class ServoBridgeConfig:
                                                     # this much drive time (noisy encoders)
     diagnostics_period_s: float = 1.0
     warn_throttle_s: float = 1.0                    # rejected-command warnings at most this often
+    first_move_kpa_s: float = 0.0                   # after every vent the first movement is
+                                                    # slewed at most this fast per chamber
+                                                    # (0 = off; config/hardware.yaml: on)
+    dry_run: bool = False                           # never send SET_PRESSURES: log what would go
+                                                    # (VENT, heartbeats, encoders as usual)
+    dry_run_print_s: float = 0.1                    # dry-run: one log line at most this often
 
     def validate(self) -> None:
         if self.baud <= 0:
@@ -52,8 +58,9 @@ class ServoBridgeConfig:
                     'diagnostics_period_s'):
             if not getattr(self, key) > 0:
                 raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
-        if self.velocity_window_s < 0 or self.warn_throttle_s < 0:
-            raise ConfigError('velocity_window_s, warn_throttle_s: must be >= 0')
+        for key in ('velocity_window_s', 'warn_throttle_s', 'first_move_kpa_s', 'dry_run_print_s'):
+            if not getattr(self, key) >= 0:
+                raise ConfigError(f'{key}: {getattr(self, key)} must be >= 0')
         if self.reconnect_max_s < self.reconnect_min_s:
             raise ConfigError('reconnect_max_s must be >= reconnect_min_s')
 

@@ -17,7 +17,8 @@ import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from std_msgs.msg import Empty, Float64MultiArray, MultiArrayDimension, String
+from std_srvs.srv import Trigger
 
 from softarm_core.paths import arm_config
 from softarm_core.urdf import parse_urdf
@@ -39,8 +40,10 @@ def start_pair(graph, tmp: Path, *emulator_args: str, **bridge_params):
         assert time.monotonic() < deadline, graph.logs()
         time.sleep(0.05)
     params = tmp / 'bridge.yaml'
+    # The slow first movement (hardware.yaml) is off unless a test asks for it: the other
+    # rules are checked on commands that reach the drive as sent.
     params.write_text(yaml.safe_dump({'servo_bridge': {'ros__parameters': {
-        'port': str(link), 'max_kpa': MAX_KPA, **bridge_params}}}))
+        'port': str(link), 'max_kpa': MAX_KPA, 'first_move_kpa_s': 0.0, **bridge_params}}}))
     graph.start('servo_bridge', '--ros-args', '--params-file', str(arm_config('hardware')),
                 '--params-file', str(params), name='servo_bridge')
     graph.wait_for_topics([names.JOINT_STATES, names.DIAGNOSTICS], timeout=30)
@@ -193,3 +196,103 @@ def test_corrupted_frames_are_counted_and_dropped(ros_graph, tmp_path):
     seen = crc + good
     assert abs(crc / seen - 0.2) <= 4 * math.sqrt(0.2 * 0.8 / seen), (crc, good)
     assert good <= stats['encoder_frames_sent'] - corrupted   # no forged frame got through
+
+
+class Streamer:
+    """Publishes one pressure command at 50 Hz in a thread (a controller holding a posture)."""
+
+    def __init__(self, graph, kpa: float) -> None:
+        self.pub = graph.probe.publisher(names.PRESSURE_COMMAND, Float64MultiArray, qos.COMMAND)
+        graph.probe.wait_for_subscribers(names.PRESSURE_COMMAND)
+        self.kpa = kpa
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self.pub.publish(pressures_to_msg(np.full((J, 2), self.kpa)))
+            time.sleep(0.02)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+def wait_until(record: Path, condition, timeout: float = 15.0) -> list[dict]:
+    deadline = time.monotonic() + timeout
+    while True:
+        log = received(record)
+        if condition(log):
+            return log
+        assert time.monotonic() < deadline, log[-5:]
+        time.sleep(0.05)
+
+
+def test_sigint_vents_the_arm_on_the_wire(ros_graph, tmp_path):
+    """Ctrl-C on the bridge: a VENT reaches the drive after the signal and nothing after it
+    (the latency is printed; hardware.yaml's budget is 250 ms)."""
+    _, record = start_pair(ros_graph, tmp_path)
+    streamer = Streamer(ros_graph, 150.0)
+    try:
+        wait_until(record, lambda log: any(e['kind'] == 'set_pressures' for e in log))
+        t_sig = time.monotonic()    # CLOCK_MONOTONIC: the emulator's record uses the same clock
+        assert ros_graph.stop('servo_bridge', signal.SIGINT) == 0
+    finally:
+        streamer.stop()
+    log = received(record)
+    after = [e for e in log if e['t'] > t_sig]
+    assert after and after[0]['kind'] in ('set_pressures', 'vent')
+    vents = [e for e in after if e['kind'] == 'vent']
+    assert vents, f'no vent after SIGINT: {after[-3:]}'
+    assert not [e for e in after if e['kind'] == 'set_pressures' and e['t'] > vents[0]['t']]
+    assert np.allclose(vents[0]['kpa'], 0.0)
+    print(f'SIGINT -> vent on the drive: {(vents[0]["t"] - t_sig) * 1e3:.0f} ms')
+
+
+def test_emergency_stop_topic_and_service_vent_and_latch(ros_graph, tmp_path):
+    _, record = start_pair(ros_graph, tmp_path, first_move_kpa_s=200.0)
+    streamer = Streamer(ros_graph, 150.0)
+    try:
+        log = wait_until(record, lambda log: any(e['kind'] == 'set_pressures' and
+                                                 np.allclose(e['kpa'], 150.0) for e in log))
+        first = [e for e in log if e['kind'] == 'set_pressures']
+        assert np.max(first[0]['kpa']) < 150.0, 'the first movement was not slewed'
+        estop = ros_graph.probe.publisher(names.EMERGENCY_STOP, Empty, qos.COMMAND)
+        ros_graph.probe.wait_for_subscribers(names.EMERGENCY_STOP)
+        t_stop = time.monotonic()
+        estop.publish(Empty())
+        wait_until(record, lambda log: any(e['kind'] == 'vent' and e['t'] > t_stop for e in log))
+        values = diag_values(ros_graph, lambda v: v['emergency_stop'] == 'true')
+        assert int(values['emergency_stops']) == 1
+        time.sleep(0.5)                      # commands keep coming: all refused
+        log = received(record)
+        vent_t = min(e['t'] for e in log if e['kind'] == 'vent' and e['t'] > t_stop)
+        assert not [e for e in log if e['kind'] == 'set_pressures' and e['t'] > vent_t]
+        assert 'emergency stop engaged' in ros_graph.log('servo_bridge')
+        # the service: reset, commands flow again (slewed from the vent level), stop again
+        resp = ros_graph.probe.call(names.BRIDGE_RESET_EMERGENCY_STOP, Trigger)
+        assert resp.success, resp.message
+        t_reset = time.monotonic()
+        log = wait_until(record, lambda log: any(e['kind'] == 'set_pressures' and e['t'] > t_reset
+                                                 for e in log))
+        resumed = [e for e in log if e['kind'] == 'set_pressures' and e['t'] > t_reset]
+        assert np.max(resumed[0]['kpa']) < 150.0
+        t_stop = time.monotonic()
+        assert ros_graph.probe.call(names.BRIDGE_EMERGENCY_STOP, Trigger).success
+        wait_until(record, lambda log: any(e['kind'] == 'vent' and e['t'] > t_stop for e in log))
+    finally:
+        streamer.stop()
+
+
+def test_dry_run_never_sends_pressures(ros_graph, tmp_path):
+    _, record = start_pair(ros_graph, tmp_path, dry_run=True)
+    streamer = Streamer(ros_graph, 120.0)
+    try:
+        values = diag_values(ros_graph, lambda v: int(v['commands_sent']) >= 20)
+        assert values['dry_run'] == 'true'
+    finally:
+        streamer.stop()
+    assert not [e for e in received(record) if e['kind'] == 'set_pressures']
+    assert 'dry-run, not sent' in ros_graph.log('servo_bridge')
+    assert '120.0/120.0' in ros_graph.log('servo_bridge')

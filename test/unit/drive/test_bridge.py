@@ -223,3 +223,84 @@ def test_velocity_of_noisy_12_bit_encoders_can_tell_a_settled_arm():
     speeds = np.array(speeds)
     assert np.abs(speeds[25:100]).max() < 0.02
     np.testing.assert_allclose(speeds[130:], 0.5, atol=0.03)
+
+
+def pressures_sent(bridge):
+    return [CAL.units_to_kpa(m.units) for m in of(sent(bridge), dp.SetPressures)]
+
+
+def test_first_movement_after_a_vent_is_slewed_then_commands_pass():
+    b = active_bridge(first_move_kpa_s=100.0)
+    sent(b)
+    goal = np.full((J, 2), 150.0)
+    assert b.command(goal, 0.0)
+    seen = [(0.0, p) for p in pressures_sent(b)]
+    t = 0.0
+    while t < 2.0:                      # the controller holds its command at 20 Hz
+        t += 0.01
+        b.receive(encoders(int(t * 1e6)), t)
+        b.tick(t)
+        if round(t * 100) % 5 == 0:
+            b.command(goal, t)
+        seen += [(t, p) for p in pressures_sent(b)]
+    units = CAL.units_to_kpa(np.ones((J, 2))).max() - CAL.units_to_kpa(np.zeros((J, 2))).max()
+    for when, p in seen:                # never faster than the limit from the vent level
+        assert p.max() <= 100.0 * when + units, (when, p.max())
+    seen = [p for _, p in seen]
+    np.testing.assert_allclose(seen[-1], goal, atol=units)  # reached after 1.5 s
+    assert 140 <= len(seen)                                 # in steps, not one jump
+    assert b.command(np.full((J, 2), 10.0), t + 0.01)       # reached: the next goes out whole
+    np.testing.assert_allclose(pressures_sent(b)[-1], 10.0, atol=units)
+
+
+def test_watchdog_vent_rearms_the_slow_first_movement():
+    b = active_bridge(first_move_kpa_s=100.0, watchdog_timeout_s=0.2)
+    b.command(np.full((J, 2), 50.0), 0.0)
+    for i in range(1, 80):              # reach the goal (0.5 s at 100 kPa/s)
+        t = i * 0.01
+        b.receive(encoders(int(t * 1e6)), t)
+        b.command(np.full((J, 2), 50.0), t)
+        b.tick(t)
+    sent(b)
+    b.receive(encoders(int(1.0 * 1e6)), 1.0)
+    b.tick(1.0)                         # 0.21 s without a command: vent
+    assert of(sent(b), dp.Vent)
+    b.command(np.full((J, 2), 50.0), 1.0)
+    (p,) = pressures_sent(b)
+    assert p.max() < 5.0                # from the vent level again, not a jump to 50 kPa
+
+
+def test_emergency_stop_vents_at_once_and_refuses_until_reset():
+    b = active_bridge()
+    b.command(np.full((J, 2), 80.0), 0.0)
+    sent(b)
+    b.emergency_stop(0.01, 'test')
+    assert of(sent(b), dp.Vent) and b.estopped
+    with pytest.raises(CommandRejected, match='emergency stop engaged'):
+        b.command(np.full((J, 2), 80.0), 0.02)
+    assert b.diagnostic(0.02).level == 2 and 'EMERGENCY STOP' in b.diagnostic(0.02).message
+    assert b.reset_emergency_stop(0.03) and not b.reset_emergency_stop(0.04)
+    assert b.command(np.full((J, 2), 80.0), 0.05)
+
+
+def test_dry_run_sends_no_pressures_but_says_what_it_would():
+    b = active_bridge(dry_run=True, dry_run_print_s=0.1)
+    b.take_events()
+    for i in range(10):
+        assert b.command(np.full((J, 2), 42.0), i * 0.02)
+    msgs = sent(b)
+    assert not of(msgs, dp.SetPressures)
+    lines = [e.text for e in b.take_events() if e.text.startswith('dry-run')]
+    assert len(lines) == 2 and '42.0/42.0' in lines[0]      # at t = 0 and t = 0.1 (5 commands)
+    assert '(5 command(s))' in lines[1]
+    b.receive(encoders(1_000_000), 1.0)
+    b.tick(1.0)                          # the watchdog still vents for real
+    assert of(sent(b), dp.Vent)
+
+
+def test_shutdown_vents_and_refuses_later_commands():
+    b = active_bridge()
+    out = [dp.decode(f) for f in dp.FrameParser().feed(b.shutdown(0.0))]
+    assert of(out, dp.Vent)
+    with pytest.raises(CommandRejected, match='shut down'):
+        b.command(np.full((J, 2), 10.0), 0.01)

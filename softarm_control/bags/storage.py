@@ -32,6 +32,7 @@ import array
 import functools
 import heapq
 import importlib
+import os
 import shutil
 import sqlite3
 import time
@@ -71,6 +72,7 @@ METADATA = 'metadata.yaml'
 REPLAY_MIN_DEPTH = 100
 _OPEN_DIR = '.open'  # where the file being recorded lives, inside the bag folder
 _EXTENSIONS = {'.db3': 'sqlite3', '.mcap': 'mcap'}
+_PID_FILE = 'recorder.pid'
 
 
 def qualified(topic: str) -> str:
@@ -520,6 +522,8 @@ class RecordingWriter:
         self.flush_s = float(flush_s)
         self.path.mkdir()
         (self.path / _OPEN_DIR).mkdir()
+        # Who records: a reader must not "recover" a recording that is still going on.
+        (self.path / _OPEN_DIR / _PID_FILE).write_text(str(os.getpid()))
         self._topics = _Topics()
         self._closed: list[dict[str, Any]] = []  # metadata of each closed file
         self._writer: Writer | None = None
@@ -625,8 +629,28 @@ def _flush(writer: Writer) -> None:
 # --- recovery of an interrupted recording ---------------------------------------------------
 
 def interrupted(path: str | Path) -> bool:
-    """True for a recording whose recorder died before closing it (`RecordingWriter`)."""
-    return (Path(path) / _OPEN_DIR).is_dir()
+    """True for a recording whose recorder died before closing it (`RecordingWriter`);
+    BagError for one whose recorder is still running."""
+    open_dir = Path(path) / _OPEN_DIR
+    if not open_dir.is_dir():
+        return False
+    try:
+        pid = int((open_dir / _PID_FILE).read_text())
+    except (OSError, ValueError):
+        return True
+    if pid != os.getpid() and _alive(pid):
+        raise BagError(f'{path}: still being recorded (bag_record, pid {pid}); stop it first')
+    return True
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def reindex(path: str | Path) -> int:
@@ -642,7 +666,7 @@ def reindex(path: str | Path) -> int:
     if not path.is_dir():
         raise BagError(f'{path}: not a bag folder')
     open_dir = path / _OPEN_DIR
-    if open_dir.is_dir():
+    if interrupted(path):  # (BagError if its recorder still runs)
         for folder in sorted(open_dir.iterdir()):
             for f in sorted(folder.iterdir()) if folder.is_dir() else ():
                 if f.suffix == '.db3':

@@ -3,6 +3,8 @@ writing, CDR without rclpy, bad bags."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -93,6 +95,21 @@ def test_a_killed_recording_is_recovered_up_to_its_last_flush(tmp_path: Path, st
         assert {c.topic for c in anyreader.connections} == {'/joint_states'}
         assert sorted(t for _, t, _ in anyreader.messages()) == list(range(7))
     assert reindex(rec) == 7                    # idempotent
+
+
+def test_a_recording_still_going_on_is_not_recovered(tmp_path: Path):
+    rec = tmp_path / 'rec'
+    code = ('import sys, time\nfrom softarm_control.bags.storage import RecordingWriter\n'
+            'bag = RecordingWriter(sys.argv[1])\nprint("open", flush=True)\ntime.sleep(60)\n')
+    proc = subprocess.Popen([sys.executable, '-c', code, str(rec)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == 'open'
+        with pytest.raises(BagError, match=rf'still being recorded \(bag_record, pid {proc.pid}\)'):
+            BagReader(rec, recover=True)
+        assert (rec / '.open').is_dir()             # untouched
+    finally:
+        proc.kill()
+        proc.wait()
 
 
 def test_empty_recording_is_a_valid_empty_bag(tmp_path: Path):

@@ -46,10 +46,11 @@ from softarm_control.params.cerebellar_corrector import (
     CerebellarCorrectorConfig,
     load_corrector_config,
 )
+from softarm_control.params.sim import NODE_NAME as SIM_NODE
+from softarm_control.params.sim import SimConfig
 from softarm_control.vision.observation import Observer
 from softarm_core.arm_api import Arm
-from softarm_core.config import ConfigError, load_node_params
-from softarm_core.paths import arm_config
+from softarm_core.config import ConfigError, load_arm_node_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -156,11 +157,8 @@ def graph_rates(arm: str, ccfg: CerebellarCorrectorConfig,
     """The rates the corrector node runs at with the simulator, from config/<arm>.yaml (or
     `path`): softarm_sim's joint_state_rate_hz and camera_rate_hz, the corrector's
     control_rate_hz."""
-    sim = load_node_params(path if path is not None else arm_config(arm), 'softarm_sim')
-    default = GraphRates()
-    return GraphRates(float(sim.get('joint_state_rate_hz', default.joint_state_hz)),
-                      float(sim.get('camera_rate_hz', default.camera_hz)),
-                      ccfg.control_rate_hz)
+    sim = load_arm_node_config(SimConfig, arm, SIM_NODE, path)
+    return GraphRates(sim.joint_state_rate_hz, sim.camera_rate_hz, ccfg.control_rate_hz)
 
 
 def run_variant(arm: Arm, observer: Observer, smap: SensoryMotorMap, geometry: WristGeometry,

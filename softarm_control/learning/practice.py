@@ -72,6 +72,11 @@ class RestDetector:
         return slow_since_ns is not None and now_ns - slow_since_ns >= self.hold_ns
 
 
+#: a target frame farther than the task tolerance starts a new task only when this many come
+#: in a row: a moved target stays moved, a noisy frame does not (with 0.5 px of noise and a
+#: 1.4 px tolerance, single frames beyond it come every few seconds)
+TARGET_MOVED_FRAMES = 3
+
 _AT_REST = ('settle_map', 'to_start', 'confirm', 'settle_end', 'to_best')
 
 
@@ -100,6 +105,7 @@ class PracticeLoop:
         self.outcomes: list[PracticeOutcome] = []   # one per finished task
         self.tasks = 0                              # tasks begun (the events' task number)
         self._slow_since: int | None = None
+        self._moved_frames = 0                      # target frames beyond the tolerance
         self._path: Interpolation | None = None
         self._since = 0
         self._rested_ns: int | None = None          # when the current rest began
@@ -120,13 +126,17 @@ class PracticeLoop:
             self._begin(now_ns)
 
     def on_target(self, r: np.ndarray, now_ns: int) -> None:
-        """A target farther than the task tolerance from the current one is a new task,
-        started by the next V_s."""
+        """A target farther than the task tolerance from the current one in
+        `TARGET_MOVED_FRAMES` frames in a row is a new task, started by the next V_s."""
         r = np.asarray(r, dtype=np.float64)
-        same = self.target is not None and \
-            self.cb.delta(self.target, r) <= self.cb.cfg.task_tolerance
-        if same:
-            return
+        if self.target is not None:
+            if self.cb.delta(self.target, r) <= self.cb.cfg.task_tolerance:
+                self._moved_frames = 0
+                return
+            self._moved_frames += 1
+            if self._moved_frames < TARGET_MOVED_FRAMES:
+                return
+        self._moved_frames = 0
         self.target = r
         self.session = None
         self.phase = 'idle'
@@ -356,14 +366,16 @@ class SimulatedGraph:
         loop.reset()
         before = len(loop.outcomes)
         t = arm.time_ns
-        deadline = t + (loop.max_iterations + 2) * _ITERATION_BOUND_NS
+        bound_ns = (loop.max_iterations + 2) * _ITERATION_BOUND_NS
+        deadline = t + bound_ns
         due = [t, t, t]                 # joint_states, camera frame, tick
         step_ns = int(getattr(arm, 'timestep_ns', 0) or 1_000_000)
         while len(loop.outcomes) == before:
             if t > deadline:
-                raise RuntimeError(f'practice of one task ran {(t - deadline) / 1e9:.0f} s '
-                                   'beyond its bound without an outcome (phase '
-                                   f'{loop.phase})')
+                raise RuntimeError(f'no practice outcome after {bound_ns / 1e9:.0f} s of '
+                                   f'simulated time (phase {loop.phase}, {loop.tasks} tasks '
+                                   'begun: does the target observation jump by more than '
+                                   'the task tolerance?)')
             if t >= due[0]:
                 loop.on_joint_states(arm.joint_angles(), arm.joint_velocities(), t)
                 due[0] += self._periods[0]

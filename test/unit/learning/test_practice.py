@@ -25,6 +25,7 @@ from softarm_control.learning.movement import (
     move_to,
 )
 from softarm_control.learning.practice import (
+    TARGET_MOVED_FRAMES,
     GraphRates,
     PracticeLoop,
     RestDetector,
@@ -51,14 +52,15 @@ def _fake_cb(variant: str = 'bipolar_best', **kw) -> Cerebellum:
 
 def _run(loop: PracticeLoop, r_target: np.ndarray, v_s: np.ndarray, t0: int,
          max_ms: int = 400_000, hand=None) -> tuple[int, np.ndarray]:
-    """Feed the loop every 10 ms: joint states at rest, the hand at A u of the last command
-    (or hand(command, t), None = out of view), until the task's outcome."""
+    """Feed the loop every 10 ms: joint states at rest, the target and the map's V_s, the
+    hand at A u of the last command (or hand(command, t), None = out of view), until the
+    task's outcome."""
     command = v_s
     before = len(loop.outcomes)
-    loop.on_target(r_target, t0)
-    loop.on_motor_command(v_s, t0)
     for t in range(t0, t0 + max_ms * MS, 10 * MS):
         loop.on_joint_states(np.zeros(3), np.zeros(3), t)     # the fake arm is always at rest
+        loop.on_target(r_target, t)
+        loop.on_motor_command(v_s, t)
         seen = A @ command if hand is None else hand(command, t)
         if seen is not None:
             loop.on_hand(seen, t)
@@ -108,6 +110,31 @@ def test_loop_practises_stores_and_replays_and_reports_every_event():
     assert loop.outcomes[-1].iterations == 1
     np.testing.assert_allclose(command2, command)
     assert events[0].kind == 'started' and events[0].replayed and events[0].task == 3
+
+
+def test_only_a_target_that_stays_moved_is_a_new_task():
+    """Target frames beyond the task tolerance start a new task only TARGET_MOVED_FRAMES in a
+    row (a noisy frame does not throw the practice away)."""
+    loop = PracticeLoop(_fake_cb(), None, MovementConfig(), 10, rest=RestDetector())
+    v_s = np.full(3, 0.5)
+    r = A @ v_s + 0.1
+    far = r + 0.05                  # 5 % of the extent away; the tolerance is 0.5 %
+    loop.on_target(r, 0)
+    loop.on_motor_command(v_s, 0)
+    first = loop.session
+    for k in range(1, TARGET_MOVED_FRAMES):
+        loop.on_target(far, k)
+        loop.on_target(r, k)        # back: the count starts again
+        loop.on_motor_command(v_s, k)
+        assert loop.session is first and loop.tasks == 1
+    for k in range(TARGET_MOVED_FRAMES - 1):
+        loop.on_target(far, 10 + k)
+        loop.on_motor_command(v_s, 10 + k)
+        assert loop.session is first
+    loop.on_target(far, 20)
+    loop.on_motor_command(v_s, 20)
+    assert loop.session is not first and loop.tasks == 2
+    np.testing.assert_array_equal(loop.target, far)
 
 
 def test_the_map_alone_within_delta_hat_takes_no_iteration():

@@ -1,0 +1,214 @@
+"""The node's practice and the in-process practice are one: the same class, the same outcomes.
+
+The `cerebellar_corrector` node object itself (built from a parameter file, in this process,
+never spun) gets every input as the message the graph would bring (joint_states,
+camera_info, pose, target/hand/wrist pixels, motor_command); its callbacks and its control
+tick run on the simulated clock, and what it publishes on joint_command drives the simulated
+arm. The in-process experiment's path (`PracticeLoop` driven by `SimulatedGraph`, built as
+`experiment.cerebellar.run_variant` builds it) runs the same targets on a twin arm with the
+same map, observer seed and cerebellar seed. Both must give identical outcomes (iterations,
+reached, replayed, every observed delta, the final command) and identical practice reports
+(the node's as published on `cerebellar_corrector/practice`, decoded). The camera's size is
+a power of two, so pixels -> normalized r in the node is exact and the comparison can be.
+"""
+
+import numpy as np
+import pytest
+import rclpy
+import yaml
+from std_srvs.srv import SetBool
+
+from helpers.ros_graph import next_domain_id
+from softarm_control.experiment import cerebellar as cerebellar_experiment
+from softarm_control.experiment.cerebellar import RecordingObserver, observed_extent, pixel_scale
+from softarm_control.learning import practice
+from softarm_control.learning.babbling import babble
+from softarm_control.learning.cerebellum import Cerebellum
+from softarm_control.learning.movement import ServoPostureCommand
+from softarm_control.learning.practice import PracticeLoop, SimulatedGraph
+from softarm_control.learning.sofm import MapConfig, MapDims, SensoryMotorMap
+from softarm_control.learning.wrist_geometry import WristGeometry
+from softarm_control.nodes import cerebellar_corrector
+from softarm_control.params.cerebellar_corrector import load_corrector_config
+from softarm_control.vision.observation import ProjectedObserver, denormalize_pixels
+from softarm_core.paths import arm_config
+from softarm_msgs import convert, names
+from softarm_msgs.practice import PracticeEvent
+from softarm_sim.arms import ArmConfig, make_arm, model_path, reachable_targets
+
+pytestmark = pytest.mark.integration
+
+ARM = ArmConfig(camera_width=512, camera_height=256)
+TARGETS = 4
+
+
+class _Capture:
+    """Stands in for a publisher: keeps what the node publishes."""
+
+    def __init__(self) -> None:
+        self.msgs: list = []
+
+    def publish(self, msg) -> None:
+        self.msgs.append(msg)
+
+
+class NodePath:
+    """The corrector node as `SimulatedGraph`'s loop: each input becomes the message the node
+    gets and goes to the node's own callback; `tick` runs the node's control tick and
+    returns the last command the node published since the previous tick."""
+
+    def __init__(self, node: cerebellar_corrector.CerebellarCorrectorNode, arm) -> None:
+        self.node, self.arm, self.t = node, arm, 0
+        self.commands, self.reports = _Capture(), _Capture()
+        node._pub, node._practice_pub = self.commands, self.reports
+        node._now_ns = lambda: self.t       # the node's clock is the simulated one
+        self._sent = 0
+        self._sizes = [(arm.camera(c).width, arm.camera(c).height) for c in arm.camera_names]
+        for cam in arm.camera_names:
+            c = arm.camera(cam)
+            node._cameras.on_message(cam, convert.camera_info_to_msg(
+                c.k, c.width, c.height, 0, names.optical_frame(cam)))
+            node._on_pose(cam, convert.pose_to_msg(c.position, c.rotation, 0))
+
+    @property
+    def loop(self) -> PracticeLoop:
+        return self.node._loop
+
+    @property
+    def outcomes(self):
+        return self.loop.outcomes
+
+    @property
+    def phase(self) -> str:
+        return self.loop.phase
+
+    @property
+    def max_iterations(self) -> int:
+        return self.loop.max_iterations
+
+    @max_iterations.setter
+    def max_iterations(self, n: int) -> None:
+        self.loop.max_iterations = n
+
+    def reset(self) -> None:
+        """As the experiment node does before each task: the stage off, then on."""
+        for on in (False, True):
+            assert self.node._on_enable(SetBool.Request(data=on), SetBool.Response()).success
+
+    def on_joint_states(self, position, velocity, t) -> None:
+        self.t = t
+        self.node._on_joint_states(convert.joint_state_to_msg(
+            self.arm.joint_names, position, velocity, t))
+
+    def on_motor_command(self, v_s, t) -> None:
+        self.t = t
+        self.node._on_motor(convert.motor_to_msg(v_s))
+
+    def _pixels(self, obj: str, r, t) -> None:
+        self.t = t
+        for cam, uv in zip(self.arm.camera_names, denormalize_pixels(r, self._sizes)):
+            self.node._on_pixel(obj, cam, convert.point_to_msg(
+                np.array([uv[0], uv[1], 0.0]), t, names.optical_frame(cam)))
+
+    def on_target(self, r, t) -> None:
+        self._pixels('target', r, t)
+
+    def on_hand(self, r, t) -> None:
+        self._pixels('hand', r, t)
+
+    def on_wrist(self, r) -> None:
+        self._pixels('wrist', r, self.t)
+
+    def tick(self, t):
+        self.t = t
+        self.node._on_tick()
+        msgs = self.commands.msgs
+        if len(msgs) == self._sent:
+            return None
+        self._sent = len(msgs)
+        return convert.motor_from_msg(msgs[-1], self.arm.n_motors, names.JOINT_COMMAND)
+
+
+@pytest.fixture(scope='module')
+def setup():
+    arm = make_arm('planar', ARM)
+    rec = RecordingObserver(ProjectedObserver(pixel_noise_px=0.0))
+    smap = SensoryMotorMap(MapConfig(lattice=[8, 8], steps=600, seed=3),
+                           MapDims('planar', 2, 3, 3))
+    babble(arm, smap, rec, 600, np.random.default_rng(5), progress=False)
+    extent = observed_extent(np.array(rec.hands), pixel_scale(arm))
+    targets = reachable_targets(make_arm('planar', ARM), TARGETS, np.random.default_rng(11))
+    return smap, extent, targets
+
+
+def _practise_all(graph: SimulatedGraph, loop, arm, targets) -> list:
+    """Every target practised, then every stored one replayed once (as run_variant does)."""
+    outcomes = []
+    for target in targets:
+        arm.place_target(target)
+        outcomes.append(graph.practise(loop))
+    loop.max_iterations = 1
+    for target, out in zip(targets, list(outcomes)):
+        if out.reached:
+            arm.place_target(target)
+            outcomes.append(graph.practise(loop))
+    return outcomes
+
+
+def test_node_and_in_process_practice_are_one_class_with_identical_outcomes(setup, tmp_path):
+    smap, extent, targets = setup
+    # One parameter file for both: the arm's, with the workspace extent and shorter runs.
+    tree = yaml.safe_load(arm_config('planar').read_text())
+    params = tree['cerebellar_corrector']['ros__parameters']
+    params.update(workspace_extent_px=float(extent), max_iterations=30)
+    params['cerebellum']['seed'] = 4
+    path = tmp_path / 'planar.yaml'
+    path.write_text(yaml.safe_dump(tree))
+    ccfg = load_corrector_config('planar', path)
+    rates = cerebellar_experiment.graph_rates('planar', ccfg, path)
+
+    # the in-process experiment's path
+    arm = make_arm('planar', ARM)
+    events: list[PracticeEvent] = []
+    cb = Cerebellum(ccfg.cerebellum, arm.n_motors, extent, n_views=1, scale=pixel_scale(arm))
+    loop = PracticeLoop(cb, WristGeometry.for_arm(arm, model_path('planar'), ccfg.wrist_joint),
+                        ccfg.movement, ccfg.max_iterations, events.append,
+                        hold=ServoPostureCommand.for_model(model_path('planar'), arm.joint_names))
+    in_process = _practise_all(SimulatedGraph(arm, ProjectedObserver(pixel_noise_px=0.1, seed=7), smap.reach, rates),
+                               loop, arm, targets)
+
+    # the node's path: the node object, its callbacks and tick, on identical inputs
+    node_arm = make_arm('planar', ARM)
+    rclpy.init(args=['--ros-args', '--params-file', str(path)], domain_id=next_domain_id())
+    try:
+        node = cerebellar_corrector.CerebellarCorrectorNode()
+        try:
+            port = NodePath(node, node_arm)
+            # the node builds its loop on its first V_s (calibration and encoders known)
+            port.on_joint_states(node_arm.joint_angles(), node_arm.joint_velocities(), 0)
+            port.on_motor_command(np.full(node_arm.n_motors, 0.5), 0)
+            assert type(node._loop) is PracticeLoop
+            port.commands.msgs.clear()
+            port._sent = 0
+            graph = SimulatedGraph(node_arm, ProjectedObserver(pixel_noise_px=0.1, seed=7), smap.reach, rates)
+            by_node = _practise_all(graph, port, node_arm, targets)
+            node_events = [convert.practice_from_msg(m) for m in port.reports.msgs]
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown()
+
+    # one class: the node module, the experiment and the driver use the same object
+    assert cerebellar_corrector.PracticeLoop is practice.PracticeLoop
+    assert cerebellar_experiment.PracticeLoop is practice.PracticeLoop
+    # identical outcomes, exactly
+    assert len(by_node) == len(in_process) > TARGETS, [o.reached for o in in_process]
+    assert any(o.iterations > 1 for o in in_process), 'nothing was practised'
+    for a, b in zip(in_process, by_node):
+        assert (a.reached, a.iterations, a.replayed) == (b.reached, b.iterations, b.replayed)
+        assert a.deltas == b.deltas and a.final_delta == b.final_delta
+        assert a.initial_delta == b.initial_delta
+        np.testing.assert_array_equal(a.command, b.command)
+    np.testing.assert_array_equal(arm.joint_angles(), node_arm.joint_angles())
+    # the node's reports are the loop's events
+    assert node_events == events

@@ -1,8 +1,9 @@
 """The cerebellar_corrector node as a real process over DDS.
 
 With the probe playing arm and cameras: pass-through when disabled (V_s unchanged on
-joint_command), practice when enabled (the published commands leave V_s, and the log reports
-practice iterations). With the simulator: V_s passes through to the arm's posture.
+joint_command), practice when enabled (the published commands leave V_s, and the reports on
+cerebellar_corrector/practice say: task started, each iteration with its observed delta, the
+outcome). With the simulator: V_s passes through to the arm's posture.
 """
 
 import threading
@@ -11,6 +12,7 @@ import time
 import numpy as np
 import pytest
 import yaml
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped, PoseStamped
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
@@ -20,6 +22,7 @@ from std_srvs.srv import SetBool
 
 from helpers.ros_graph import RosGraph
 from softarm_control.learning.movement import ServoPostureCommand
+from softarm_control.ros.runtime import qos_profile
 from softarm_core.paths import arm_config
 from softarm_msgs import convert, names, qos
 from softarm_sim.arms import model_path
@@ -30,11 +33,12 @@ JOINTS = ('shoulder', 'elbow', 'wrist')
 V_S = np.array([0.2, 0.4, 0.6])
 
 
-def _start(ros_graph: RosGraph, enabled: bool, extent_px: float = 400.0):
+def _start(ros_graph: RosGraph, enabled: bool, extent_px: float = 400.0,
+           max_iterations: int = 100):
     # node-specific keys of a params file win over -p, so the overrides go in a file
     tree = yaml.safe_load(arm_config('planar').read_text())
     params = tree['cerebellar_corrector']['ros__parameters']
-    params.update(enabled=enabled, workspace_extent_px=extent_px)
+    params.update(enabled=enabled, workspace_extent_px=extent_px, max_iterations=max_iterations)
     params['movement']['duration_s'] = 0.2
     path = ros_graph.log_dir / 'planar.yaml'
     path.write_text(yaml.safe_dump(tree))
@@ -129,8 +133,17 @@ def test_last_command_is_held_for_the_drive_watchdog(ros_graph: RosGraph):
         np.testing.assert_array_equal(convert.motor_from_msg(m, 3, 'joint_command'), V_S)
 
 
-def test_enabled_practises_and_the_service_switches_it_off(ros_graph: RosGraph):
-    probe = _start(ros_graph, enabled=True)
+def test_enabled_practises_reports_and_the_service_switches_it_off(ros_graph: RosGraph):
+    """The fake hand never gets near the target: three practice iterations, then a failed
+    outcome, each reported on cerebellar_corrector/practice; disabled, V_s passes again."""
+    probe = _start(ros_graph, enabled=True, max_iterations=3)
+    reports: list[DiagnosticStatus] = []
+    probe.node.create_subscription(DiagnosticStatus, names.CEREBELLAR_PRACTICE, reports.append,
+                                   qos_profile(qos.EVENTS))
+    deadline = time.monotonic() + 30
+    while probe.node.count_publishers(names.CEREBELLAR_PRACTICE) < 1:
+        assert time.monotonic() < deadline, f'no practice publisher\n{ros_graph.logs()}'
+        time.sleep(0.05)
     fake = FakeArmAndCamera(probe)
     stop = threading.Event()
     _publish_v_s(probe, stop)
@@ -139,7 +152,6 @@ def test_enabled_practises_and_the_service_switches_it_off(ros_graph: RosGraph):
         assert commands, f'no joint_command\n{ros_graph.logs()}'
         corrected = [c for c in commands if not np.allclose(c, V_S)]
         assert corrected, f'every command was V_s\n{ros_graph.logs()}'
-        assert 'practice iteration' in ros_graph.log('corrector'), ros_graph.logs()
         resp = probe.call(names.CEREBELLAR_ENABLE, SetBool, SetBool.Request(data=False))
         assert resp.success
         time.sleep(0.5)
@@ -150,6 +162,17 @@ def test_enabled_practises_and_the_service_switches_it_off(ros_graph: RosGraph):
     assert after, ros_graph.logs()
     for c in after:
         np.testing.assert_array_equal(c, V_S)
+    events = [convert.practice_from_msg(m) for m in list(reports)]
+    assert [e.kind for e in events] == ['started', 'iteration', 'iteration', 'iteration',
+                                        'outcome'], ros_graph.logs()
+    assert [e.iteration for e in events] == [0, 1, 2, 3, 3]
+    assert {e.task for e in events} == {1}
+    # hand (200, 200) px, target (400, 300) px: about 56 % of the 400 px extent
+    for e in events[1:]:
+        assert 0.4 < e.delta < 0.7 and not e.reached, e
+    end = events[-1]
+    assert not end.reached and not end.replayed and end.delta_hat == 0.01
+    assert reports[-1].level == DiagnosticStatus.WARN
 
 
 def _set_extent(probe, value) -> SetParameters.Response:

@@ -2,9 +2,10 @@
 
 - demo.sh on `planar` and `softarm` with small sizes (120 babbling steps, 3 targets, at most
   20 practice movements each, 320x240 frames) and the cameras in the loop: every topic
-  of the contract flows (watched by a probe in the script's ROS domain), reach error with the
-  trained map beats the untrained map and the cerebellar stage lowers it further, and when
-  the script ends no process it started is left.
+  of the contract flows (watched by a probe in the script's ROS domain), the corrector's
+  practice reports flow while it practises and every practised target ends with an outcome
+  report, reach error with the trained map beats the untrained map and the cerebellar stage
+  lowers it further, and when the script ends no process it started is left.
 - sim.sh: a node killed from outside makes it stop the others and name the dead one and its
   log; SIGINT leaves no process.
 """
@@ -17,6 +18,7 @@ import signal
 from pathlib import Path
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
@@ -72,6 +74,9 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
     with GraphProbe(domain) as probe:
         demo.wait_for_line(r'phase babble', timeout=120)
         probe.wait_for_messages(_flowing_topics(arm), timeout=60)
+        demo.wait_for_line(r'phase practice', timeout=240)
+        probe.wait_for_messages({names.CEREBELLAR_PRACTICE: (DiagnosticStatus, qos.EVENTS)},
+                                timeout=60)
     code = demo.wait(timeout=240)
     assert code == 0, demo.text
     pids = demo.pids()
@@ -85,6 +90,9 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
     practice = '\n'.join(line for line in (run_dir / 'cerebellar_corrector.log').read_text()
                          .splitlines() if 'task' in line)
     assert s['untrained']['scored_targets'] == s['basic']['scored_targets'] == TARGETS, table
+    # every practice ended with the corrector's outcome report (none fell silent)
+    assert not [n for n in results['notes'] if 'practice of target' in n], results['notes']
+    assert all(t['practice_success'] is not None for t in results['targets']), results['targets']
     assert s['basic']['mean_error_pct'] < s['untrained']['mean_error_pct'], table
     assert s['cerebellar']['mean_error_pct'] < s['basic']['mean_error_pct'], \
         f'{table}\ncorrector:\n{practice}'

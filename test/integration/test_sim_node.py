@@ -71,8 +71,14 @@ def test_planar_node_topics_rates_services_and_bad_commands(ros_graph):
     got = _collect_many(probe, topics, 2.0)
     js = got[names.JOINT_STATES]
     assert len(js) > 10, f'{len(js)} joint_states in 2 s'
-    rate = (len(js) - 1) / (js[-1][0] - js[0][0])
-    assert rate >= 100.0, f'joint_states at {rate:.0f} Hz'
+    # The rate is per simulated second (joint_state_rate_hz 250: a state every 4 ms of sim
+    # time; a subscriber lagging on a loaded machine may miss a few of a keep-last history);
+    # the wall-clock rate depends on the machine's load and is a benchmark figure
+    # (bench/sim.py), only printed here.
+    sim_steps = np.diff([convert.stamp_to_ns(m.header.stamp) for _, m in js])
+    assert (sim_steps > 0).all() and (sim_steps % 4_000_000 == 0).all(), sorted(set(sim_steps))
+    assert np.median(sim_steps) == 4_000_000, sorted(set(sim_steps))
+    print(f'joint_states at {(len(js) - 1) / (js[-1][0] - js[0][0]):.0f} Hz wall clock')
     assert list(js[0][1].name) == ['shoulder', 'elbow', 'wrist']
     js_stamps = {convert.stamp_to_ns(m.header.stamp) for _, m in js}
     hand_stamps = {convert.stamp_to_ns(m.header.stamp) for _, m in got[names.sim_point('hand')]}

@@ -392,8 +392,13 @@ sa_start_view() {  # ARM
     [ $SECONDS -lt $deadline ] || { sa_report_failure viewer "not serving after $SA_TIMEOUT s"; return 1; }
     sleep 0.2
   done
+  python -c 'import sys
+from softarm_control.params.sofm_controller import load_controller_config
+from softarm_control.view.layout import write_layout
+write_layout(load_controller_config(sys.argv[1]).cameras, sys.argv[2])' \
+    "$1" "$SA_RUN_DIR/foxglove_layout.json" || sa_die "--view: cannot write the Foxglove layout"
   sa_say "live view: ws://127.0.0.1:$SA_VIEW_PORT (in Foxglove: Open connection -> Foxglove" \
-         "WebSocket -> that URL; channels listed in softarm_control/view/foxglove_view.py)"
+         "WebSocket -> that URL; Layouts -> Import from file: $SA_RUN_DIR/foxglove_layout.json)"
 }
 
 # sa_select_nodes: set `nodes` to the script's GRAPH, or to the --only subset in `only`,

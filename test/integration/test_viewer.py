@@ -44,6 +44,7 @@ def view(tmp_path):
     try:
         script.wait_for_line(r'graph up', timeout=150)
         assert f'live view: ws://127.0.0.1:{port}' in script.text
+        assert '/camera/overhead/lattice' in (tmp_path / 'run' / 'foxglove_layout.json').read_text()
         client = FoxgloveClient(f'ws://127.0.0.1:{port}')
         yield client
     finally:

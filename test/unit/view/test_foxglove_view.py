@@ -1,5 +1,6 @@
 """FoxgloveView over a real WebSocket: a client subscribes and decodes what each channel holds."""
 
+import json
 import time
 
 import cv2
@@ -8,6 +9,7 @@ import pytest
 
 from helpers.foxglove_client import FoxgloveClient
 from softarm_control.view.foxglove_view import FoxgloveView, lattice_edges
+from softarm_control.view.layout import layout_json
 from softarm_control.view.reach_tracker import ReachTracker
 from softarm_core.config import ConfigError
 from softarm_core.urdf import parse_urdf
@@ -127,3 +129,13 @@ def test_reach_tracker_scores_each_target_where_the_hand_ended():
     state = tracker.update(t2, t1)
     assert state.target_index == 1 and state.final_errors_m == [pytest.approx(0.01, abs=2e-4)]
     assert state.as_json()['final_errors_mm'] == [pytest.approx(10.0, abs=0.2)]
+
+
+def test_the_layout_shows_the_views_channels():
+    text = layout_json(['left', 'right'])
+    layout = json.loads(text)
+    assert layout['content']['type'] == 'split'
+    for topic in ('/camera/left/image', '/camera/right/lattice', '/camera/left/detections',
+                  '/robot', '/reach.error_mm'):
+        assert f'"{topic}"' in text
+    assert '/camera/overhead' not in text

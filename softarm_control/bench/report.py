@@ -262,7 +262,33 @@ def compute_tables(results: dict[str, Any]) -> str:
         else:
             parts.append('### Node-graph latency over DDS\n\nNot measured: '
                          f"{lat.get('reason')}")
+    if c.get('graph'):
+        parts.append(graph_tables(c['graph']))
     return '\n\n'.join(parts)
+
+
+def graph_tables(g: dict[str, Any]) -> str:
+    """The graph-throughput section: both rates, the per-step split, CPU per node."""
+    title = '### Babbling through the node graph against in-process'
+    if not g.get('available'):
+        return f"{title}\n\nNot measured: {g.get('reason')}"
+    ip = g['inprocess']
+    rates = md_table(['babbling', 'steps', 'wall s', 'steps/s'],
+                     [[f"graph ({g['arm']}, every node its own process, speed_factor 0)",
+                       g['steps'], g['wall_s'], g['steps_per_s']],
+                      [f"in-process, rendered vision ({g['arm']})", ip['steps'], ip['wall_s'],
+                       ip['steps_per_s']],
+                      ['ratio graph / in-process', '', '', g['ratio']]])
+    split = md_table(['per graph step', 'wall ms'], [[k, v] for k, v in g['per_step_ms'].items()])
+    cpu = md_table(['node', 'CPU % babbling', f"CPU % idle ({g['idle_s']:.0f} s)"],
+                   [[n, g['cpu_pct_babbling'].get(n), g['cpu_pct_idle'].get(n)]
+                    for n in g['nodes']])
+    return (f'{title}\n\n{rates}\n\n{split}\n\n{cpu}\n\nPhysics and render from the '
+            "simulator's diagnostics, map update from sofm_controller's log, detection timed "
+            'in-process on frames of the arm (every camera once per step: the capture); '
+            'transport and the rest is the remainder (DDS hops, serialization, callbacks). '
+            'CPU: user + system per wall second of each node process (psutil); idle = '
+            'babbling off, the simulator rendering its periodic frames at rest.')
 
 
 def scaling_table(results: dict[str, Any]) -> str:
@@ -297,7 +323,8 @@ def wall_table(results: dict[str, Any]) -> str:
     elif 'total' in wall:
         rows.append(['total', wall['total'], cpu.get('total')])
     # idle-machine estimate: CPU time of the compute-bound sections, wall of the real-time one
-    estimate = sum(wall[k] if k == 'latency' else cpu.get(k, wall[k]) for k in sections)
+    estimate = sum(wall[k] if k in ('latency', 'graph') else cpu.get(k, wall[k])
+                   for k in sections)
     m = results['machine']
     load = f"load average {m.get('load_average_at_start', ['?'])[0]:.1f} at start"
     if m.get('load_average_at_end'):

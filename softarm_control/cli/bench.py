@@ -9,6 +9,9 @@ Sections (fixed seeds and sizes; `--quick` shrinks every size to fit ~3 minutes)
 - curves: error against babbling steps (one babbling run replayed into maps of each length);
 - compute: map training throughput ours vs MiniSom, winner search, input dimension, detector
   ms per frame, rendered observation against cameras, node-graph latency over DDS;
+- graph: babbling steps/s through the node graph (every node its own process, rendered
+  cameras, the detector) beside the same babbling in-process with rendered vision, the
+  per-step wall time split, the CPU share of every node babbling and idle;
 - scaling: the fitted exponent of each cost against neurons, input dimension and cameras.
 
 Writes `<out>/results.json`, `<out>/report.md` and PNG plots (default out:
@@ -34,7 +37,7 @@ import numpy as np
 from softarm_core.arms import ARMS
 from softarm_core.config import ConfigError
 
-SECTIONS = ('accuracy', 'compute', 'latency')
+SECTIONS = ('accuracy', 'compute', 'latency', 'graph')
 VISIONS = ('projected', 'rendered')
 
 
@@ -76,6 +79,9 @@ class Sizes:
     latency_arm: str
     latency_moves: int
     latency_babble_steps: int
+    graph_arm: str
+    graph_steps: int
+    graph_idle_s: float
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -104,7 +110,8 @@ def default_sizes(seed: int = 1) -> Sizes:
         winner_queries=2000, input_dims=[4, 8, 16, 32, 64], input_dim_neurons=1024,
         input_dim_steps=1000, detector_frames=12, detector_repeat=5, render_seconds=2.0,
         camera_counts=[1, 2, 3, 4], camera_observations=10, latency_arm='planar',
-        latency_moves=15, latency_babble_steps=1500)
+        latency_moves=15, latency_babble_steps=1500, graph_arm='planar', graph_steps=500,
+        graph_idle_s=10.0)
 
 
 def quick_sizes(seed: int = 1) -> Sizes:
@@ -129,7 +136,8 @@ def quick_sizes(seed: int = 1) -> Sizes:
         neurons=[100, 400, 1024], throughput_steps=200, repeats=1, winner_queries=200,
         input_dims=[4, 8, 16], input_dim_neurons=100, input_dim_steps=100, detector_frames=2,
         detector_repeat=1, render_seconds=0.3, camera_counts=[1, 2], camera_observations=2,
-        latency_arm='planar', latency_moves=2, latency_babble_steps=200)
+        latency_arm='planar', latency_moves=2, latency_babble_steps=200, graph_arm='planar',
+        graph_steps=40, graph_idle_s=3.0)
 
 
 def cpu_seconds() -> float:
@@ -310,10 +318,9 @@ def scaling_fits(compute: dict[str, Any]) -> list[dict[str, Any]]:
 # --- the command -----------------------------------------------------------------------------
 
 def _compute_section(results, sizes: Sizes, args, log: Log, progress: bool) -> None:
-    latency = results['compute'].get('latency')
+    kept = {k: v for k, v in results['compute'].items() if k in ('latency', 'graph')}
     results['compute'] = run_compute(sizes, list(args.arms), log, progress)
-    if latency is not None:
-        results['compute']['latency'] = latency
+    results['compute'].update(kept)
     results['scaling'] = scaling_fits(results['compute'])
 
 
@@ -322,6 +329,12 @@ def _latency_section(results, sizes: Sizes, log: Log) -> None:
     log(f'latency: the node graph on {sizes.latency_arm} over DDS')
     results['compute']['latency'] = measure_latency(
         sizes.latency_arm, sizes.latency_moves, sizes.latency_babble_steps, sizes.seed, log)
+
+
+def _graph_section(results, sizes: Sizes, log: Log) -> None:
+    from softarm_control.bench.graph import measure_graph
+    results['compute']['graph'] = measure_graph(sizes.graph_arm, sizes.graph_steps, sizes.seed,
+                                                log, idle_s=sizes.graph_idle_s)
 
 
 def _accuracy_section(results, sizes: Sizes, arm: str, vision: str, log: Log,
@@ -376,10 +389,11 @@ def merge_results(base: dict[str, Any], other: dict[str, Any]) -> None:
     added = []
     for label in other.get('sections_done', []):
         if label == 'compute':
-            base['compute'].update({k: v for k, v in other['compute'].items() if k != 'latency'})
+            base['compute'].update({k: v for k, v in other['compute'].items()
+                                    if k not in ('latency', 'graph')})
             base['scaling'] = other['scaling']
-        elif label == 'latency':
-            base['compute']['latency'] = other['compute']['latency']
+        elif label in ('latency', 'graph'):
+            base['compute'][label] = other['compute'][label]
         else:
             key = label.split(' ', 1)[1]
             base['accuracy'][key] = other['accuracy'][key]
@@ -447,6 +461,8 @@ def run(args: argparse.Namespace) -> int:
         plan.append(('compute', lambda: _compute_section(results, sizes, args, log, progress)))
     if 'latency' not in args.skip:
         plan.append(('latency', lambda: _latency_section(results, sizes, log)))
+    if 'graph' not in args.skip:
+        plan.append(('graph', lambda: _graph_section(results, sizes, log)))
     if 'accuracy' not in args.skip:
         # every arm's projected run first (the paper's comparisons), then the rendered ones,
         # which reuse the best cerebellar variant found with projected vision

@@ -30,7 +30,7 @@ def _numbers(obj, path=''):
 def test_quick_writes_report_json_and_plots(tmp_path: Path) -> None:
     out = tmp_path / 'bench'
     proc = subprocess.run([sys.executable, '-m', 'softarm_control.cli.main', 'bench', '--quick',
-                           '--out', str(out)], capture_output=True, text=True, timeout=400)
+                           '--out', str(out)], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert '[bench' in proc.stderr                      # progress on stderr
     for name in ('results.json', 'report.md', 'learning_curves.png', 'throughput.png',
@@ -59,9 +59,18 @@ def test_quick_writes_report_json_and_plots(tmp_path: Path) -> None:
     assert {'ours_updates_per_s', 'minisom_updates_per_s', 'speedup'} <= set(compute['throughput'][0])
     lat = compute['latency']
     assert lat['available'] is True or lat['reason']
+    graph = compute['graph']                            # the full graph babbling
+    assert graph['available'] is True, graph.get('reason')
+    assert graph['steps'] >= res['sizes']['graph_steps'] and graph['steps_per_s'] > 0
+    assert graph['inprocess']['steps_per_s'] > 0 and graph['ratio'] > 0
+    assert {'step', 'physics', 'render', 'detection', 'map update',
+            'transport and the rest'} == set(graph['per_step_ms'])
+    nodes = {'softarm_sim', 'target_detector', 'sofm_controller', 'cerebellar_corrector'}
+    assert set(graph['cpu_pct_babbling']) == set(graph['cpu_pct_idle']) == nodes
     assert all(isinstance(s['exponent'], float) for s in res['scaling'])
     for path, value in _numbers(res):
         assert math.isfinite(value), path
 
     report = (out / 'report.md').read_text()
     assert '| arm | vision | method |' in report and 'Machine:' in report
+    assert '### Babbling through the node graph against in-process' in report

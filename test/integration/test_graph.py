@@ -1,7 +1,8 @@
 """The whole graph as users run it: launch/sim.sh and launch/demo.sh, real processes over DDS.
 
 - demo.sh on `planar` and `softarm` with small sizes (120 babbling steps, 3 targets, at most
-  20 practice movements each, 320x240 frames) and the cameras in the loop: every topic
+  20 practice movements each, 320x240 frames) at its default pace (speed_factor 0: lock-step
+  cameras, babbling on the camera trigger) and the cameras in the loop: every topic
   of the contract flows (watched by a probe in the script's ROS domain), the corrector's
   practice reports flow while it practises and every practised target ends with an outcome
   report, reach error with the trained map beats the untrained map and the cerebellar stage
@@ -66,7 +67,7 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
     domain = next_domain_id()
     run_dir = tmp_path / 'run'
     demo = Script(['launch/demo.sh', '--arm', arm, '--steps', str(STEPS), '--targets',
-                   str(TARGETS), '--seed', '3', '--speed', '4', '--params', str(small),
+                   str(TARGETS), '--seed', '3', '--params', str(small),
                    '--run-dir', str(run_dir)], script_env(domain))
     script_cleanup.append(demo)
     demo.wait_for_line(r'started experiment', timeout=120)
@@ -98,6 +99,10 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
         f'{table}\ncorrector:\n{practice}'
     for name in ('results.md', 'map.npz', 'lattice.png', 'errors.png', 'learning_curve.png'):
         assert (run_dir / name).is_file(), name
+    # the default pace: lock-step, babbling on the camera trigger
+    assert '(lock-step)' in (run_dir / 'softarm_sim.log').read_text()
+    assert 'triggered: the simulator counts them' in \
+        (run_dir / 'sofm_controller.log').read_text()
 
 
 def _start_sim(tmp_path: Path, nodes: list[str]) -> Script:

@@ -8,7 +8,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped, PoseStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from std_msgs.msg import Empty, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
 from softarm_control.ros.runtime import qos_profile
@@ -205,3 +205,93 @@ def test_ctrl_c_stops_the_node_cleanly_while_it_runs_flat_out(ros_graph):
     code = ros_graph.stop('softarm_sim', timeout=8.0)     # SIGINT, SIGKILL after 8 s
     assert code == 0, ros_graph.log('softarm_sim')
     assert time.monotonic() - t0 < 5.0
+
+
+class _SimTimeCommander:
+    """A consumer that waits on /clock, as the corrector and the experiment do: a node with
+    use_sim_time whose sim-time timer sends the command a capture waits for."""
+
+    def __init__(self, probe, delay_s: float, motor: np.ndarray) -> None:
+        import threading
+
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.parameter import Parameter
+        self.node = Node('sim_time_commander', context=probe.context,
+                         parameter_overrides=[Parameter('use_sim_time', value=True)])
+        self._pub = self.node.create_publisher(Float64MultiArray, names.JOINT_COMMAND,
+                                               qos_profile(qos.COMMAND))
+        self.ticks = 0
+        self._fire_at = delay_s / 0.01
+        self._motor = motor
+        self.node.create_timer(0.01, self._tick)      # sim time
+        self._executor = SingleThreadedExecutor(context=probe.context)
+        self._executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._executor.spin, daemon=True)
+        self._thread.start()
+
+    def _tick(self) -> None:
+        self.ticks += 1
+        if self.ticks == self._fire_at:
+            self._pub.publish(convert.motor_to_msg(self._motor))
+
+    def close(self) -> None:
+        self._executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+
+
+def test_lock_step_capture_waits_for_a_command_sent_on_sim_time_without_deadlock(ros_graph):
+    # speed_factor 0: lock-step cameras. A capture is requested first; the command it waits
+    # for comes from a sim-time timer (0.3 s of simulated time later). The simulator must
+    # keep the clock going meanwhile (it never waits on a consumer), then capture the arm
+    # at rest where the command took it, then go back to periodic frames.
+    _start(ros_graph, 'planar', 'speed_factor:=0.0')
+    probe = ros_graph.probe
+    ros_graph.wait_for_topics([names.image_raw('overhead')], timeout=10)
+    frames: list[int] = []
+    states: dict[int, JointState] = {}
+    subs = [probe.node.create_subscription(
+                Image, names.image_raw('overhead'),
+                lambda m: frames.append(convert.stamp_to_ns(m.header.stamp)),
+                qos_profile(qos.IMAGE)),
+            probe.node.create_subscription(
+                JointState, names.JOINT_STATES,
+                lambda m: states.__setitem__(convert.stamp_to_ns(m.header.stamp), m),
+                qos_profile(qos.STATE))]
+    deadline = time.monotonic() + 20
+    while len(frames) < 3 and time.monotonic() < deadline:     # periodic frames at rest
+        time.sleep(0.05)
+    assert len(frames) >= 3, 'no periodic frames at speed_factor 0'
+    trigger = probe.publisher(names.CAMERA_TRIGGER, Empty, qos.COMMAND)
+    probe.wait_for_subscribers(names.CAMERA_TRIGGER)
+    motor = np.array([0.9, 0.2, 0.5])
+    commander = _SimTimeCommander(probe, 0.3, motor)
+    try:
+        deadline = time.monotonic() + 10
+        while commander.ticks < 5 and time.monotonic() < deadline:   # it follows /clock
+            time.sleep(0.02)
+        before = len(frames)
+        trigger.publish(Empty())
+        goal = -1.5708 + 0.9 * 3.1416
+        captured = None
+        deadline = time.monotonic() + 30
+        while captured is None and time.monotonic() < deadline:
+            for stamp in frames[before:]:
+                js = states.get(stamp)
+                if js is not None and abs(js.position[0] - goal) < 0.02:
+                    captured = stamp
+            time.sleep(0.05)
+        assert captured is not None, 'no frame of the commanded posture at rest'
+        assert np.abs(np.array(states[captured].velocity)).max() < 0.02
+        ticks = commander.ticks
+        n = len(frames)
+        deadline = time.monotonic() + 20
+        while (len(frames) < n + 3 or commander.ticks <= ticks) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert len(frames) >= n + 3, 'periodic frames did not resume after the capture'
+        assert commander.ticks > ticks, 'the sim-time timer stopped'
+    finally:
+        commander.close()
+        for sub in subs:
+            probe.node.destroy_subscription(sub)
+    ros_graph.assert_alive()

@@ -67,6 +67,7 @@ def test_a_capture_shows_the_arm_at_rest_after_the_movement_and_nothing_else():
         while len(frames) < 2 and time.monotonic() < deadline:   # periodic frames first
             time.sleep(0.01)
         assert runner.request_capture()
+        requested = runner.stamp_ns
         runner.with_arm(lambda a: a.apply_motor(np.array([0.9, 0.2, 0.7])))
         while runner.stats.captures < 1 and time.monotonic() < deadline:
             time.sleep(0.01)
@@ -82,7 +83,8 @@ def test_a_capture_shows_the_arm_at_rest_after_the_movement_and_nothing_else():
     rest = by_stamp[captured]                  # the captured state was published
     assert np.all(np.abs(rest.velocity) < arm.config.settle_velocity)
     assert rest.position[0] > 0.5              # where the command took it, not home
-    assert captured - frames[-2] > int(0.1e9)  # it moved in between: a real settle
+    # trigger mode: no periodic frame from the request to the capture, nor after it
+    assert frames[-2] <= requested < captured
 
 
 def test_a_capture_without_movement_comes_at_the_settle_timeout():

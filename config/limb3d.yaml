@@ -38,6 +38,7 @@ sofm_controller:
     cameras: [left, right]     # order of r (2 normalized pixel coordinates per camera)
     map:                       # softarm_control.learning.sofm.MapConfig
       lattice: [20, 20]
+      llm: true                # local Jacobians: the corrected reach (V_s alone is unchanged)
       theta_weight: 0.3        # Theta (rad) -> units of normalized pixels in U
 cerebellar_corrector:
   ros__parameters:

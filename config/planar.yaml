@@ -6,6 +6,7 @@ sofm_controller:
     cameras: [overhead]
     map:
       lattice: [20, 20]
+      llm: true                # local Jacobians: the corrected reach (V_s alone is unchanged)
       theta_weight: 0.3
 softarm_sim:
   ros__parameters:

@@ -48,6 +48,7 @@ sofm_controller:
     cameras: [left, right]     # order of r (2 normalized pixel coordinates per camera)
     map:                       # softarm_control.learning.sofm.MapConfig
       lattice: [20, 20]
+      llm: true                # local Jacobians: the corrected reach (V_s alone is unchanged)
       theta_weight: 0.0        # visual-only input: measured best here (seed 1: 7.1% vs 8.3% with 0.3)
 cerebellar_corrector:
   ros__parameters:

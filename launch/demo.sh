@@ -9,9 +9,10 @@
 # Starts the graph of launch/sim.sh (simulator with cameras, target_detector,
 # sofm_controller, cerebellar_corrector: separate processes over DDS) and the `experiment`
 # node, which reaches the test targets with the untrained map (baseline), lets the map babble
-# N steps (default 3000), reaches the targets with the trained map (basic), then with the
-# cerebellar stage practising each target (cerebellar), scored against the simulator's ground
-# truth. Prints progress, then the table: reach error in % of the workspace per target and
+# N steps (default 3000), reaches the targets with the trained map (basic), then with local
+# linear maps and up to K visually guided corrections from the camera pixels (corrected;
+# sofm_controller's `corrections`), then with the cerebellar stage practising each target from
+# V_s (cerebellar), every reach scored against the simulator's ground truth. Prints progress, then the table: reach error in % of the workspace per target and
 # stage, practice iterations. Writes under runs/<timestamp>/: results.json, results.md,
 # map.npz, lattice.png, errors.png, learning_curve.png and every node's log.
 #   --steps N    babbling steps (default 3000)
@@ -102,7 +103,7 @@ for n in "${GRAPH[@]}"; do sa_wait_node "$n" "$arm" || exit 1; done
 sa_start_view "$arm" || exit 1
 exp=("run_dir='$SA_RUN_DIR'" "map_file='$SA_RUN_DIR/map.npz'" "steps=$steps"
      "targets=$targets" "seed=$seed")
-# Stage map: untrained baseline, babbling, basic reaches. The corrector passes V_s through
+# Stage map: untrained baseline, babbling, basic and corrected reaches. The corrector passes the map's commands through
 # meanwhile (the stage is off, and it has no workspace extent yet).
 if [ -n "$resume" ] && python -c 'import json, sys
 r = json.load(open(sys.argv[1]))

@@ -13,6 +13,8 @@ round trip exactly.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -25,6 +27,7 @@ from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
 
 from softarm_msgs.errors import MessageError
 from softarm_msgs.practice import PracticeEvent
+from softarm_msgs.reach import ReachEvent
 
 #: dimension labels of the pressure layout (paper: an agonist/antagonist pair per joint).
 PRESSURE_DIMS = ('joint', 'chamber')
@@ -390,59 +393,82 @@ def camera_info_from_msg(msg: CameraInfo) -> tuple[np.ndarray, np.ndarray, int, 
     return k, d, int(msg.width), int(msg.height)
 
 
-# --- practice report (diagnostic_msgs/DiagnosticStatus) ---------------------------------------
+# --- event reports (diagnostic_msgs/DiagnosticStatus) -----------------------------------------
+# An event record (a frozen dataclass of int, float, bool and str fields with `validate` and
+# `describe`) travels as one DiagnosticStatus: one KeyValue per field, in field order.
 
 #: DiagnosticStatus.name of every practice report.
 PRACTICE_STATUS = 'cerebellar_corrector/practice'
 #: KeyValue keys, in this order: the fields of `PracticeEvent`.
-PRACTICE_KEYS = ('kind', 'task', 'iteration', 'delta', 'delta_hat', 'reached', 'replayed',
-                 'stamp_ns')
+PRACTICE_KEYS = tuple(f.name for f in dataclasses.fields(PracticeEvent))
+#: DiagnosticStatus.name of every reach report.
+REACH_STATUS = 'sofm_controller/reach'
 
 
-def practice_to_msg(event: PracticeEvent) -> DiagnosticStatus:
-    """One KeyValue per field (ints in decimal, floats as repr so they round-trip exactly,
-    inf as 'inf', bools 'true'/'false'); level WARN for a failed outcome, else OK; the
-    message is `event.describe()`."""
+def _event_to_status(event, status: str, failed: bool) -> DiagnosticStatus:
+    """ints in decimal, floats as repr so they round-trip exactly, inf as 'inf', bools
+    'true'/'false'; level WARN if `failed`, else OK; the message is `event.describe()`."""
     event.validate()
     values = []
-    for key in PRACTICE_KEYS:
-        v = getattr(event, key)
+    for f in dataclasses.fields(event):
+        v = getattr(event, f.name)
         if isinstance(v, bool):
             text = 'true' if v else 'false'
         else:
             text = repr(v) if isinstance(v, float) else str(v)
-        values.append(KeyValue(key=key, value=text))
-    failed = event.kind == 'outcome' and not event.reached
+        values.append(KeyValue(key=f.name, value=text))
     level = DiagnosticStatus.WARN if failed else DiagnosticStatus.OK
-    return DiagnosticStatus(level=level, name=PRACTICE_STATUS, message=event.describe(),
-                            hardware_id='', values=values)
+    return DiagnosticStatus(level=level, name=status, message=event.describe(), hardware_id='',
+                            values=values)
+
+
+def _event_from_status(msg: DiagnosticStatus, cls: type, status: str, what: str):
+    """The `cls` record a status of `_event_to_status` carries, validated (MessageError names
+    the key, as `<what>.<key>`)."""
+    if msg.name != status:
+        raise MessageError(f'{what}: status name {msg.name!r}, expected {status!r}')
+    got: dict[str, str] = {}
+    for kv in msg.values:
+        if kv.key in got:
+            raise MessageError(f'{what}.{kv.key}: given twice')
+        got[kv.key] = kv.value
+    spec = dataclasses.fields(cls)
+    missing = [f.name for f in spec if f.name not in got]
+    if missing:
+        raise MessageError(f'{what}: missing key(s) {missing}')
+    fields: dict[str, object] = {}
+    for f in spec:
+        text, kind = got[f.name], str(f.type)
+        if kind == 'bool':
+            if text not in ('true', 'false'):
+                raise MessageError(f'{what}.{f.name}: {text!r} is not true or false')
+            fields[f.name] = text == 'true'
+        elif kind in ('int', 'float'):
+            try:
+                fields[f.name] = int(text) if kind == 'int' else float(text)
+            except ValueError:
+                noun = 'an integer' if kind == 'int' else 'a number'
+                raise MessageError(f'{what}.{f.name}: {text!r} is not {noun}') from None
+        else:
+            fields[f.name] = text
+    return cls(**fields).validate()
+
+
+def practice_to_msg(event: PracticeEvent) -> DiagnosticStatus:
+    """A practice report; level WARN for a failed outcome."""
+    return _event_to_status(event, PRACTICE_STATUS, event.kind == 'outcome' and not event.reached)
 
 
 def practice_from_msg(msg: DiagnosticStatus) -> PracticeEvent:
     """The event a `practice_to_msg` status carries, validated (MessageError names the key)."""
-    if msg.name != PRACTICE_STATUS:
-        raise MessageError(f'practice: status name {msg.name!r}, expected {PRACTICE_STATUS!r}')
-    got: dict[str, str] = {}
-    for kv in msg.values:
-        if kv.key in got:
-            raise MessageError(f'practice.{kv.key}: given twice')
-        got[kv.key] = kv.value
-    missing = [k for k in PRACTICE_KEYS if k not in got]
-    if missing:
-        raise MessageError(f'practice: missing key(s) {missing}')
-    fields: dict[str, object] = {'kind': got['kind']}
-    for key in ('task', 'iteration', 'stamp_ns'):
-        try:
-            fields[key] = int(got[key])
-        except ValueError:
-            raise MessageError(f'practice.{key}: {got[key]!r} is not an integer') from None
-    for key in ('delta', 'delta_hat'):
-        try:
-            fields[key] = float(got[key])
-        except ValueError:
-            raise MessageError(f'practice.{key}: {got[key]!r} is not a number') from None
-    for key in ('reached', 'replayed'):
-        if got[key] not in ('true', 'false'):
-            raise MessageError(f'practice.{key}: {got[key]!r} is not true or false')
-        fields[key] = got[key] == 'true'
-    return PracticeEvent(**fields).validate()
+    return _event_from_status(msg, PracticeEvent, PRACTICE_STATUS, 'practice')
+
+
+def reach_to_msg(event: ReachEvent) -> DiagnosticStatus:
+    """A reach report; level WARN when the hand was not seen at the end."""
+    return _event_to_status(event, REACH_STATUS, not math.isfinite(event.error))
+
+
+def reach_from_msg(msg: DiagnosticStatus) -> ReachEvent:
+    """The event a `reach_to_msg` status carries, validated (MessageError names the key)."""
+    return _event_from_status(msg, ReachEvent, REACH_STATUS, 'reach')

@@ -28,6 +28,8 @@ SIM_RANDOM_TARGET = 'sim/random_target'                # Trigger: target to a ra
 SOFM_SET_BABBLE = 'sofm_controller/set_babble'         # SetBool: true = babble, false = reach
 SOFM_SAVE = 'sofm_controller/save'                     # Trigger: save the map to its `map_file`
 SOFM_LOAD = 'sofm_controller/load'                     # Trigger: load the map from its `map_file`
+# SetBool: true = reach with visually guided corrections (parameters corrections, tolerance)
+SOFM_SET_CORRECTED = 'sofm_controller/set_corrected'
 CEREBELLAR_ENABLE = 'cerebellar_corrector/enable'      # SetBool: cerebellar stage on / off
 BRIDGE_EMERGENCY_STOP = 'servo_bridge/emergency_stop'  # Trigger: vent now, refuse commands
 BRIDGE_RESET_EMERGENCY_STOP = 'servo_bridge/reset_emergency_stop'  # Trigger: accept again
@@ -37,6 +39,9 @@ SOFM_BABBLING = 'sofm_controller/babbling'
 # diagnostic_msgs/DiagnosticStatus, qos.EVENTS: the corrector's practice progress and outcome,
 # one message per event (softarm_msgs.practice.PracticeEvent, convert.practice_to_msg).
 CEREBELLAR_PRACTICE = 'cerebellar_corrector/practice'
+# diagnostic_msgs/DiagnosticStatus, qos.EVENTS: one message per corrected reach when it is done
+# (softarm_msgs.reach.ReachEvent, convert.reach_to_msg).
+SOFM_REACH = 'sofm_controller/reach'
 
 
 def command_topic(arm: str) -> str:

@@ -2,7 +2,7 @@
 
 - `plot_lattice`: the map's lattice (visual part of its weights, in one camera's pixels)
   over the hand positions seen while babbling and the test targets.
-- `plot_errors`: reach error per target, untrained / basic / cerebellar side by side.
+- `plot_errors`: reach error per target, untrained / basic / corrected / cerebellar side by side.
 - `plot_learning_curve`: error against practice iteration, per target and the median.
 - `write_plots`: all of them for one experiment.
 Every file is written to a temp name and renamed, so a crash leaves no half-written PNG.
@@ -23,7 +23,7 @@ from softarm_control.experiment.procedure import STAGES, ExperimentResults  # no
 from softarm_core import atomic_write  # noqa: E402
 from softarm_core.arm_api import CameraModel  # noqa: E402
 
-_COLORS = {'untrained': '#bbbbbb', 'basic': '#1f77b4', 'cerebellar': '#d62728'}
+_COLORS = {'untrained': '#bbbbbb', 'basic': '#1f77b4', 'corrected': '#2ca02c', 'cerebellar': '#d62728'}
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:

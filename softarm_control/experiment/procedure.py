@@ -51,12 +51,13 @@ class Phase(str, enum.Enum):
     UNTRAINED = 'untrained'   # reach with the map as initialized (baseline)
     BABBLE = 'babble'         # the map learns from random movements
     BASIC = 'basic'           # reach with the trained map, cerebellar stage off
+    CORRECTED = 'corrected'   # reach with local linear maps and visually guided corrections
     PRACTICE = 'practice'     # reach with the cerebellar stage, practicing to delta-hat
     DONE = 'done'
 
 
 _ORDER = list(Phase)
-_OPTIONAL = {Phase.UNTRAINED, Phase.PRACTICE}
+_OPTIONAL = {Phase.UNTRAINED, Phase.CORRECTED, Phase.PRACTICE}
 
 
 class PhaseError(RuntimeError):
@@ -218,7 +219,7 @@ class WorkspaceTracker:
 
 # --- results ---------------------------------------------------------------------------------
 
-STAGES = ('untrained', 'basic', 'cerebellar')
+STAGES = ('untrained', 'basic', 'corrected', 'cerebellar')
 
 
 @dataclass
@@ -231,6 +232,7 @@ class TargetResult:
     target: list[float]                                 # (3,) world, m
     untrained_m: float | None = None
     basic_m: float | None = None
+    corrected_m: float | None = None                    # with K visually guided corrections
     cerebellar_m: float | None = None
     practice_iterations: int | None = None
     practice_success: bool | None = None               # as the corrector reported it
@@ -343,7 +345,8 @@ class ExperimentResults:
         """Header + one row per target + the mean, as strings."""
         def pct(v: float | None) -> str:
             return '-' if v is None else f'{v:.2f}'
-        head = ['target', 'untrained %', 'basic %', 'cerebellar %', 'iterations', 'reached']
+        head = ['target', 'untrained %', 'basic %', 'corrected %', 'cerebellar %', 'iterations',
+                'reached']
         rows = [head]
         extent = self.workspace_extent_m
         for t in self.targets:
@@ -474,6 +477,13 @@ class GraphPort(Protocol):
 
     def reach(self, target: np.ndarray) -> ReachOutcome: ...
 
+    def set_corrected(self, on: bool) -> None:
+        """Switch the map's reach to K visually guided corrections (on) or V_s (off)."""
+
+    def reach_corrected(self, target: np.ndarray) -> ReachOutcome:
+        """Place the target, wait for the map's corrected reach to report it is done, and
+        score where the arm settles."""
+
     def practice(self, target: np.ndarray) -> PracticeReport: ...
 
 
@@ -555,7 +565,7 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
 
     def reach_all(stage: str) -> None:
         for rec, target in zip(records, targets):
-            out = port.reach(target)
+            out = port.reach_corrected(target) if stage == 'corrected' else port.reach(target)
             setattr(rec, f'{stage}_m', distance_m(out.hand, out.target))
             if not out.settled:
                 results.notes.append(f'{stage} reach of target {rec.index} scored before the '
@@ -594,6 +604,11 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
         checkpoint(results)
         enter(Phase.BASIC)
         reach_all('basic')
+        if cfg.corrected:
+            enter(Phase.CORRECTED)
+            port.set_corrected(True)
+            reach_all('corrected')
+            port.set_corrected(False)    # the cerebellar stage starts from V_s (the paper)
     if cfg.stage != 'map':
         if results.workspace_extent_px is None:
             raise ValueError('no workspace extent in pixels after babbling (was the hand never '

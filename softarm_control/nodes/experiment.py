@@ -58,9 +58,11 @@ from softarm_msgs.convert import (
     point_from_msg,
     point_to_msg,
     practice_from_msg,
+    reach_from_msg,
 )
 from softarm_msgs.errors import MessageError
 from softarm_msgs.practice import PracticeEvent
+from softarm_msgs.reach import ReachEvent
 
 
 class GraphError(RuntimeError):
@@ -106,6 +108,7 @@ class ExperimentNode(Node):
         self.babble_hand_px: dict[str, list[np.ndarray]] = {}
         # the corrector's practice reports, each with the ground-truth hand when it came
         self._practice: list[tuple[PracticeEvent, np.ndarray | None]] = []
+        self._reach_reports: list[ReachEvent] = []     # the map's corrected reaches, as reported
 
         state, command = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
         # sim/hand carries the simulator's time (the stamp of every joint_states): it is the
@@ -119,6 +122,9 @@ class ExperimentNode(Node):
         self._babble_srv = self.create_client(SetBool, names.SOFM_SET_BABBLE)
         self._enable_srv = self.create_client(SetBool, names.CEREBELLAR_ENABLE)
         self._save_srv = self.create_client(Trigger, names.SOFM_SAVE)
+        self._corrected_srv = self.create_client(SetBool, names.SOFM_SET_CORRECTED)
+        self.create_subscription(DiagnosticStatus, names.SOFM_REACH, self._on_reach_report,
+                                 qos_profile(qos.EVENTS))
         self.create_subscription(DiagnosticStatus, names.CEREBELLAR_PRACTICE, self._on_practice,
                                  qos_profile(qos.EVENTS))
         self._corrector_params = self.create_client(SetParameters,
@@ -210,6 +216,16 @@ class ExperimentNode(Node):
         with self._cv:
             hand = None if self._hand is None else self._hand[0].copy()
             self._practice.append((event, hand))
+            self._cv.notify_all()
+
+    def _on_reach_report(self, msg: DiagnosticStatus) -> None:
+        try:
+            event = reach_from_msg(msg)
+        except MessageError as exc:
+            self.get_logger().warning(f'ignoring a reach report: {exc}', throttle_duration_sec=5.0)
+            return
+        with self._cv:
+            self._reach_reports.append(event)
             self._cv.notify_all()
 
     def _on_final_command(self, msg: Float64MultiArray) -> None:
@@ -348,6 +364,9 @@ class ExperimentNode(Node):
     def set_babble(self, on: bool) -> None:
         self._call(self._babble_srv, SetBool.Request(data=on), f'babble {on}')
 
+    def set_corrected(self, on: bool) -> None:
+        self._call(self._corrected_srv, SetBool.Request(data=on), f'corrected reach {on}')
+
     def set_cerebellar(self, on: bool) -> None:
         self._call(self._enable_srv, SetBool.Request(data=on), f'cerebellar stage {on}')
 
@@ -431,8 +450,21 @@ class ExperimentNode(Node):
         self._await_answer(np.asarray(target, dtype=np.float64))
         return self._settled_outcome()
 
-    def _await_answer(self, target: np.ndarray) -> None:
-        """Place the target, then wait until the map has answered a frame that shows it."""
+    def reach_corrected(self, target: np.ndarray) -> ReachOutcome:
+        """As `reach`, then until the map reports the corrected reach of this target done
+        (a report of a reach begun after the target was placed), bounded in sim time."""
+        placed_ns = self._await_answer(np.asarray(target, dtype=np.float64))
+        done = self._wait(lambda: any(e.started_ns >= placed_ns for e in self._reach_reports),
+                          f'the corrected reach ({names.SOFM_REACH})',
+                          sim_timeout_s=self.cfg.corrected_timeout_s, watch=('motor',))
+        if not done:
+            self._notes.append(f'corrected reach of {target.tolist()}: no report in '
+                               f'{self.cfg.corrected_timeout_s:g} s sim; scored where the arm was')
+        return self._settled_outcome()
+
+    def _await_answer(self, target: np.ndarray) -> int:
+        """Place the target, then wait until the map has answered a frame that shows it;
+        returns when (sim time) the target was in place."""
         placed_ns = self._place_target(target)
         cams = self._cameras
         # The map answers the target it sees: wait for a frame showing the target where it
@@ -448,6 +480,7 @@ class ExperimentNode(Node):
             seen_count = self._motor_count
         self._wait(lambda: self._motor_count >= seen_count + 2, 'the map answering the target',
                    sim_timeout_s=self.cfg.reach_timeout_s, watch=('motor',))
+        return placed_ns
 
     def practice(self, target: np.ndarray) -> PracticeReport:
         """Place the target and follow the corrector's reports of the task

@@ -19,7 +19,15 @@ Modes (service `sofm_controller/set_babble`, std_srvs/SetBool: true = babble, fa
   simulator runs through the movement. Waits are in wall time (`trigger_timeout_s`: the
   trigger once more, then the step is skipped, counted).
 - reach: answer the newest complete set of `camera/<cam>/target_px` (every camera, the same
-  image stamp) with V_s (plus the local Jacobian term if the map has one) on `motor_command`.
+  image stamp) with V_s on `motor_command` (paper eq. 3).
+- corrected reach (`corrected`, service `sofm_controller/set_corrected`; the map needs local
+  linear maps, `map.llm`): a new target (farther than `target_tolerance` in r from the
+  current one) starts a `learning.reaching.CorrectedReach`: V_s plus the local linear term,
+  then after the arm is at rest (the babbling's settle detection, or the camera trigger) the
+  hand's pixels give a visually guided correction, up to `corrections` of them or until the
+  observed error is within `correction_tolerance`; then one report on `sofm_controller/reach`
+  (diagnostic_msgs/DiagnosticStatus, `convert.reach_to_msg`). Target frames of the same
+  target are answered with the reach's current command.
 
 Per DESIGN.md only `motor_command` is this node's output; the cerebellar_corrector passes it
 to `joint_command` / `pressure_command`. For testing without the corrector, `direct_output:
@@ -46,6 +54,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -54,6 +63,7 @@ from std_msgs.msg import Empty, Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from softarm_control.learning.babbling import BabbleSession
+from softarm_control.learning.reaching import CorrectedReach
 from softarm_control.learning.sofm import MapDims, MapFileError, SensoryMotorMap
 from softarm_control.params.sofm_controller import NODE_NAME, SofmControllerConfig
 from softarm_control.ros.camera_info import CameraInfoCache
@@ -63,10 +73,12 @@ from softarm_control.vision.observation import normalize_pixels
 from softarm_core.config import ConfigError
 from softarm_msgs import convert, names, qos
 from softarm_msgs.errors import MessageError
+from softarm_msgs.reach import ReachEvent
 
 
 class BabbleStep:
-    """Where one babbling step is: commanded -> moving -> settled -> learned (times in ns)."""
+    """Where one command awaiting its view at rest is (a babbling step, or a corrected reach's
+    movement): commanded -> moving -> settled -> seen (times in ns)."""
 
     def __init__(self, motor: np.ndarray, sent_ns: int) -> None:
         self.motor = motor
@@ -97,6 +109,10 @@ class SofmControllerNode(Node):
         self._target: dict[str, tuple[np.ndarray, int]] = {}
         self._answered_stamp: int | None = None
         self._step: BabbleStep | None = None
+        self._corrected = cfg.corrected
+        self._reach: CorrectedReach | None = None
+        self._reaches = 0
+        self._reach_started = 0
         if cfg.map_file and Path(cfg.map_file).is_file():
             # An existing map_file is where an interrupted session left off (autosave): the
             # map, its schedules' step count, the babbling RNG and counts all continue.
@@ -116,6 +132,8 @@ class SofmControllerNode(Node):
         self._joint_pub = self.create_publisher(Float64MultiArray, names.JOINT_COMMAND,
                                                 command_qos) if cfg.direct_output else None
         self._trigger_pub = self.create_publisher(Empty, names.CAMERA_TRIGGER, command_qos)
+        self._reach_pub = self.create_publisher(DiagnosticStatus, names.SOFM_REACH,
+                                                qos_profile(qos.EVENTS))
         self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state_qos)
         for cam in cfg.cameras:
             self.create_subscription(PointStamped, names.pixel_point(cam, 'hand'),
@@ -130,13 +148,15 @@ class SofmControllerNode(Node):
         if cfg.lattice_period_s > 0:
             self.create_timer(cfg.lattice_period_s, self._publish_lattice)
         self.create_service(SetBool, names.SOFM_SET_BABBLE, self._on_set_babble)
+        self.create_service(SetBool, names.SOFM_SET_CORRECTED, self._on_set_corrected)
         # trigger waits are in wall time: simulated time runs on during a capture
         self.create_timer(0.05, self._check_trigger, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_service(Trigger, names.SOFM_SAVE, self._on_save)
         self.create_service(Trigger, names.SOFM_LOAD, self._on_load)
         self.get_logger().info(
             f'{cfg.arm}: mode {cfg.mode}, cameras {list(cfg.cameras)}, lattice '
-            f'{list(cfg.map.lattice)}, direct_output {cfg.direct_output}')
+            f'{list(cfg.map.lattice)}, direct_output {cfg.direct_output}, corrected reach '
+            f'{cfg.corrected} (up to {cfg.corrections} corrections)')
 
     # --- helpers -----------------------------------------------------------------------------
 
@@ -202,8 +222,8 @@ class SofmControllerNode(Node):
         except MessageError as exc:
             self._warnings.ignoring(f'pixels of {cam}', exc)
             return False
-        if store is self._hand and self._babbling:
-            self._advance_babble()
+        if store is self._hand and self._step is not None:
+            self._advance()
         return True
 
     def _on_target(self, cam: str, msg: PointStamped) -> None:
@@ -220,9 +240,15 @@ class SofmControllerNode(Node):
         if smap is None or r is None:
             self._warnings.warn('no map', 'target seen but no map yet (babble or load one)')
             return
-        theta = self._theta if smap.config.reach_posture_weight > 0 else None
-        self._publish(smap.reach(r, theta))
         self._answered_stamp = stamp
+        if not self._corrected:
+            theta = self._theta if smap.config.reach_posture_weight > 0 else None
+            self._publish(smap.reach(r, theta, linear=False))
+        elif self._reach is not None and \
+                np.linalg.norm(r - self._reach.r_target) <= self.cfg.target_tolerance:
+            self._publish(self._reach.command)     # the same target: the current answer
+        else:
+            self._start_reach(smap, r)
 
     def _on_joint_states(self, msg: JointState) -> None:
         try:
@@ -234,15 +260,14 @@ class SofmControllerNode(Node):
         self._joint_names = names_
         self._theta = position
         self._theta_ns = convert.stamp_to_ns(msg.header.stamp)
-        if not self._babbling:
-            return
         now = self._now_ns()
         step = self._step
         if step is None:
-            self._start_babble_step(now)
+            if self._babbling:
+                self._start_babble_step(now)
             return
         if step.settled_ns is not None or step.triggered_wall is not None:
-            self._advance_babble()
+            self._advance()
             return
         cfg = self.cfg
         slow = bool(np.all(np.abs(velocity) < cfg.settle_velocity))
@@ -259,7 +284,10 @@ class SofmControllerNode(Node):
     def _start_babble_step(self, now: int) -> None:
         if self._ensure_map() is None:
             return
-        motor = self._session.next_command(len(self._joint_names or ()))
+        self._send_step(self._session.next_command(len(self._joint_names or ())), now)
+
+    def _send_step(self, motor: np.ndarray, now: int) -> None:
+        """Command `motor` and await the view of the arm at rest there."""
         step = self._step = BabbleStep(motor, now)
         self._hand.clear()
         self._publish(motor)
@@ -271,7 +299,7 @@ class SofmControllerNode(Node):
     def _check_trigger(self) -> None:
         """A triggered step whose frames did not come: trigger once more, then skip it."""
         step = self._step
-        if not self._babbling or step is None or step.triggered_wall is None:
+        if step is None or step.triggered_wall is None:
             return
         if time.monotonic() - step.triggered_wall < self.cfg.trigger_timeout_s:
             return
@@ -279,10 +307,11 @@ class SofmControllerNode(Node):
             step.retriggered, step.triggered_wall = True, time.monotonic()
             self._trigger_pub.publish(Empty())
             return
-        self._finish_babble_step(learned=False)
+        self._finish_step(None)
 
-    def _advance_babble(self) -> None:
-        """Learn once every camera has a hand pixel from after the settle point."""
+    def _advance(self) -> None:
+        """Once every camera has a hand pixel from after the settle point: learn (babbling),
+        or correct (a corrected reach)."""
         step, cfg = self._step, self.cfg
         if step is None or step.settled_ns is None:
             return
@@ -297,15 +326,64 @@ class SofmControllerNode(Node):
             r = self._visual(self._hand)
             if r is None:
                 return
+            self._finish_step(r)
+        elif step.triggered_wall is None and \
+                self._now_ns() - step.settled_ns >= int(cfg.observe_timeout_s * 1e9):
+            self._finish_step(None)      # else wait for the cameras (triggered: _check_trigger)
+
+    def _finish_step(self, r_hand: np.ndarray | None) -> None:
+        """The view at rest of the step's command came (r_hand), or will not (None)."""
+        step = self._step
+        assert step is not None
+        if not self._babbling:
+            self._step = None
+            self._correct(r_hand, step.theta if step.theta is not None else self._theta)
+            return
+        if r_hand is not None:
             assert self._map is not None and step.theta is not None
             t0 = time.perf_counter()
-            self._map.train_step(r, step.theta, step.motor)
+            self._map.train_step(r_hand, step.theta, step.motor)
             self._update_s += time.perf_counter() - t0
             self._updates += 1
-        elif step.triggered_wall is not None or \
-                self._now_ns() - step.settled_ns < int(cfg.observe_timeout_s * 1e9):
-            return                       # wait for the cameras (triggered: _check_trigger)
-        self._finish_babble_step(learned=fresh)
+        self._finish_babble_step(learned=r_hand is not None)
+
+    # --- corrected reaching --------------------------------------------------------------------
+
+    def _start_reach(self, smap: SensoryMotorMap, r_target: np.ndarray) -> None:
+        try:
+            reach = CorrectedReach(smap, r_target, self._theta, self.cfg.corrections,
+                                   self.cfg.correction_tolerance)
+        except ValueError as exc:        # a map without local linear maps
+            self._warnings.warn('corrected', f'no corrected reach: {exc}; answering V_s')
+            self._publish(smap.reach(r_target, None, linear=False))
+            return
+        self._reach, self._reaches = reach, self._reaches + 1
+        self._reach_started = self._now_ns()
+        if reach.done:
+            self._publish(reach.command)
+            self._report_reach()
+        else:
+            self._send_step(reach.command, self._now_ns())
+
+    def _correct(self, r_hand: np.ndarray | None, theta: np.ndarray | None) -> None:
+        reach = self._reach
+        if reach is None or reach.done or theta is None:
+            return
+        if not reach.observe(r_hand, theta):
+            self._report_reach()
+        elif reach.done:                 # the last correction: sent, not viewed
+            self._publish(reach.command)
+            self._report_reach()
+        else:
+            self._send_step(reach.command, self._now_ns())
+
+    def _report_reach(self) -> None:
+        reach = self._reach
+        assert reach is not None
+        event = ReachEvent(self._reaches, reach.made, reach.observed_error(), self._reach_started,
+                           self._now_ns())
+        self._reach_pub.publish(convert.reach_to_msg(event))
+        self.get_logger().info(event.describe())
 
     def _finish_babble_step(self, learned: bool) -> None:
         step, cfg = self._step, self.cfg
@@ -338,9 +416,20 @@ class SofmControllerNode(Node):
 
     def _on_set_babble(self, request: SetBool.Request, response: SetBool.Response):
         self._babbling = bool(request.data)
-        self._step = None
+        self._step, self._reach = None, None
         response.success = True
         response.message = f'{"babble" if self._babbling else "reach"}; {self._describe()}'
+        self.get_logger().info(f'mode: {response.message}')
+        return response
+
+    def _on_set_corrected(self, request: SetBool.Request, response: SetBool.Response):
+        self._corrected = bool(request.data)
+        if not self._babbling:
+            self._step, self._reach = None, None
+        self._answered_stamp = None      # answer the next target frame in the new mode
+        response.success = True
+        response.message = (f'corrected reach, up to {self.cfg.corrections} corrections'
+                            if self._corrected else 'reach with V_s')
         self.get_logger().info(f'mode: {response.message}')
         return response
 

@@ -32,6 +32,9 @@ class ExperimentConfig:
     # sofm_controller resumes from it itself), the workspace from babble_workspace.csv.
     resume: bool = False
     score_untrained: bool = True      # reach the targets once before babbling (baseline)
+    corrected: bool = True            # stage 'corrected' after 'basic': the map's reach with
+                                      # visually guided corrections (sofm_controller's K)
+    corrected_timeout_s: float = 30.0 # sim s a corrected reach may take before it is scored
     settle_velocity: float = 0.02     # rad/s: settled when every joint is slower ...
     settle_hold_s: float = 0.2        # ... for this long, in message (sim) time
     reach_timeout_s: float = 10.0     # sim s a basic reach may take before it is scored anyway
@@ -55,6 +58,7 @@ class ExperimentConfig:
         if not self.run_dir:
             raise ConfigError('run_dir: required (the directory results are written to)')
         for key in ('settle_velocity', 'settle_hold_s', 'reach_timeout_s', 'practice_timeout_s',
+                    'corrected_timeout_s',
                     'target_tolerance_m', 'service_timeout_s', 'stall_timeout_s', 'min_wait_s',
                     'silence_warn_s'):
             if not getattr(self, key) > 0:

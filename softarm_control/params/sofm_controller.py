@@ -42,6 +42,13 @@ class SofmControllerConfig:
                                     # while the map changes; 0 = never
     autosave_every: int = 0         # babbling steps between saves to map_file (with the
                                     # session, for resuming); 0 = never
+    # corrected reach (service set_corrected; needs map.llm): up to `corrections` visually
+    # guided corrections, until |r_target - r_hand| <= correction_tolerance (r: normalized
+    # pixels); a target frame farther than target_tolerance from the current target is new
+    corrected: bool = False
+    corrections: int = 3
+    correction_tolerance: float = 0.0
+    target_tolerance: float = 0.005
 
     def validate(self) -> None:
         if not self.cameras:
@@ -56,6 +63,11 @@ class SofmControllerConfig:
             raise ConfigError(f'lattice_period_s: {self.lattice_period_s} must be >= 0 (0 = never)')
         if self.autosave_every < 0:
             raise ConfigError(f'autosave_every: {self.autosave_every} must be >= 0')
+        if self.corrections < 0:
+            raise ConfigError(f'corrections: {self.corrections} must be >= 0')
+        for key in ('correction_tolerance', 'target_tolerance'):
+            if not getattr(self, key) >= 0:
+                raise ConfigError(f'{key}: {getattr(self, key)} must be >= 0')
 
 
 def load_controller_config(arm: str, path: str | Path | None = None) -> SofmControllerConfig:

@@ -118,7 +118,7 @@ def test_write_json_and_markdown(tmp_path):
     assert data['targets'][1]['cerebellar_error_pct'] == pytest.approx(1.0)
     md = paths['markdown'].read_text()
     assert md.startswith('# Reach error, planar (graph)')
-    assert '| mean | 30.00 | 3.00 | 0.60 | median 56 | 50% |' in md
+    assert '| mean | 30.00 | 3.00 | - | 0.60 | median 56 | 50% |' in md   # no corrected stage
     assert not list((tmp_path / 'run').glob('.*tmp'))          # no temp files left
     table = _results().text_table()
     assert 'cerebellar %' in table.splitlines()[0]
@@ -175,6 +175,13 @@ class FakePort:
         self.calls.append(('reach',))
         return ReachOutcome(target + np.array([self._error(), 0, 0]), target)
 
+    def set_corrected(self, on):
+        self.calls.append(('corrected', on))
+
+    def reach_corrected(self, target):
+        self.calls.append(('reach_corrected',))
+        return ReachOutcome(target + np.array([self._error() / 4, 0, 0]), target)
+
     def practice(self, target):
         self.calls.append(('practice',))
         errs = [self._error() / 2 ** k for k in range(1, 6)]
@@ -191,16 +198,18 @@ def test_procedure_runs_the_phases_in_order_and_scores_them():
                          lambda: float(next(wall)), said.append)
     assert port.calls == [('cerebellar', False), ('prime',), ('reach',), ('reach',),
                           ('babble', True), ('steps', 90), ('babble', False), ('save',),
-                          ('reach',), ('reach',), ('extent', 99), ('cerebellar', True), ('practice',),
-                          ('practice',), ('cerebellar', False)]
+                          ('reach',), ('reach',), ('corrected', True), ('reach_corrected',),
+                          ('reach_corrected',), ('corrected', False), ('extent', 99),
+                          ('cerebellar', True), ('practice',), ('practice',), ('cerebellar', False)]
     s = res.summary()
     extent = res.workspace_extent_m
     assert 0.8 < extent <= 1.0
     assert s['untrained']['mean_error_pct'] == pytest.approx(100 * 0.2 / extent)
     assert s['basic']['mean_error_pct'] == pytest.approx(100 * 0.02 / extent)
+    assert s['corrected']['mean_error_pct'] == pytest.approx(100 * 0.02 / 4 / extent)
     assert s['cerebellar']['mean_error_pct'] == pytest.approx(100 * 0.02 / 32 / extent)
     assert s['practice'] == {'median_iterations': 5.0, 'p90_iterations': 5.0, 'success_rate': 1.0}
-    assert list(res.phase_wall_s) == ['untrained', 'babble', 'basic', 'practice']
+    assert list(res.phase_wall_s) == ['untrained', 'babble', 'basic', 'corrected', 'practice']
     assert res.curve_pct(res.targets[0])[0] == (1, pytest.approx(100 * 0.01 / extent))
     assert 'phase babble' in said
     assert 80 < res.workspace_extent_px <= 100
@@ -235,7 +244,7 @@ def test_stage_practice_continues_the_results_of_stage_map(tmp_path):
     s = res.summary()
     assert s['basic']['mean_error_pct'] == pytest.approx(first.summary()['basic']['mean_error_pct'])
     assert s['cerebellar']['mean_error_pct'] < s['basic']['mean_error_pct']
-    assert list(res.phase_wall_s) == ['untrained', 'babble', 'basic', 'practice']
+    assert list(res.phase_wall_s) == ['untrained', 'babble', 'basic', 'corrected', 'practice']
     assert res.phase_wall_s['basic'] == first.phase_wall_s['basic']
     with pytest.raises(ValueError, match='other targets'):
         run_experiment(cfg, port, targets + 1, lambda: 2.0, lambda s: None, previous=again)
@@ -307,7 +316,7 @@ def test_an_interrupted_run_resumed_equals_an_uninterrupted_one(tmp_path):
     assert [t.untrained_m for t in res.targets] == [t.untrained_m for t in whole.targets]
     assert [t.basic_m for t in res.targets] == [t.basic_m for t in whole.targets]
     assert 'resuming at babbling step 20 of 40 (20 workspace samples kept)' in said
-    assert list(res.phase_wall_s) == ['untrained', 'babble', 'basic']
+    assert list(res.phase_wall_s) == ['untrained', 'babble', 'basic', 'corrected']
     assert (run_b / 'babble_workspace.csv').read_text() == \
         (tmp_path / 'a' / 'babble_workspace.csv').read_text()
 
@@ -356,7 +365,7 @@ def test_checkpoints_keep_the_results_so_far_marked_incomplete(tmp_path):
     assert 'INCOMPLETE' in (tmp_path / 'results.md').read_text()
     res = run_experiment(cfg, FakePort(), targets, lambda: 0.0, lambda s: None,
                          checkpoint=checkpoint)
-    assert len(saved) == 2 + 2 + 1 + 2 + 2                # untrained, babble, basic, practice
+    assert len(saved) == 2 + 2 + 1 + 2 + 2 + 2                # untrained, babble, basic, corrected, practice
     assert res.complete
     res.write(tmp_path)
     assert ExperimentResults.read(tmp_path).complete

@@ -370,3 +370,27 @@ def test_practice_report_from_another_status_is_refused():
     msg.name = 'softarm_sim'
     with pytest.raises(MessageError, match='status name'):
         cv.practice_from_msg(msg)
+
+
+def test_reach_report_round_trips_and_validates():
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from softarm_msgs.reach import ReachEvent
+    event = ReachEvent(reach=3, corrections=2, error=0.0123456789, started_ns=40, stamp_ns=42)
+    msg = cv.reach_to_msg(event)
+    assert msg.name == cv.REACH_STATUS == names.SOFM_REACH
+    assert [kv.key for kv in msg.values] == ['reach', 'corrections', 'error', 'started_ns', 'stamp_ns']
+    assert cv.reach_from_msg(msg) == event and msg.level == DiagnosticStatus.OK
+    blind = ReachEvent(reach=1, corrections=0, error=float('inf'), started_ns=0, stamp_ns=0)
+    assert cv.reach_from_msg(cv.reach_to_msg(blind)) == blind
+    assert cv.reach_to_msg(blind).level == DiagnosticStatus.WARN
+    for bad, match in (({'reach': 0}, 'reach.reach'), ({'error': float('nan')}, 'reach.error'),
+                       ({'corrections': -1}, 'reach.corrections'), ({'stamp_ns': 39}, 'before')):
+        with pytest.raises(MessageError, match=match):
+            cv.reach_to_msg(ReachEvent(**{**vars(event), **bad}))
+    msg.values[1].value = 'two'
+    with pytest.raises(MessageError, match=r"reach.corrections: 'two' is not an integer"):
+        cv.reach_from_msg(msg)
+    msg.name = 'other'
+    with pytest.raises(MessageError, match='status name'):
+        cv.reach_from_msg(msg)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 from pathlib import Path
 
@@ -95,6 +96,12 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
     assert not [n for n in results['notes'] if 'practice of target' in n], results['notes']
     assert all(t['practice_success'] is not None for t in results['targets']), results['targets']
     assert s['basic']['mean_error_pct'] < s['untrained']['mean_error_pct'], table
+    # The corrected stage ran through the map's own reach reports: every target reached with
+    # visually guided corrections (a report each, corrections made), and scored.
+    assert s['corrected']['scored_targets'] == TARGETS, table
+    reports = re.findall(r'reach \d+ done after (\d+) correction',
+                         (run_dir / 'sofm_controller.log').read_text())
+    assert len(reports) >= TARGETS and any(int(k) > 0 for k in reports), reports
     assert s['cerebellar']['mean_error_pct'] < s['basic']['mean_error_pct'], \
         f'{table}\ncorrector:\n{practice}'
     for name in ('results.md', 'map.npz', 'lattice.png', 'errors.png', 'learning_curve.png'):

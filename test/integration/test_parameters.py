@@ -8,7 +8,9 @@
 
 from __future__ import annotations
 
+import ast
 import json
+import socket
 import time
 from pathlib import Path
 
@@ -94,7 +96,22 @@ def node_cases(tmp: Path) -> list[tuple[str, list[str], str, list[str]]]:
         ('experiment', ['experiment'], planar, p('use_sim_time', True) + p('run_dir', str(tmp / 'run'))),
         ('bag_record', ['bag_record', '-o', str(tmp / 'bag')], planar, []),
         ('bag_replay', ['bag_replay', str(FIXTURE), '--loop', '--rate', '0.2'], planar, []),
+        ('viewer', ['viewer'], planar, p('port', free_port())),
     ]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def test_the_cases_cover_every_node_of_the_package(tmp_path):
+    tree = ast.parse((Path(__file__).resolve().parents[2] / 'setup.py').read_text())
+    nodes = next(ast.literal_eval(n.value) for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                 and any(getattr(t, 'id', '') == 'NODES' for t in n.targets))
+    started = {exe[0] for _, exe, _, _ in node_cases(tmp_path)}
+    assert started == set(nodes) - {'softarm'}   # `softarm` is the offline command, no node
 
 
 def _start(graph, name: str, exe: list[str], *ros_args: str, tag: str) -> None:

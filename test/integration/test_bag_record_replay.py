@@ -212,6 +212,7 @@ def test_sigkilled_recorder_loses_at_most_the_last_second(ros_graph: RosGraph, t
         assert sum(1 for _ in anyreader.messages()) >= len(stamps)
     assert positions == [float(i) for i in range(len(positions))], 'no gap before the crash'
     lost_s = (killed_at - stamps[-1]) / 1e9
+    print(f'[{storage}] SIGKILL: {len(stamps)} joint_states kept, the last {lost_s:.3f} s lost')
     assert lost_s <= 1.0, f'lost the last {lost_s:.2f} s'
 
 

@@ -52,6 +52,8 @@ def two_hosts():
     tag = f'sa{os.getpid() % 100000}'
     a, b = f'{tag}-host-a', f'{tag}-host-b'
     va, vb = f'{tag}va', f'{tag}vb'
+    for ns in (a, b):             # left by a killed run of the same pid: not ours to keep
+        _ip('netns', 'del', ns, check=False)
     refused = _ip('netns', 'add', a, check=False)
     if refused.returncode != 0:
         pytest.skip(f'`ip netns add` refused here ({refused.stderr.strip()}): '

@@ -394,3 +394,20 @@ def test_reach_report_round_trips_and_validates():
     msg.name = 'other'
     with pytest.raises(MessageError, match='status name'):
         cv.reach_from_msg(msg)
+
+
+def test_lattice_round_trip_and_bad_layouts():
+    grid = np.random.default_rng(0).uniform(0, 640, (4, 3, 2))
+    msg = cv.lattice_to_msg(grid)
+    assert [(d.label, d.size) for d in msg.layout.dim] == [('lattice', 4), ('lattice', 3), ('uv', 2)]
+    np.testing.assert_array_equal(cv.lattice_from_msg(msg), grid)
+    with pytest.raises(MessageError, match='lattice'):
+        cv.lattice_to_msg(np.zeros((4, 3)))
+    bad = cv.lattice_to_msg(grid)
+    bad.layout.dim[-1].label = 'xy'
+    with pytest.raises(MessageError, match='expected'):
+        cv.lattice_from_msg(bad)
+    short = cv.lattice_to_msg(grid)
+    short.data = short.data[:-1]
+    with pytest.raises(MessageError, match='shape'):
+        cv.lattice_from_msg(short)

@@ -32,6 +32,7 @@
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-ruamel.yaml</exec_depend>
+  <exec_depend>python3-psutil</exec_depend>
 
   <!-- Python libraries without a system package: rosdep's pip keys (versions pinned in
        requirements.txt / constraints.txt, which `pip install -c constraints.txt -r

@@ -2,6 +2,7 @@
 
     ros2 launch softarm_control demo.launch.py [arm:=planar] [steps:=3000] [targets:=10]
         [seed:=1] [speed:=0] [autosave_every:=100] [run_dir:=DIR] [params_file:=FILE]
+        [network:=true] [view:=true] [view_port:=8765]
 
 The graph of sim.launch.py and the `experiment` node: stage map (untrained baseline,
 babbling, basic reaches); then stage practice, whose experiment hands the workspace extent
@@ -13,6 +14,7 @@ run_dir (default runs/<UTC time>): results.json, results.md, map.npz, plots.
 import os
 import time
 
+from launch import LaunchDescription
 from launch.actions import (
     DeclareLaunchArgument,
     LogInfo,
@@ -23,15 +25,16 @@ from launch.actions import (
 from launch.event_handlers import OnProcessExit
 from launch_ros.actions import Node
 
-from launch import LaunchDescription
 from softarm_control.launch.graph import (
     ARMS,
     PACKAGE,
     arg,
+    common_arguments,
     config_file,
     extra_files,
     graph_node,
     network_actions,
+    view_actions,
 )
 
 
@@ -73,7 +76,8 @@ def _demo(context, *_args, **_kwargs):
                     on_exit=[LogInfo(msg=f'results in {run_dir}/results.md'),
                              Shutdown(reason='experiment done')]))]
 
-    return [*network_actions(context), sim, detector, controller, corrector, map_stage,
+    return [*network_actions(context), sim, detector, controller, corrector,
+            *view_actions(context, arm_file, extra), map_stage,
             RegisterEventHandler(OnProcessExit(target_action=map_stage, on_exit=practice))]
 
 
@@ -89,7 +93,6 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('autosave_every', default_value='100',
                               description='babbling steps between map autosaves'),
         DeclareLaunchArgument('run_dir', default_value='', description='results folder'),
-        DeclareLaunchArgument('params_file', default_value=''),
-        DeclareLaunchArgument('network', default_value='false', choices=['true', 'false']),
+        *common_arguments(only=False),
         OpaqueFunction(function=_demo),
     ])

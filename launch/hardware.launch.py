@@ -1,24 +1,25 @@
 """The node graph on the real arm (mirrors launch/hardware.sh):
 
     ros2 launch softarm_control hardware.launch.py port:=/dev/ttyUSB0
-        [emulate:=true] [camera:=false] [only:='servo_bridge camera'] [params_file:=FILE]
-        [network:=true]
+        [emulate:=true] [dry_run:=true] [camera:=false] [only:='servo_bridge camera']
+        [params_file:=FILE] [network:=true] [view:=true]
 
 servo_bridge on the drive's serial line, one `camera` node per `camera_<name>:` section of
 config/hardware.yaml, target_detector, sofm_controller and cerebellar_corrector, all on
 wall-clock time. emulate:=true runs `softarm emulate-drive` (the MuJoCo SoftArm behind the
 drive protocol on a pseudo-terminal at `port`, a temporary path if none is given) and
-emulated cameras (config/hardware_emulated.yaml) instead of the hardware.
+emulated cameras (config/hardware_emulated.yaml) instead of the hardware; dry_run:=true makes
+servo_bridge log the pressures it would send and never send them.
 """
 
 import os
 import tempfile
 
 import yaml
+from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
 from launch_ros.actions import Node
 
-from launch import LaunchDescription
 from softarm_control.launch.graph import (
     PACKAGE,
     arg,
@@ -28,6 +29,7 @@ from softarm_control.launch.graph import (
     graph_node,
     network_actions,
     selected,
+    view_actions,
 )
 
 GRAPH = ('servo_bridge', 'camera', 'target_detector', 'sofm_controller', 'cerebellar_corrector')
@@ -64,7 +66,8 @@ def _graph(context, *_args, **_kwargs):
     for exe in nodes:
         if exe == 'servo_bridge':
             actions.append(graph_node('servo_bridge', hardware, sim_time=False, extra=extra,
-                                      params={'port': port}))
+                                      params={'port': port,
+                                              'dry_run': arg(context, 'dry_run') == 'true'}))
         elif exe == 'camera':
             cams = _cameras(hardware)
             if not cams:
@@ -74,7 +77,7 @@ def _graph(context, *_args, **_kwargs):
                                    params=camera_params) for cam in cams]
         else:
             actions.append(graph_node(exe, hardware, sim_time=False, extra=extra))
-    return actions
+    return actions + view_actions(context, hardware, extra, sim_time=False)
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -82,6 +85,8 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('port', default_value='', description="the drive's serial line"),
         DeclareLaunchArgument('emulate', default_value='false', choices=['true', 'false'],
                               description='emulated drive and cameras instead of the hardware'),
+        DeclareLaunchArgument('dry_run', default_value='false', choices=['true', 'false'],
+                              description='log the pressures, never send them to the drive'),
         DeclareLaunchArgument('camera', default_value='true', choices=['true', 'false'],
                               description='start the camera nodes (false: images come from '
                                           'elsewhere)'),

@@ -32,18 +32,36 @@ def arg(context: LaunchContext, name: str) -> str:
     return LaunchConfiguration(name).perform(context)
 
 
-def common_arguments() -> list[DeclareLaunchArgument]:
-    """The options every launch file takes (lib.sh sa_parse_common)."""
+def common_arguments(only: bool = True) -> list[DeclareLaunchArgument]:
+    """The options every launch file takes (lib.sh sa_parse_common); `only` for the graphs."""
+    subset = [DeclareLaunchArgument('only', default_value='',
+                                    description='start only these nodes (space separated), for a '
+                                                'graph spread over several hosts')]
     return [
-        DeclareLaunchArgument('only', default_value='',
-                              description='start only these nodes (space separated), for a graph '
-                                          'spread over several hosts'),
+        *(subset if only else []),
         DeclareLaunchArgument('params_file', default_value='',
                               description='an extra parameter file applied after the shipped one'),
         DeclareLaunchArgument('network', default_value='false', choices=['true', 'false'],
                               description='DDS across hosts (config/fastdds_network.xml); '
                                           'anyone on the subnet can command the arm'),
+        DeclareLaunchArgument('view', default_value='false', choices=['true', 'false'],
+                              description='serve the live Foxglove view (the viewer node)'),
+        DeclareLaunchArgument('view_port', default_value='8765',
+                              description="the view's WebSocket port on 127.0.0.1"),
     ]
+
+
+def view_actions(context: LaunchContext, params_file: str, extra: Sequence[str],
+                 sim_time: bool = True) -> list[Any]:
+    """view:=true: the viewer node (lib.sh sa_start_view); then open ws://127.0.0.1:PORT in
+    Foxglove."""
+    if arg(context, 'view') != 'true':
+        return []
+    port = int(arg(context, 'view_port'))
+    return [graph_node('viewer', params_file, sim_time=sim_time, extra=extra,
+                       params={'port': port}),
+            LogInfo(msg=f'live view: ws://127.0.0.1:{port} (in Foxglove: Open connection -> '
+                        'Foxglove WebSocket)')]
 
 
 def network_actions(context: LaunchContext) -> list[Any]:

@@ -24,7 +24,10 @@ always handed to `on_state`. Captures are rendered in lock-step at either pace (
 dropped). A request puts the cameras in trigger mode, as an industrial camera's: no
 periodic frame while a capture is pending nor until `trigger_hold_s` of wall time after the
 last request, so every frame a triggering consumer gets after its request is its capture.
-Lock-step, nothing is rendered during a movement then: the physics runs through it.
+Lock-step, nothing is rendered during a movement then: the physics runs through it, and
+states go out only with the captures and at most `trigger_state_rate_hz` per wall second
+(the consumers of the trigger need the rest, not the way there; /clock stays alive); from
+a capture to the next request (the consumer deciding) it runs in real time.
 
 Commands, target placement and resets go through `with_arm`, which runs a function on the
 arm under the lock the physics thread steps under. Stamps stay monotonic across resets.
@@ -113,12 +116,13 @@ class SimRunner:
     def __init__(self, arm: MujocoArm, *, speed_factor: float = 1.0,
                  state_rate_hz: float = 200.0, camera_rate_hz: float = 10.0,
                  publish_cameras: bool = True, trigger_hold_s: float = 1.0,
+                 trigger_state_rate_hz: float = 10.0,
                  on_state: Callable[[ArmState], None] | None = None,
                  on_frames: Callable[[int, dict[str, np.ndarray]], None] | None = None) -> None:
         if speed_factor < 0:
             raise ValueError(f'speed_factor {speed_factor} must be >= 0')
-        if state_rate_hz <= 0 or camera_rate_hz <= 0:
-            raise ValueError('state_rate_hz and camera_rate_hz must be > 0')
+        if min(state_rate_hz, camera_rate_hz, trigger_state_rate_hz) <= 0:
+            raise ValueError('state_rate_hz, camera_rate_hz and trigger_state_rate_hz must be > 0')
         self.arm = arm
         self.speed_factor = speed_factor
         self.lockstep = speed_factor == 0
@@ -128,6 +132,7 @@ class SimRunner:
         self.publish_cameras = publish_cameras and len(arm.camera_names) > 0
         # above real time, states are thinned so their wall rate stays at most state_rate_hz
         self._state_wall_period_s = 1.0 / state_rate_hz
+        self._trigger_state_wall_period_s = 1.0 / trigger_state_rate_hz
         self._every_nth_state = 1 if self.lockstep else max(1, math.ceil(speed_factor))
         self.on_state = on_state or (lambda state: None)
         self.on_frames = on_frames or (lambda stamp, frames: None)
@@ -209,6 +214,7 @@ class SimRunner:
         arm, stats, cfg = self.arm, self.stats, self.arm.config
         hold_ns, timeout_ns = int(cfg.settle_hold_s * 1e9), int(cfg.settle_timeout_s * 1e9)
         first_wall = wall0 = last_state_wall = time.monotonic()
+        last_speed = self.speed_factor
         sim_start = sim0 = self.stamp_ns          # (wall0, sim0): the pacing anchor
         next_frame_ns = sim0
         n = 0
@@ -238,7 +244,9 @@ class SimRunner:
             n += 1
             now = time.monotonic()
             if self.lockstep:
-                due = now - last_state_wall >= self._state_wall_period_s
+                period = self._trigger_state_wall_period_s if triggered \
+                    else self._state_wall_period_s
+                due = now - last_state_wall >= period
             else:
                 due = n % self._every_nth_state == 0
             if due or snapshot is not None:
@@ -254,8 +262,14 @@ class SimRunner:
             now = time.monotonic()
             stats.sim_time_s = (stamp - sim_start) / 1e9
             stats.wall_time_s = now - first_wall
-            if self.speed_factor > 0:
-                ahead = wall0 + (stamp - sim0) / 1e9 / self.speed_factor - now
+            # Lock-step in trigger mode, between a capture and the next request, nobody
+            # waits for anything the physics could make: real time, not a spinning core.
+            speed = self.speed_factor or (1.0 if triggered and (capture is None or captured)
+                                          else 0.0)
+            if speed != last_speed:
+                wall0, sim0, last_speed = now, stamp, speed
+            if speed > 0:
+                ahead = wall0 + (stamp - sim0) / 1e9 / speed - now
                 if ahead > 0:
                     time.sleep(ahead)
                 elif ahead < -0.5:  # far behind: re-anchor instead of bursting to catch up

@@ -32,7 +32,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from softarm_control.bench.latency import GRAPH_MODULES, ROOT, _domain_of, _missing_nodes, _stop
+from softarm_control.bench.latency import GRAPH, ROOT, _domain_of, _stop
 
 _PID = re.compile(r'started (\w+) \(pid (\d+)\)')
 _UPDATE_MS = re.compile(r'map update ([0-9.]+) ms')
@@ -106,9 +106,6 @@ def measure_graph(arm: str, steps: int, seed: int, log: Callable[[str], None],
                   startup_timeout_s: float = 120.0) -> dict[str, Any]:
     """Both rates, the per-step split and the CPU shares; {'available': False, ...} if the
     graph cannot run."""
-    missing = _missing_nodes()
-    if missing:
-        return {'available': False, 'reason': f'node modules missing: {missing}'}
     log(f'graph: in-process rendered babbling, {steps} steps ({arm})')
     inproc = inprocess_babbling(arm, steps, seed)
     log(f'graph: in-process {inproc["steps_per_s"]:.1f} steps/s; starting the graph')
@@ -212,7 +209,7 @@ def _probe(proc, log_path: Path, run_dir: Path, domain: int, steps: int, warmup_
                                          qos_profile(qos.COMMAND)),
                 node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, on_diag,
                                          qos_profile(qos.DIAGNOSTICS))]
-        pids = {n: p for n, p in _pids(log_path).items() if n in GRAPH_MODULES}
+        pids = {n: p for n, p in _pids(log_path).items() if n in GRAPH}
         time.sleep(2.0)                       # every node up and spinning
         probe.call(names.SOFM_SET_BABBLE, SetBool, SetBool.Request(data=True), timeout=10.0)
         if not wait_steps(warmup_steps, 120.0):

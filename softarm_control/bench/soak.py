@@ -186,8 +186,10 @@ class Soak:
             node = probe.node
             subs = [node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diag,
                                              qos_profile(qos.DIAGNOSTICS))]
-            for topic in probe.published_topics():
-                if topic.endswith('_px') and topic.startswith('/camera/'):
+            from softarm_control.params.sofm_controller import load_controller_config
+            for cam in load_controller_config(args.arm).cameras:
+                for obj in ('hand', 'target'):
+                    topic = names.pixel_point(cam, obj)
                     subs.append(node.create_subscription(
                         PointStamped, topic, lambda _m, t=topic: self._count(t),
                         qos_profile(qos.STATE)))

@@ -60,6 +60,23 @@ def clock_msg(stamp_ns: int) -> Clock:
 
 # --- validation helpers ----------------------------------------------------------------------
 
+#: More joints than this in one joint_states is an oversized message, refused before it is
+#: looked at any further (the arms have 3 to 5; a drive at most drive_protocol.MAX_JOINTS).
+MAX_JOINTS = 64
+#: Distortion vector lengths OpenCV understands (plumb_bob is 5; 0 = none given).
+DISTORTION_LENGTHS = (0, 4, 5, 8, 12, 14)
+
+
+def brief(items: Sequence[object] | str, limit: int = 8) -> str:
+    """A bounded rendering of a list (or string) for an error text: an oversized message
+    must not make an oversized log line."""
+    if isinstance(items, str):
+        return repr(items) if len(items) <= 4 * limit else repr(items[:4 * limit]) + '...'
+    items = list(items)
+    shown = ', '.join(repr(i) if isinstance(i, str) else str(i) for i in items[:limit])
+    return f'[{shown}{f", ... ({len(items)} in all)" if len(items) > limit else ""}]'
+
+
 def finite_array(field: str, values, shape: tuple[int | None, ...]) -> np.ndarray:
     """`values` as a float64 array of `shape` (None = any length), finite, else MessageError."""
     try:
@@ -97,15 +114,18 @@ def joint_state_from_msg(msg: JointState, names: Sequence[str]) -> tuple[np.ndar
     Accepts the joints in any order; unknown or missing names raise. A message without
     velocities gives zeros for them (encoders that report angles only).
     """
+    if len(msg.name) > MAX_JOINTS:
+        raise MessageError(f'joint_states.name: {len(msg.name)} joints, at most {MAX_JOINTS}')
     got = list(msg.name)
     unknown = sorted(set(got) - set(names))
     if unknown:
-        raise MessageError(f'joint_states.name: unknown joint(s) {unknown}; expected {list(names)}')
+        raise MessageError(f'joint_states.name: unknown joint(s) {brief(unknown)}; expected '
+                           f'{list(names)}')
     missing = [n for n in names if n not in got]
     if missing:
         raise MessageError(f'joint_states.name: missing joint(s) {missing}')
     if len(set(got)) != len(got):
-        raise MessageError(f'joint_states.name: duplicate joint names in {got}')
+        raise MessageError(f'joint_states.name: duplicate joint names in {brief(got)}')
     position = finite_array('joint_states.position', msg.position, (len(got),))
     if len(msg.velocity) == 0:
         velocity = np.zeros(len(got))
@@ -259,7 +279,7 @@ def point_to_msg(xyz: np.ndarray, stamp_ns: int, frame_id: str) -> PointStamped:
 def point_from_msg(msg: PointStamped) -> tuple[np.ndarray, int]:
     """(xyz shape (3,), stamp_ns)."""
     p = msg.point
-    return (finite_array(f'point[{msg.header.frame_id}]', [p.x, p.y, p.z], (3,)),
+    return (finite_array(f'point[{brief(msg.header.frame_id)}]', [p.x, p.y, p.z], (3,)),
             stamp_to_ns(msg.header.stamp))
 
 
@@ -296,10 +316,12 @@ def rotation_to_quaternion(rot: np.ndarray) -> np.ndarray:
 
 def quaternion_to_rotation(q: np.ndarray) -> np.ndarray:
     """q: shape (4,) (x, y, z, w), any norm > 0 -> (3, 3)."""
-    x, y, z, w = finite_array('orientation', q, (4,))
-    n = x * x + y * y + z * z + w * w
-    if n < 1e-12:
+    qq = finite_array('orientation', q, (4,))
+    big = float(np.abs(qq).max())
+    if big == 0.0:
         raise MessageError('orientation: zero quaternion')
+    x, y, z, w = qq / big          # any scale: 1e300 or 1e-300 must neither overflow nor vanish
+    n = x * x + y * y + z * z + w * w
     s = 2.0 / n
     return np.array([
         [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
@@ -342,7 +364,7 @@ def image_to_msg(rgb: np.ndarray, stamp_ns: int, frame_id: str) -> Image:
 def image_from_msg(msg: Image) -> np.ndarray:
     """sensor_msgs/Image (rgb8 or bgr8) -> (H, W, 3) uint8 RGB, validated."""
     if msg.encoding not in ('rgb8', 'bgr8'):
-        raise MessageError(f'image.encoding: {msg.encoding!r} is not supported (rgb8, bgr8)')
+        raise MessageError(f'image.encoding: {brief(msg.encoding)} is not supported (rgb8, bgr8)')
     h, w, step = int(msg.height), int(msg.width), int(msg.step)
     if h <= 0 or w <= 0:
         raise MessageError(f'image: empty ({w}x{h})')
@@ -389,6 +411,9 @@ def camera_info_from_msg(msg: CameraInfo) -> tuple[np.ndarray, np.ndarray, int, 
                            '(an uncalibrated camera has k all zero)')
     if msg.width <= 0 or msg.height <= 0:
         raise MessageError(f'camera_info: size {msg.width}x{msg.height} must be positive')
+    if len(msg.d) not in DISTORTION_LENGTHS:
+        raise MessageError(f'camera_info.d: {len(msg.d)} coefficients, expected one of '
+                           f'{list(DISTORTION_LENGTHS)}')
     d = finite_array('camera_info.d', np.asarray(msg.d, dtype=np.float64), (None,))
     return k, d, int(msg.width), int(msg.height)
 

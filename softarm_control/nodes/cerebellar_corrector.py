@@ -187,7 +187,7 @@ class CerebellarCorrectorNode(Node):
         try:
             self._poses[cam] = convert.pose_from_msg(msg)
         except MessageError as exc:
-            self._warnings.ignoring(f'pose of {cam}', exc)
+            self._warnings.ignoring(names.camera_pose(cam), exc)
             return
         if self._loop is not None and self._loop.geometry is None:
             self._loop.geometry = self._geometry()
@@ -196,7 +196,7 @@ class CerebellarCorrectorNode(Node):
         try:
             self._pixels[obj][cam] = convert.pixel_from_msg(msg)
         except MessageError as exc:
-            self._warnings.ignoring(f'{obj} pixels of {cam}', exc)
+            self._warnings.ignoring(names.pixel_point(cam, obj), exc)
             return
         r = self._visual(obj)
         loop = self._loop

@@ -158,7 +158,11 @@ class ExperimentNode(Node):
             # No notify at this rate (hundreds per second): the worker polls, see _wait.
 
     def _on_hand(self, msg: PointStamped) -> None:
-        xyz, stamp = point_from_msg(msg)
+        try:
+            xyz, stamp = point_from_msg(msg)
+        except MessageError as exc:
+            self._warnings.ignoring(names.sim_point('hand'), exc)
+            return
         with self._cv:
             self._hand = (xyz, stamp)
             self._advance(stamp)
@@ -171,19 +175,31 @@ class ExperimentNode(Node):
             self._heard['clock'] = time.monotonic()
 
     def _on_target(self, msg: PointStamped) -> None:
-        xyz, stamp = point_from_msg(msg)
+        try:
+            xyz, stamp = point_from_msg(msg)
+        except MessageError as exc:
+            self._warnings.ignoring(names.sim_point('target'), exc)
+            return
         with self._cv:
             self._target = (xyz, stamp)
 
     def _on_target_px(self, cam: str, msg: PointStamped) -> None:
-        _uv, stamp = pixel_from_msg(msg)
+        try:
+            _uv, stamp = pixel_from_msg(msg)
+        except MessageError as exc:
+            self._warnings.ignoring(names.pixel_point(cam, 'target'), exc)
+            return
         with self._cv:
             self._target_px_ns[cam] = max(stamp, self._target_px_ns.get(cam, 0))
             self._heard['pixels'] = time.monotonic()
             self._cv.notify_all()
 
     def _on_hand_px(self, cam: str, msg: PointStamped) -> None:
-        uv, _stamp = pixel_from_msg(msg)
+        try:
+            uv, _stamp = pixel_from_msg(msg)
+        except MessageError as exc:
+            self._warnings.ignoring(names.pixel_point(cam, 'hand'), exc)
+            return
         with self._cv:
             self._hand_px[cam] = uv
             self._heard['pixels'] = time.monotonic()

@@ -220,7 +220,8 @@ class SofmControllerNode(Node):
         try:
             store[cam] = convert.pixel_from_msg(msg)
         except MessageError as exc:
-            self._warnings.ignoring(f'pixels of {cam}', exc)
+            obj = 'hand' if store is self._hand else 'target'
+            self._warnings.ignoring(names.pixel_point(cam, obj), exc)
             return False
         if store is self._hand and self._step is not None:
             self._advance()

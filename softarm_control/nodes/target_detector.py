@@ -114,7 +114,8 @@ class TargetDetectorNode(Node):
             detections = self.detector.detect(rgb)
         except (MessageError, FrameError) as exc:
             # One warning per camera and kind of fault (the field the message names).
-            self._warnings.warn(f'frame:{cam}:{str(exc).split(":")[0]}', f'camera {cam}: frame dropped: {exc}')
+            self._warnings.warn(f'frame:{cam}:{str(exc).split(":")[0]}',
+                                f'camera {cam}: frame on {names.image_raw(cam)} dropped: {exc}')
             return
         stamp = convert.stamp_to_ns(msg.header.stamp)
         detections = {o: d if d is not None and d.confidence >= self.cfg.min_confidence else None
@@ -145,7 +146,8 @@ class TargetDetectorNode(Node):
         try:
             position, rotation = convert.pose_from_msg(msg)
         except MessageError as exc:
-            self._warnings.warn(f'pose:{cam}', f'camera {cam}: pose ignored: {exc}')
+            self._warnings.warn(f'pose:{cam}', f'camera {cam}: {names.camera_pose(cam)} ignored: '
+                                               f'{exc}')
             return
         if msg.header.frame_id not in ('', names.WORLD_FRAME):
             self._warnings.warn(f'pose:{cam}', f'camera {cam}: pose in frame {msg.header.frame_id!r}, '

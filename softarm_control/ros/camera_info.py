@@ -50,7 +50,7 @@ class CameraInfoCache:
         try:
             k, d, width, height = convert.camera_info_from_msg(msg)
         except MessageError as exc:
-            self._warnings.ignoring(f'camera_info of {cam}', exc)
+            self._warnings.ignoring(names.camera_info(cam), exc)
             return
         self.info[cam] = Intrinsics(k, d, (width, height))
         if self._on_update is not None:

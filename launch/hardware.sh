@@ -3,7 +3,7 @@
 # instead of the simulator, each node its own process over real DDS, wall-clock time.
 #
 #   launch/hardware.sh --port /dev/ttyX [--emulate] [--dry-run] [--no-camera] [--only NODE...]
-#                      [--network] [--run-dir DIR] [--params FILE] [--timeout S] [--grace S]
+#                      [--network] [--view] [--run-dir DIR] [--params FILE] [--timeout S] [--grace S]
 #
 # Starts servo_bridge (port from --port), a `camera` process per `camera_<name>:` section of
 # config/hardware.yaml, target_detector, sofm_controller and cerebellar_corrector with
@@ -24,6 +24,8 @@
 #   vents before the bridge exits.
 #   --no-camera    do not start the `camera` node (images come from elsewhere)
 #   --only NODE... start a subset (for a graph spread over several hosts)
+#   --view         the live Foxglove view on ws://127.0.0.1:8765 (--view-port P), as sim.sh's;
+#                  the reach error from the triangulated visual/hand and visual/target
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
@@ -110,5 +112,6 @@ done
 for n in "${procs[@]}"; do
   sa_wait_node "$n" hardware || exit 1
 done
+sa_start_view hardware || exit 1      # no ground truth here: reach error from visual/*
 sa_say "graph up; Ctrl-C to stop"
 sa_supervise

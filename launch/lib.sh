@@ -378,10 +378,10 @@ sa_start_graph() {  # ARM NODE...
 
 # --view: start the `viewer` node (Foxglove WebSocket on 127.0.0.1:SA_VIEW_PORT) and wait
 # until it listens; reports and returns 1 if it dies or does not come up in time.
-sa_start_view() {  # ARM
+sa_start_view() {  # ARM [KEY=VALUE...]
   [ "$SA_VIEW" = 1 ] || return 0
   command -v viewer >/dev/null 2>&1 || sa_die "--view: the viewer node is not installed (run scripts/setup.sh)"
-  sa_start_node viewer "$1" "port=$SA_VIEW_PORT"
+  sa_start_node viewer "$@" "port=$SA_VIEW_PORT"
   local i deadline=$(( SECONDS + SA_TIMEOUT ))
   i="$(sa_index viewer)"
   until grep -q 'Foxglove view on' "$SA_RUN_DIR/viewer.log" 2>/dev/null; do

@@ -7,7 +7,8 @@
 Subscribes `robot_description` (latched URDF: the arm is drawn from it, its transforms
 computed here since tf2 is not needed), `joint_states`, every camera it finds in the graph
 (`camera/<cam>/image_raw`, `camera/<cam>/<object>_px`, `camera/<cam>/lattice_px`), and
-`sim/target` + `sim/hand` (or `visual/*` with reach_source visual) for the reach error.
+`sim/target` + `sim/hand` (ground truth), else `visual/target` + `visual/hand` (triangulated:
+the real arm), for the reach error.
 Publishes nothing on ROS.
 """
 
@@ -16,6 +17,7 @@ from __future__ import annotations
 import re
 import sys
 
+import numpy as np
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
@@ -40,19 +42,24 @@ class ViewerNode(Node):
             image_hz=cfg.image_rate_hz, transforms_hz=cfg.transforms_rate_hz,
             reach_hz=cfg.reach_rate_hz), cfg.jpeg_quality, names.WORLD_FRAME)
         self._cameras: set[str] = set()
-        self._target = None
         state = qos_profile(qos.STATE)
         self.create_subscription(String, names.ROBOT_DESCRIPTION, self._on_description,
                                  qos_profile(qos.LATCHED))
         self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state)
-        point = names.sim_point if cfg.reach_source == 'sim' else names.visual_point
-        self.create_subscription(PointStamped, point('target'), self._on_target, state)
-        self.create_subscription(PointStamped, point('hand'), self._on_hand, state)
+        self._sources = ('sim', 'visual') if cfg.reach_source == 'auto' else (cfg.reach_source,)
+        self._targets: dict[str, np.ndarray] = {}
+        self._sim_heard = False
+        for source in self._sources:
+            point = names.sim_point if source == 'sim' else names.visual_point
+            self.create_subscription(PointStamped, point('target'),
+                                     lambda m, s=source: self._on_target(s, m), state)
+            self.create_subscription(PointStamped, point('hand'),
+                                     lambda m, s=source: self._on_hand(s, m), state)
         self.create_timer(cfg.discovery_period_s, self._discover_cameras)
         self._discover_cameras()
         self.get_logger().info(
             f'Foxglove view on {self.view.url} (Foxglove: Open connection -> Foxglove '
-            f'WebSocket -> {self.view.url}); reach from {point("hand")}, {point("target")}')
+            f'WebSocket -> {self.view.url}); reach error from {" or ".join(self._sources)}')
 
     def _warn(self, what: str, exc: Exception) -> None:
         self.get_logger().warning(f'ignoring {what}: {exc}', throttle_duration_sec=5.0)
@@ -119,13 +126,18 @@ class ViewerNode(Node):
             return
         self.view.show_lattice(cam, grid, self.get_clock().now().nanoseconds)
 
-    def _on_target(self, msg: PointStamped) -> None:
-        self._target = convert.point_from_msg(msg)[0]
+    def _on_target(self, source: str, msg: PointStamped) -> None:
+        self._sim_heard |= source == 'sim'
+        self._targets[source] = convert.point_from_msg(msg)[0]
 
-    def _on_hand(self, msg: PointStamped) -> None:
-        if self._target is not None:
+    def _on_hand(self, source: str, msg: PointStamped) -> None:
+        self._sim_heard |= source == 'sim'
+        if source == 'visual' and self._sim_heard:
+            return                  # ground truth wins where there is one
+        target = self._targets.get(source)
+        if target is not None:
             hand, stamp = convert.point_from_msg(msg)
-            self.view.show_points(self._target, hand, stamp)
+            self.view.show_points(target, hand, stamp)
 
     def close(self) -> None:
         self.view.close()

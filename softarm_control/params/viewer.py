@@ -25,7 +25,9 @@ class ViewerConfig:
     transforms_rate_hz: float = 30.0    # joint_states / transforms per wall second, at most
     reach_rate_hz: float = 10.0         # reach error updates per wall second, at most
     jpeg_quality: int = 80              # of the forwarded frames, 1..100
-    reach_source: Literal['sim', 'visual'] = 'sim'   # sim/* ground truth, or visual/* (stereo)
+    # sim/* ground truth, visual/* (triangulated by a stereo detector), or auto: sim/* once
+    # the simulator is heard, visual/* until then (the real arm)
+    reach_source: Literal['auto', 'sim', 'visual'] = 'auto'
     discovery_period_s: float = 1.0     # wall s between looks for new cameras in the graph
 
     def validate(self) -> None:

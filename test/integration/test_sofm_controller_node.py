@@ -73,6 +73,8 @@ def test_babble_save_load_reach_over_dds(ros_graph, tmp_path):
         time.sleep(0.2)
     else:
         raise AssertionError(f'no babbling progress\n{ros_graph.logs()}')
+    # the simulator subscribes camera/trigger: each step learned from a capture at rest
+    assert 'triggered: the simulator counts them' in ros_graph.log('sofm_controller')
 
     # reach mode (learning stops), save: the answers to the target come from the saved map
     reply = probe.call(names.SOFM_SET_BABBLE, SetBool, SetBool.Request(data=False), timeout=10)
@@ -114,10 +116,12 @@ def _saved_session(map_file, at_least: int, timeout: float, graph) -> BabbleSess
 
 def test_a_killed_controller_resumes_babbling_from_its_autosave(ros_graph, tmp_path):
     """SIGKILL mid-babbling, restart with the same parameters: the node loads the autosave
-    and babbles on with the commands the saved random stream gives, counting on."""
+    and babbles on with the commands the saved random stream gives, counting on. Without
+    the camera trigger (as with a real camera): the node's own settle detection."""
     map_file = tmp_path / 'map.npz'
     cfg = str(arm_config('planar'))
     params = _overrides(ros_graph, 'sofm_controller', {
+        'use_trigger': False,
         'mode': 'babble', 'direct_output': True, 'map_file': str(map_file), 'autosave_every': 3,
         'progress_every': 1, 'use_sim_time': True, 'map': {'lattice': [4, 4], 'steps': 40}})
     ros_graph.start('softarm_sim', '--ros-args', '--params-file', cfg, name='softarm_sim')
@@ -146,6 +150,7 @@ def test_a_killed_controller_resumes_babbling_from_its_autosave(ros_graph, tmp_p
     assert f'babbling continues at step {n} ' in log, log
     assert re.search(rf'babbling: {n + 1} steps', log), log
     assert resumed.counts.steps >= n + 3
+    assert resumed.counts.updates >= 1 and 'triggered' not in log
     # The commands after the restart are the saved stream's, in order (the probe may miss the
     # first ones while discovery completes, never one in the middle).
     assert len(got) >= 3, ros_graph.logs()

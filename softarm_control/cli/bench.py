@@ -378,6 +378,12 @@ def write_all(results: dict[str, Any], out_dir: Path, latest: Path | None, log: 
                         f'\n![training throughput, ours vs MiniSom]({rel}/throughput.png)\n'
                         f'\nFull report: [{rel}/report.md]({rel}/report.md)\n')
         files.append(latest)
+        # The README's results section follows the default report (bench/results/<date>/).
+        from softarm_control.bench import readme
+        root = latest.parents[2]
+        if readme.update(root / 'README.md', results,
+                         os.path.relpath(out_dir / 'results.json', root)):
+            files.append(root / 'README.md')
     log('wrote ' + ', '.join(str(f) for f in files))
 
 

@@ -1,0 +1,46 @@
+"""The README's figures are the committed benchmark's: the generated block, and nothing else."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from softarm_control.bench import readme
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def test_committed_readme_matches_its_results_json():
+    assert readme.problems((ROOT / 'README.md').read_text(), ROOT) == []
+
+
+def test_a_changed_figure_inside_or_outside_the_block_fails():
+    text = (ROOT / 'README.md').read_text()
+    block, path, start, stop = readme.block(text)
+    results = json.loads((ROOT / path).read_text())
+    first = next(iter(results['accuracy'].values()))['rows']['basic']['mean_pct']
+    shown = f'{first:.3g} %'
+    assert shown in block
+    edited = text[:start] + block.replace(shown, f'{first * 0.9:.3g} %', 1) + text[stop:]
+    assert any('differs' in p for p in readme.problems(edited, ROOT))
+    outside = text[:start] + 'The demo reached 0.42 % here.\n' + text[start:]
+    assert any('0.42 %' in p for p in readme.problems(outside, ROOT))
+    cited = text[:start] + 'See 0.42 % in bench/results/x/report.md.\n' + text[start:]
+    assert readme.problems(cited, ROOT) == []
+
+
+def test_update_rewrites_only_the_block(tmp_path):
+    results = json.loads((ROOT / 'bench/results/2026-12-13/results.json').read_text())
+    path = 'bench/results/2026-12-13/results.json'
+    target = tmp_path / 'README.md'
+    target.write_text(f'# x\n\nbefore\n\n{readme.BEGIN.format(path=path)}\nstale\n{readme.END}\n\nafter\n')
+    assert readme.update(target, results, path) is True
+    text = target.read_text()
+    assert text.startswith('# x\n\nbefore\n\n') and text.endswith('\n\nafter\n')
+    assert 'stale' not in text and readme.section(results, path) in text
+    assert readme.update(target, results, path) is False        # unchanged the second time
+    target.write_text('no block here\n')
+    with pytest.raises(readme.ReadmeError, match='no generated results block'):
+        readme.update(target, results, path)

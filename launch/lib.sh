@@ -154,9 +154,9 @@ sa_start() {
   local log="$SA_RUN_DIR/$name.log"
   printf '+ %s\n' "$*" >> "$log"     # appended: a restarted process keeps its history
   if [ "${SA_TEE:-0}" = 1 ]; then   # also show its output (the main process of a script)
-    setsid env --default-signal=INT "$@" > >(tee -a "$log" >&2) 2>&1 </dev/null &
+    setsid env --default-signal=INT SOFTARM_EXIT_WITH_PARENT=1 "$@" > >(tee -a "$log" >&2) 2>&1 </dev/null &
   else
-    setsid env --default-signal=INT "$@" >>"$log" 2>&1 </dev/null &
+    setsid env --default-signal=INT SOFTARM_EXIT_WITH_PARENT=1 "$@" >>"$log" 2>&1 </dev/null &
   fi
   SA_NAMES+=("$name")
   SA_PIDS+=("$!")

@@ -308,6 +308,10 @@ def health(node: Node) -> NodeHealth:
         return found
 
 
+#: Environment variable: '1' makes `run` stop the node once the process that started it is gone.
+EXIT_WITH_PARENT = 'SOFTARM_EXIT_WITH_PARENT'
+
+
 def run(make_node: Callable[[], Node], args: list[str] | None = None,
         threads: int = 1) -> int:
     """Init rclpy, spin the node made by `make_node`, shut down cleanly. Returns an exit code.
@@ -349,6 +353,9 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
                     else SingleThreadedExecutor())
         executor.add_node(node)
         watched = health(node)
+        # Started by a launch script or a test (SOFTARM_EXIT_WITH_PARENT=1): a node whose
+        # starter died uncleanly (SIGKILL, a crash) would live on unsupervised, so it stops.
+        parent = os.getppid() if os.environ.get(EXIT_WITH_PARENT) == '1' else None
         next_look = 0.0
         # Short waits so that the stop flag is seen within POLL_S of a signal.
         while not stop.is_set() and rclpy.ok():
@@ -357,6 +364,9 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
             if now < next_look:
                 continue
             next_look = now + POLL_S
+            if parent is not None and os.getppid() != parent:
+                last_line = f'stopped: the process that started it (pid {parent}) is gone'
+                break
             reason = watched.stopped
             if reason is not None:
                 last_line = f'error: core stopped for good: {reason}'

@@ -75,7 +75,9 @@ class RosGraph:
                     'MUJOCO_GL': os.environ.get('MUJOCO_GL', 'egl'),
                     'PYTHONUNBUFFERED': '1',
                     # a crash of a node prints its Python stack into the node's log
-                    'PYTHONFAULTHANDLER': '1'}
+                    'PYTHONFAULTHANDLER': '1',
+                    # nodes stop if the test process dies without cleaning up
+                    'SOFTARM_EXIT_WITH_PARENT': '1'}
         self.procs: dict[str, subprocess.Popen] = {}
         self._probe: GraphProbe | None = None
 

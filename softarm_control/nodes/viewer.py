@@ -25,10 +25,19 @@ from std_msgs.msg import Float64MultiArray, String
 
 from softarm_control.params.viewer import NODE_NAME, ViewerConfig
 from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_control.view.foxglove_view import FoxgloveView, ViewRates
 from softarm_core.urdf import UrdfError, parse_urdf
 from softarm_msgs import convert, names, qos
 from softarm_msgs.errors import MessageError
+
+
+def _stamp(stamp_ns: int) -> int:
+    """A message stamp the view can show (Foxglove's timestamps are unsigned)."""
+    if stamp_ns < 0:
+        raise MessageError(f'header.stamp: {stamp_ns} ns is before 1970')
+    return stamp_ns
+
 
 _IMAGE_TOPIC = re.compile(r'^/?(?:.*/)?camera/([A-Za-z0-9_]+)/image_raw$')
 
@@ -42,6 +51,7 @@ class ViewerNode(Node):
             image_hz=cfg.image_rate_hz, transforms_hz=cfg.transforms_rate_hz,
             reach_hz=cfg.reach_rate_hz), cfg.jpeg_quality, names.WORLD_FRAME)
         self._cameras: set[str] = set()
+        self._warnings = ThrottledWarnings(self.get_logger())
         state = qos_profile(qos.STATE)
         self.create_subscription(String, names.ROBOT_DESCRIPTION, self._on_description,
                                  qos_profile(qos.LATCHED))
@@ -62,7 +72,7 @@ class ViewerNode(Node):
             f'WebSocket -> {self.view.url}); reach error from {" or ".join(self._sources)}')
 
     def _warn(self, what: str, exc: Exception) -> None:
-        self.get_logger().warning(f'ignoring {what}: {exc}', throttle_duration_sec=5.0)
+        self._warnings.ignoring(what, exc)         # throttled per topic
 
     def _discover_cameras(self) -> None:
         for topic, _types in self.get_topic_names_and_types():
@@ -95,24 +105,25 @@ class ViewerNode(Node):
     def _on_joint_states(self, msg: JointState) -> None:
         try:
             position, velocity = convert.joint_state_from_msg(msg, list(msg.name))
+            stamp = _stamp(convert.stamp_to_ns(msg.header.stamp))
         except MessageError as exc:
             self._warn(names.JOINT_STATES, exc)
             return
-        self.view.show_joints(list(msg.name), position, velocity,
-                              convert.stamp_to_ns(msg.header.stamp))
+        self.view.show_joints(list(msg.name), position, velocity, stamp)
 
     def _on_image(self, cam: str, msg: Image) -> None:
         try:
             rgb = convert.image_from_msg(msg)
+            stamp = _stamp(convert.stamp_to_ns(msg.header.stamp))
         except MessageError as exc:
             self._warn(names.image_raw(cam), exc)
             return
-        self.view.show_image(cam, rgb, convert.stamp_to_ns(msg.header.stamp),
-                             msg.header.frame_id or names.optical_frame(cam))
+        self.view.show_image(cam, rgb, stamp, msg.header.frame_id or names.optical_frame(cam))
 
     def _on_pixel(self, cam: str, obj: str, msg: PointStamped) -> None:
         try:
             uv, stamp = convert.pixel_from_msg(msg)
+            _stamp(stamp)
         except MessageError as exc:
             self._warn(names.pixel_point(cam, obj), exc)
             return
@@ -126,18 +137,27 @@ class ViewerNode(Node):
             return
         self.view.show_lattice(cam, grid, self.get_clock().now().nanoseconds)
 
-    def _on_target(self, source: str, msg: PointStamped) -> None:
+    def _point(self, source: str, obj: str, msg: PointStamped) -> tuple[np.ndarray, int] | None:
         self._sim_heard |= source == 'sim'
-        self._targets[source] = convert.point_from_msg(msg)[0]
+        try:
+            xyz, stamp = convert.point_from_msg(msg)
+            return xyz, _stamp(stamp)
+        except MessageError as exc:
+            self._warn((names.sim_point if source == 'sim' else names.visual_point)(obj), exc)
+            return None
+
+    def _on_target(self, source: str, msg: PointStamped) -> None:
+        point = self._point(source, 'target', msg)
+        if point is not None:
+            self._targets[source] = point[0]
 
     def _on_hand(self, source: str, msg: PointStamped) -> None:
-        self._sim_heard |= source == 'sim'
-        if source == 'visual' and self._sim_heard:
+        point = self._point(source, 'hand', msg)
+        if point is None or (source == 'visual' and self._sim_heard):
             return                  # ground truth wins where there is one
         target = self._targets.get(source)
         if target is not None:
-            hand, stamp = convert.point_from_msg(msg)
-            self.view.show_points(target, hand, stamp)
+            self.view.show_points(target, point[0], point[1])
 
     def close(self) -> None:
         self.view.close()

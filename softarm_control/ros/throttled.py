@@ -11,19 +11,22 @@ from __future__ import annotations
 import threading
 import time
 from collections import Counter
+from collections.abc import Callable
 from typing import Protocol
 
 
 class Throttle:
-    """At most one `due(key)` per `period_s` of wall time for each key. Thread-safe."""
+    """At most one `due(key)` per `period_s` of wall time for each key (`clock`: seconds,
+    monotonic by default). Thread-safe."""
 
-    def __init__(self, period_s: float) -> None:
+    def __init__(self, period_s: float, clock: Callable[[], float] = time.monotonic) -> None:
         self.period_s = period_s
+        self._clock = clock
         self._last: dict[str, float] = {}
         self._lock = threading.Lock()
 
     def due(self, key: str) -> bool:
-        now = time.monotonic()
+        now = self._clock()
         with self._lock:
             last = self._last.get(key)
             if last is not None and now - last < self.period_s:

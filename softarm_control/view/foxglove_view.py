@@ -44,6 +44,7 @@ from foxglove.channels import (
     SceneUpdateChannel,
 )
 
+from softarm_control.ros.throttled import Throttle  # plain Python, no rclpy
 from softarm_control.view.reach_tracker import ReachTracker
 from softarm_core.config import ConfigError
 from softarm_core.urdf import UrdfModel, Visual, matrix_to_quaternion
@@ -77,6 +78,9 @@ class ViewRates:
 
 
 def timestamp(stamp_ns: int) -> fm.Timestamp:
+    """Foxglove's timestamp of `stamp_ns` >= 0 (unsigned seconds: ValueError before 1970)."""
+    if stamp_ns < 0:
+        raise ValueError(f'stamp {stamp_ns} ns is before 1970')
     return fm.Timestamp(sec=int(stamp_ns // 1_000_000_000), nsec=int(stamp_ns % 1_000_000_000))
 
 
@@ -215,23 +219,6 @@ def joint_states_message(names: Sequence[str], position: np.ndarray, velocity: n
 
 # --- the view ---------------------------------------------------------------------------------
 
-class _Throttle:
-    """At most one event per `period_s` per key, on the given clock."""
-
-    def __init__(self, period_s: float, clock: Callable[[], float]) -> None:
-        self.period_s = period_s
-        self._clock = clock
-        self._last: dict[str, float] = {}
-
-    def ready(self, key: str) -> bool:
-        now = self._clock()
-        last = self._last.get(key)
-        if last is not None and now - last < self.period_s:
-            return False
-        self._last[key] = now
-        return True
-
-
 class FoxgloveView:
     """A WebSocket server on `host:port` (0 = any free port, see `port`) and its channels.
 
@@ -263,10 +250,10 @@ class FoxgloveView:
         self._reach_channel = foxglove.Channel('/reach', schema=foxglove.Schema(
             name='softarm.Reach', encoding='jsonschema', data=json.dumps(REACH_SCHEMA).encode()),
             message_encoding='json', context=ctx)
-        self._image_throttle = _Throttle(1.0 / self.rates.image_hz, clock)
-        self._tf_throttle = _Throttle(1.0 / self.rates.transforms_hz, clock)
-        self._reach_throttle = _Throttle(1.0 / self.rates.reach_hz, clock)
-        self._robot_throttle = _Throttle(self.rates.robot_period_s, clock)
+        self._image_throttle = Throttle(1.0 / self.rates.image_hz, clock)
+        self._tf_throttle = Throttle(1.0 / self.rates.transforms_hz, clock)
+        self._reach_throttle = Throttle(1.0 / self.rates.reach_hz, clock)
+        self._robot_throttle = Throttle(self.rates.robot_period_s, clock)
         self._model: UrdfModel | None = None
         self._latest_stamp = 0
         self._last_image_stamp: dict[str, int] = {}
@@ -302,7 +289,7 @@ class FoxgloveView:
             self._camera_channels(cam)
             channel = self._images[cam]
             self._last_image_stamp[cam] = stamp_ns
-            if not channel.has_sinks() or not self._image_throttle.ready(cam):
+            if not channel.has_sinks() or not self._image_throttle.due(cam):
                 return False
         channel.log(image_message(rgb, stamp_ns, frame_id, self.jpeg_quality))
         return True
@@ -331,10 +318,10 @@ class FoxgloveView:
         """Joint angles (m,) rad; the arm's transforms follow. False if rate-limited."""
         with self._lock:
             self._latest_stamp = max(self._latest_stamp, stamp_ns)
-            if not self._tf_throttle.ready('joints'):
+            if not self._tf_throttle.due('joints'):
                 return False
             model = self._model
-            again = model is not None and self._robot_throttle.ready('robot')
+            again = model is not None and self._robot_throttle.due('robot')
         self._joints.log(joint_states_message(names, position, velocity, stamp_ns))
         if model is not None:
             self._tf.log(transforms_message(model, dict(zip(names, position)), stamp_ns))
@@ -346,7 +333,7 @@ class FoxgloveView:
         """Target and hand (3,) m in the world frame (ground truth, or triangulated)."""
         with self._lock:
             state = self.reach.update(target, hand)
-            if not self._reach_throttle.ready('reach'):
+            if not self._reach_throttle.due('reach'):
                 return
         self._truth.log(ground_truth_message({'target': target, 'hand': hand}, self.world_frame,
                                              stamp_ns))

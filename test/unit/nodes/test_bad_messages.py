@@ -49,6 +49,7 @@ def _node_classes():
     from softarm_control.nodes.sim import SimNode
     from softarm_control.nodes.sofm_controller import SofmControllerNode
     from softarm_control.nodes.target_detector import TargetDetectorNode
+    from softarm_control.nodes.viewer import ViewerNode
     return {
         'sofm_controller': (SofmControllerNode, 'planar', []),
         'cerebellar_corrector': (CerebellarCorrectorNode, 'planar', []),
@@ -57,11 +58,12 @@ def _node_classes():
         'softarm_sim': (SimNode, 'planar', ['publish_cameras:=false']),
         'softarm_sim_softarm': (SimNode, 'softarm', ['publish_cameras:=false']),
         'servo_bridge': (ServoBridgeNode, 'hardware', ['port:=/nonexistent-serial-port']),
+        'viewer': (ViewerNode, 'planar', ['port:=0']),
     }
 
 
 NODES = ['sofm_controller', 'cerebellar_corrector', 'target_detector', 'experiment',
-         'softarm_sim', 'softarm_sim_softarm', 'servo_bridge']
+         'softarm_sim', 'softarm_sim_softarm', 'servo_bridge', 'viewer']
 
 
 @contextmanager

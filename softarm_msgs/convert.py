@@ -43,6 +43,15 @@ def stamp_to_ns(stamp: Time) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+def valid_stamp_ns(stamp: Time, field: str = 'header.stamp') -> int:
+    """`stamp_to_ns` of a stamp that can be a time of this graph: not negative, nanosec below
+    one second (builtin_interfaces/Time), else MessageError."""
+    if stamp.sec < 0 or stamp.nanosec >= 1_000_000_000:
+        raise MessageError(f'{field}: {stamp.sec} s {stamp.nanosec} ns is not a valid time '
+                           '(negative, or nanosec >= 1e9)')
+    return stamp_to_ns(stamp)
+
+
 def ns_to_stamp(stamp_ns: int) -> Time:
     if stamp_ns < 0:
         raise MessageError(f'stamp: negative time {stamp_ns} ns')
@@ -227,10 +236,11 @@ def lattice_from_msg(msg: Float64MultiArray) -> np.ndarray:
     labels = [d.label for d in dims]
     if len(dims) < 2 or labels[-1] != PIXEL_DIM or any(x != LATTICE_DIM for x in labels[:-1]) \
             or dims[-1].size != 2:
-        raise MessageError(f'lattice.layout.dim: {[(d.label, d.size) for d in dims]}, expected '
+        raise MessageError(f'lattice.layout.dim: {brief([(d.label, d.size) for d in dims])}, expected '
                            f"one or more '{LATTICE_DIM}' then ('{PIXEL_DIM}', 2)")
     shape = tuple(int(d.size) for d in dims)
-    return finite_array('lattice.data', msg.data, (int(np.prod(shape)),)).reshape(shape)
+    # math.prod: exact (numpy's int64 product of u32 sizes can wrap around to the data length)
+    return finite_array('lattice.data', msg.data, (math.prod(shape),)).reshape(shape)
 
 
 def check_unit_interval(field: str, arr: np.ndarray) -> None:
@@ -280,7 +290,7 @@ def point_from_msg(msg: PointStamped) -> tuple[np.ndarray, int]:
     """(xyz shape (3,), stamp_ns)."""
     p = msg.point
     return (finite_array(f'point[{brief(msg.header.frame_id)}]', [p.x, p.y, p.z], (3,)),
-            stamp_to_ns(msg.header.stamp))
+            valid_stamp_ns(msg.header.stamp))
 
 
 def pixel_from_msg(msg: PointStamped) -> tuple[np.ndarray, int]:

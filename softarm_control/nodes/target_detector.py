@@ -111,13 +111,13 @@ class TargetDetectorNode(Node):
             self.get_logger().info(f'camera {cam}: frames again')
         try:
             rgb = convert.image_from_msg(msg)
+            stamp = convert.valid_stamp_ns(msg.header.stamp, 'image.header.stamp')
             detections = self.detector.detect(rgb)
         except (MessageError, FrameError) as exc:
             # One warning per camera and kind of fault (the field the message names).
             self._warnings.warn(f'frame:{cam}:{str(exc).split(":")[0]}',
                                 f'camera {cam}: frame on {names.image_raw(cam)} dropped: {exc}')
             return
-        stamp = convert.stamp_to_ns(msg.header.stamp)
         detections = {o: d if d is not None and d.confidence >= self.cfg.min_confidence else None
                       for o, d in detections.items()}
         frame_id = msg.header.frame_id or names.optical_frame(cam)

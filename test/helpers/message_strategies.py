@@ -16,6 +16,7 @@ from std_msgs.msg import (
     Header,
     MultiArrayDimension,
     MultiArrayLayout,
+    String,
 )
 
 any_float = st.floats(allow_nan=True, allow_infinity=True, width=64)
@@ -37,7 +38,8 @@ def joint_states() -> st.SearchStrategy[JointState]:
 
 def float_arrays() -> st.SearchStrategy[Float64MultiArray]:
     dims = st.lists(st.builds(MultiArrayDimension,
-                              label=st.sampled_from(['', 'motor', 'joint', 'chamber', 'x']),
+                              label=st.sampled_from(['', 'motor', 'joint', 'chamber', 'x',
+                                                     'lattice', 'uv']),
                               size=st.integers(0, 2**32 - 1), stride=st.integers(0, 2**32 - 1)),
                     max_size=3)
     layouts = st.builds(MultiArrayLayout, dim=dims,
@@ -97,7 +99,10 @@ def practice_reports() -> st.SearchStrategy[DiagnosticStatus]:
 STRATEGIES = {JointState: joint_states, Float64MultiArray: float_arrays, PointStamped: points,
               PoseStamped: poses, Image: images, CameraInfo: camera_infos,
               DiagnosticStatus: practice_reports, Bool: lambda: st.builds(Bool, data=st.booleans()),
-              Empty: lambda: st.just(Empty())}
+              Empty: lambda: st.just(Empty()),
+              String: lambda: st.builds(String, data=st.one_of(texts, st.sampled_from(
+                  ['<robot name="x"/>', '<robot>', '<?xml version="1.0"?><robot name="a">'
+                   '<joint name="j" type="revolute"/></robot>', ''])))}
 
 
 def messages(msg_type: type) -> st.SearchStrategy:

@@ -49,7 +49,8 @@ def test_joint_states(names, position, velocity, header):
 
 
 dims = st.lists(st.builds(MultiArrayDimension, label=st.sampled_from(['', 'motor', 'joint',
-                                                                       'chamber', 'x']),
+                                                                       'chamber', 'x',
+                                                                       'lattice', 'uv']),
                           size=st.integers(0, 2**32 - 1), stride=st.integers(0, 2**32 - 1)),
                 max_size=3)
 layouts = st.builds(MultiArrayLayout, dim=dims, data_offset=st.integers(0, 2**32 - 1))
@@ -65,6 +66,9 @@ def test_commands(data, layout, n):
     kpa = expect_valid_or_message_error(convert.pressures_from_msg, msg, n)
     if kpa is not None:
         assert kpa.shape == (n, 2) and finite(kpa)
+    grid = expect_valid_or_message_error(convert.lattice_from_msg, msg)
+    if grid is not None:
+        assert grid.shape[-1] == 2 and grid.size == len(msg.data) and finite(grid)
 
 
 @settings(max_examples=150, deadline=None)

@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 from rclpy.impl import rcutils_logger
 from rclpy.impl.logging_severity import LoggingSeverity
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 from helpers.message_strategies import STRATEGIES, messages
 from softarm_core.paths import arm_config
@@ -39,6 +39,7 @@ CERTAINLY_BAD = {
                                                orientation=Quaternion(w=1.0))),
     Image: lambda: Image(height=4, width=4, encoding='mono16', step=8, data=bytes(32)),
     CameraInfo: lambda: CameraInfo(width=640, height=480),     # k all zero: uncalibrated
+    String: lambda: String(data='<robot'),                      # robot_description
 }
 
 
@@ -79,6 +80,8 @@ def built(key: str, monkeypatch) -> Iterator[rclpy.node.Node]:
     node = None
     try:
         node = cls()
+        if key == 'viewer':
+            node._add_camera('overhead')   # what it subscribes once it sees a camera
         yield node
     finally:
         if node is not None:

@@ -325,9 +325,10 @@ sa_node_topics() {  # NODE ARM
 # Start NODE of ARM with the arm's parameter file (then --params files, then KEY=VALUE
 # overrides for this node). The simulator keeps wall time (it is the clock); every other node
 # follows sim time unless SA_SIM_TIME=0 (real hardware).
-# Overrides go through a generated parameter file: with these rclpy wheels a `-p key:=value`
-# does NOT override the same key from a --params-file (measured), a later file's node
-# section does. VALUE is written as YAML (quote strings that could read as numbers).
+# Overrides go through a generated parameter file (kept in the run dir, so a run's settings
+# can be read back): a later file's node section wins over the earlier files. (A plain `-p
+# key:=value` would too, through declare_config; rclpy alone lets the file's node section
+# shadow it.) VALUE is written as YAML (quote strings that could read as numbers).
 sa_start_node() {  # NODE ARM [KEY=VALUE...]
   sa_start_named "$1" "$@"
 }

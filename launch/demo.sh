@@ -107,7 +107,11 @@ exp=("run_dir='$SA_RUN_DIR'" "map_file='$SA_RUN_DIR/map.npz'" "steps=$steps"
 # meanwhile (the stage is off, and it has no workspace extent yet).
 if [ -n "$resume" ] && python -c 'import json, sys
 r = json.load(open(sys.argv[1]))
-sys.exit(0 if r.get("targets") and all(t.get("basic_m") is not None for t in r["targets"]) else 1)' \
+t = r.get("targets") or []
+# the map stage ended (complete results), or practice had begun: the map stage is done
+done = t and all(x.get("basic_m") is not None for x in t) and (
+    r.get("complete") or any(x.get("cerebellar_m") is not None for x in t))
+sys.exit(0 if done else 1)' \
     "$SA_RUN_DIR/results.json" 2>/dev/null; then
   sa_say "resume: the map stage of $SA_RUN_DIR had finished; going on to practice"
 else

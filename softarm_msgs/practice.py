@@ -49,12 +49,13 @@ class PracticeEvent:
 
     def describe(self) -> str:
         """One line for the log (and the status message)."""
+        delta = f'{self.delta:.2%}' if math.isfinite(self.delta) else 'not observed'
         stored = ' (stored task: replay)' if self.replayed else ''
         if self.kind == 'started':
             return f'task {self.task}{stored}: practising to delta-hat {self.delta_hat:.2%}'
         if self.kind == 'iteration':
             ok = ' <= delta-hat' if self.reached else ''
-            return f'task {self.task} practice iteration {self.iteration}: delta {self.delta:.2%}{ok}'
+            return f'task {self.task} practice iteration {self.iteration}: delta {delta}{ok}'
         verdict = 'reached' if self.reached else 'failed'
         return (f'task {self.task} {verdict} after {self.iteration} iteration(s){stored}: '
-                f'delta {self.delta:.2%}')
+                f'delta {delta}')

@@ -251,3 +251,28 @@ def test_replay_clock_follows_the_bag(ros_graph: RosGraph):
     assert got == sorted(got), 'sim time never goes back'
     assert len(got) >= 2 and start <= got[0] and got[-1] < end
     # (how many ticks at which wall-clock rate: the fake-clock test of the player's schedule)
+
+
+def test_a_bag_of_another_writer_replays_over_dds(ros_graph: RosGraph):
+    """test/data/babble_planar_standard (rosbags' Writer, `/joint_states` ...) on the wire:
+    looped, so a probe that matches late still sees one whole pass in order."""
+    standard = Path(__file__).resolve().parents[1] / 'data' / 'babble_planar_standard'
+    with BagReader(standard) as reader:
+        want = [deserialize_message(m.data, JointState).position.tolist()
+                for m in reader.messages([names.JOINT_STATES])]
+    assert len(want) == 80
+    got: list[list[float]] = []
+    node = ros_graph.probe.node
+    sub = node.create_subscription(JointState, '/' + names.JOINT_STATES,
+                                   lambda m: got.append(list(m.position)),
+                                   qos_profile(QosSpec(depth=1000)))
+    ros_graph.start('bag_replay', str(standard), '--loop', '--rate', '10', '--topics',
+                    '/joint_states', '--wait-for-subscribers', '10', name='replay')
+    deadline = time.monotonic() + 60
+    while len(got) < 2 * len(want) and time.monotonic() < deadline:
+        ros_graph.assert_alive()
+        time.sleep(0.1)
+    ros_graph.stop('replay')
+    node.destroy_subscription(sub)
+    passes = [i for i in range(len(got) - len(want) + 1) if got[i:i + len(want)] == want]
+    assert passes, f'no whole pass of the bag among {len(got)} messages received'

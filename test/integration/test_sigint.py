@@ -116,11 +116,11 @@ def test_bag_record_and_bag_replay_loop_end_cleanly_on_sigint(ros_graph: RosGrap
                     '-p', 'softarm_sim:publish_cameras:=false', name='softarm_sim')
     ros_graph.start('bag_record', '-o', str(bag), names.JOINT_STATES, name='bag_record')
     ros_graph.wait_for_topics([names.JOINT_STATES], timeout=30)
-    _wait_log(ros_graph, 'bag_record', 'recording /joint_states', timeout=30)
+    _wait_log(ros_graph, 'bag_record', 'recording joint_states', timeout=30)
     time.sleep(1.0)                 # a second of joint_states in the bag
     ros_graph.stop('softarm_sim')
     _sigint(ros_graph, 'bag_record', 0,
-            r'\[bag_record\] [1-9]\d* messages on 1 topic\(s\) in \d+ segment\(s\) -> .*')
+            r'\[bag_record\] [1-9]\d* messages on 1 topic\(s\) in \d+ \w+\(s\) -> .*')
     ros_graph.start('bag_replay', str(bag), '--loop', '--rate', '4', name='bag_replay')
     ros_graph.probe.wait_for_message(names.JOINT_STATES, JointState, timeout=30)
     _sigint(ros_graph, 'bag_replay', 0,

@@ -33,7 +33,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 
 from softarm_control.params.camera import EMULATED, NODE_NAME, CameraConfig
-from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.ros.runtime import declare_config, health, qos_profile, run
 from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_control.vision.calibration import (
     CalibrationError,
@@ -136,10 +136,10 @@ class CameraNode(Node):
         self.period = 1.0 / cfg.rate_hz if cfg.rate_hz > 0 else \
             (1.0 / fps if self.is_file and fps and fps > 0 else 0.0)
         image_qos = qos_profile(qos.IMAGE)
-        self.image_pub = self.create_publisher(Image, names.image_raw(cfg.camera), image_qos)
-        self.info_pub = self.create_publisher(CameraInfo, names.camera_info(cfg.camera), image_qos)
+        self.image_pub = health(self).publisher(Image, names.image_raw(cfg.camera), image_qos)
+        self.info_pub = health(self).publisher(CameraInfo, names.camera_info(cfg.camera), image_qos)
         if extrinsics is not None:
-            self.pose_pub = self.create_publisher(PoseStamped, names.camera_pose(cfg.camera),
+            self.pose_pub = health(self).publisher(PoseStamped, names.camera_pose(cfg.camera),
                                                   qos_profile(qos.LATCHED))
             self.pose_pub.publish(convert.pose_to_msg(extrinsics.position, extrinsics.rotation,
                                                       self.get_clock().now().nanoseconds, WORLD_FRAME))

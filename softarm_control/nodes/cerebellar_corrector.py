@@ -51,7 +51,7 @@ from softarm_control.learning.task_memory import MemoryFileError, attach_to_map_
 from softarm_control.learning.wrist_geometry import WristAxisModel, WristGeometry
 from softarm_control.params.cerebellar_corrector import NODE_NAME, CerebellarCorrectorConfig
 from softarm_control.ros.camera_info import CameraInfoCache
-from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.ros.runtime import declare_config, health, qos_profile, run
 from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_control.vision.observation import normalize_pixels
 from softarm_control.vision.stereo import CalibratedCamera
@@ -82,8 +82,8 @@ class CerebellarCorrectorNode(Node):
         state_qos, command_qos = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
         self._pressure = pressure_driven(cfg.arm)
         topic = names.command_topic(cfg.arm)
-        self._pub = self.create_publisher(Float64MultiArray, topic, command_qos)
-        self._practice_pub = self.create_publisher(DiagnosticStatus, names.CEREBELLAR_PRACTICE,
+        self._pub = health(self).publisher(Float64MultiArray, topic, command_qos)
+        self._practice_pub = health(self).publisher(DiagnosticStatus, names.CEREBELLAR_PRACTICE,
                                                    qos_profile(qos.EVENTS))
         self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor,
                                  command_qos)

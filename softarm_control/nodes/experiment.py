@@ -49,7 +49,7 @@ from softarm_control.experiment.procedure import (
 from softarm_control.experiment.progress import Progress
 from softarm_control.params.cerebellar_corrector import NODE_NAME as CORRECTOR_NODE
 from softarm_control.params.experiment import NODE_NAME, ExperimentConfig
-from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.ros.runtime import declare_config, health, qos_profile, run
 from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_msgs import names, qos
 from softarm_msgs.convert import (
@@ -118,7 +118,7 @@ class ExperimentNode(Node):
         self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor, command)
         final = names.command_topic(self.cfg.arm)
         self.create_subscription(Float64MultiArray, final, self._on_final_command, command)
-        self._set_target = self.create_publisher(PointStamped, names.SIM_SET_TARGET, command)
+        self._set_target = health(self).publisher(PointStamped, names.SIM_SET_TARGET, command)
         self._babble_srv = self.create_client(SetBool, names.SOFM_SET_BABBLE)
         self._enable_srv = self.create_client(SetBool, names.CEREBELLAR_ENABLE)
         self._save_srv = self.create_client(Trigger, names.SOFM_SAVE)
@@ -342,6 +342,11 @@ class ExperimentNode(Node):
             silent = wall - heard
             who, text, hint = self._WATCHED[key]
             if silent > cfg.stall_timeout_s:
+                clock_silent = wall - self._heard['clock']
+                if key != 'clock' and clock_silent > cfg.silence_warn_s:
+                    # Stopped simulated time silences every node downstream: name the cause.
+                    key, silent = 'clock', clock_silent
+                    who, text, hint = self._WATCHED[key]
                 raise GraphError(f'{what}: {text} for {silent:.0f} s ({hint})')
             if silent > cfg.silence_warn_s and key not in self._silent:
                 self._silent[key] = heard

@@ -36,7 +36,7 @@ from softarm_control.drive.bridge import (
 )
 from softarm_control.drive.serial_link import SerialLink
 from softarm_control.params.servo_bridge import NODE_NAME, ServoBridgeConfig
-from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.ros.runtime import declare_config, health, qos_profile, run
 from softarm_core.config import ConfigError
 from softarm_core.drive_calibration import (
     CalibrationError,
@@ -61,9 +61,9 @@ class ServoBridgeNode(Node):
         except CalibrationError as exc:
             raise ConfigError(f'calibration_file: {exc}') from None
         self.bridge = ServoBridge(self.cfg, cal)
-        self._joint_pub = self.create_publisher(JointState, names.JOINT_STATES,
+        self._joint_pub = health(self).publisher(JointState, names.JOINT_STATES,
                                                 qos_profile(qos.STATE))
-        self._diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
+        self._diag_pub = health(self).publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                qos_profile(qos.DIAGNOSTICS))
         self.create_subscription(Float64MultiArray, names.PRESSURE_COMMAND, self._on_command,
                                  qos_profile(qos.COMMAND))
@@ -102,7 +102,7 @@ class ServoBridgeNode(Node):
         if missing:
             self.get_logger().warning(f'the URDF of arm {self.cfg.arm!r} has no joint(s) {missing} '
                                       'of the calibration: RViz cannot show them')
-        self._description_pub = self.create_publisher(String, names.ROBOT_DESCRIPTION,
+        self._description_pub = health(self).publisher(String, names.ROBOT_DESCRIPTION,
                                                       qos_profile(qos.LATCHED))
         self._description_pub.publish(String(data=urdf))
 
@@ -144,7 +144,8 @@ class ServoBridgeNode(Node):
         d = self.link.diagnostic()
         status = DiagnosticStatus(level=_LEVELS[d.level], name='servo_bridge: drive link',
                                   message=d.message, hardware_id=self.cfg.port,
-                                  values=[KeyValue(key=k, value=v) for k, v in d.values.items()])
+                                  values=[KeyValue(key=k, value=v) for k, v in
+                                          {**d.values, **health(self).diagnostic_values()}.items()])
         msg = DiagnosticArray(header=header(self.get_clock().now().nanoseconds, ''),
                               status=[status])
         try:

@@ -67,7 +67,7 @@ from softarm_control.learning.reaching import CorrectedReach
 from softarm_control.learning.sofm import MapDims, MapFileError, SensoryMotorMap
 from softarm_control.params.sofm_controller import NODE_NAME, SofmControllerConfig
 from softarm_control.ros.camera_info import CameraInfoCache
-from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.ros.runtime import declare_config, health, qos_profile, run
 from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_control.vision.observation import normalize_pixels
 from softarm_core.config import ConfigError
@@ -127,12 +127,12 @@ class SofmControllerNode(Node):
         self._warnings = ThrottledWarnings(self.get_logger())
         self._cameras = CameraInfoCache(self, cfg.cameras, self._warnings)
         state_qos, command_qos = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
-        self._motor_pub = self.create_publisher(Float64MultiArray, names.MOTOR_COMMAND,
+        self._motor_pub = health(self).publisher(Float64MultiArray, names.MOTOR_COMMAND,
                                                 command_qos)
-        self._joint_pub = self.create_publisher(Float64MultiArray, names.JOINT_COMMAND,
+        self._joint_pub = health(self).publisher(Float64MultiArray, names.JOINT_COMMAND,
                                                 command_qos) if cfg.direct_output else None
-        self._trigger_pub = self.create_publisher(Empty, names.CAMERA_TRIGGER, command_qos)
-        self._reach_pub = self.create_publisher(DiagnosticStatus, names.SOFM_REACH,
+        self._trigger_pub = health(self).publisher(Empty, names.CAMERA_TRIGGER, command_qos)
+        self._reach_pub = health(self).publisher(DiagnosticStatus, names.SOFM_REACH,
                                                 qos_profile(qos.EVENTS))
         self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state_qos)
         for cam in cfg.cameras:
@@ -141,7 +141,7 @@ class SofmControllerNode(Node):
             self.create_subscription(PointStamped, names.pixel_point(cam, 'target'),
                                      lambda m, c=cam: self._on_target(c, m), state_qos)
         # The map's visual prototypes on each camera's image (for the live view), latched.
-        self._lattice_pubs = {cam: self.create_publisher(Float64MultiArray, names.lattice_px(cam),
+        self._lattice_pubs = {cam: health(self).publisher(Float64MultiArray, names.lattice_px(cam),
                                                          qos_profile(qos.LATCHED))
                               for cam in cfg.cameras}
         self._lattice_shown: tuple[int, int] | None = None

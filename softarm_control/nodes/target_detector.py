@@ -32,7 +32,7 @@ from sensor_msgs.msg import Image
 
 from softarm_control.params.target_detector import NODE_NAME, TargetDetectorConfig
 from softarm_control.ros.camera_info import CameraInfoCache
-from softarm_control.ros.runtime import declare_config, qos_profile, run
+from softarm_control.ros.runtime import declare_config, health, qos_profile, run
 from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_control.vision.annotation import annotate
 from softarm_control.vision.detector import Detection, FrameError, MarkerDetector
@@ -79,12 +79,12 @@ class TargetDetectorNode(Node):
         self._started = time.monotonic()
         self._warnings = ThrottledWarnings(self.get_logger())
         image_qos, state_qos = qos_profile(qos.IMAGE), qos_profile(qos.STATE)
-        self._px_pubs = {(cam, obj): self.create_publisher(PointStamped, names.pixel_point(cam, obj),
+        self._px_pubs = {(cam, obj): health(self).publisher(PointStamped, names.pixel_point(cam, obj),
                                                            state_qos)
                          for cam in self.cams for obj in names.OBJECTS}
-        self._visual_pubs = {obj: self.create_publisher(PointStamped, names.visual_point(obj), state_qos)
+        self._visual_pubs = {obj: health(self).publisher(PointStamped, names.visual_point(obj), state_qos)
                              for obj in names.OBJECTS}
-        self._annotated_pubs = {cam: self.create_publisher(Image, names.annotated_image(cam), image_qos)
+        self._annotated_pubs = {cam: health(self).publisher(Image, names.annotated_image(cam), image_qos)
                                 for cam in self.cams} if self.cfg.annotate else {}
         for cam in self.cams:
             self.create_subscription(Image, names.image_raw(cam),

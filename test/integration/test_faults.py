@@ -7,7 +7,7 @@
   within its stall timeout, and demo.sh shows that message.
 - Twenty SIGKILLed restarts of a subscriber while the simulator publishes images and
   joint_states: the simulator keeps publishing.
-Small: 320x240 frames, one target, few practice movements; each in its own ROS domain.
+Small: 320x240 frames, one target, three practice movements; each in its own ROS domain.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ softarm_sim:
       camera_height: 240
 cerebellar_corrector:
   ros__parameters:
-    max_iterations: 10
+    max_iterations: 3
 experiment:
   ros__parameters:
     stall_timeout_s: {STALL_S}
@@ -92,7 +92,7 @@ def test_a_node_killed_mid_run_stops_the_graph_named_with_the_results_so_far(
 
 
 def test_a_detector_stopped_for_5_s_is_warned_about_and_the_run_goes_on(demo, tmp_path):
-    script = demo(steps=60)
+    script = demo(steps=30)
     pids = _babbling(script)
     os.kill(pids['target_detector'], signal.SIGSTOP)
     try:

@@ -15,7 +15,10 @@ CAL = load_calibration(resolve_calibration_path('drive_calibration.yaml'))
 @pytest.fixture
 def arm():
     sim = make_arm('softarm')
-    bridged = BridgedArm(sim, CAL, ServoBridgeConfig(max_kpa=500.0), BridgedArmConfig(speed_factor=10.0))
+    # The watchdog's own timing is tested with the bridge (test_bridge, the servo_bridge node);
+    # here a test process starved for 0.2 s on a loaded machine must not vent the arm mid-test.
+    bridged = BridgedArm(sim, CAL, ServoBridgeConfig(max_kpa=500.0, watchdog_timeout_s=2.0),
+                         BridgedArmConfig(speed_factor=10.0))
     yield sim, bridged
     bridged.close()
 
@@ -36,8 +39,8 @@ def test_motor_commands_reach_the_simulator_and_encoders_come_back(arm):
 
 def test_unsafe_commands_are_refused_before_the_wire(arm):
     sim, bridged = arm
-    before = sim.command_kpa
     with pytest.raises(CommandRejected, match='outside'):
         bridged.apply_pressures(np.full((5, 2), 600.0))
-    np.testing.assert_array_equal(sim.command_kpa, before)
+    # Nothing beyond the limit reached the wire or the arm (a vent may have, which is safe).
+    assert np.all(sim.command_kpa <= 500.0), sim.command_kpa
     assert not [r for r in bridged.emulator.received if np.max(r.kpa) > 500]

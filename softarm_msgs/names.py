@@ -15,8 +15,9 @@ SIM_SET_TARGET = 'sim/set_target'
 # std_msgs/String, latched: the arm's URDF (the simulator's and the bridge's), as
 # robot_state_publisher and RViz read it.
 ROBOT_DESCRIPTION = 'robot_description'
-# std_msgs/Empty: the simulated cameras' trigger: frames of every camera once the arm has
-# moved and come to rest (or settle_timeout_s later). A real camera node ignores it.
+# std_msgs/Empty: the simulated cameras' trigger: frames of every camera once the next
+# command has moved the arm and it has come to rest (or settle_timeout_s after that
+# command). Send it before the command. A real camera node ignores it.
 CAMERA_TRIGGER = 'camera/trigger'
 # std_msgs/Empty, reliable: any message vents the arm at once and latches the emergency stop
 # (servo_bridge refuses commands until its reset service is called).

@@ -17,17 +17,21 @@ Two paces:
   frame): their rate does not scale with the speed-up.
 
 Captures (`request_capture`, the simulated camera's hardware trigger wired to the arm's
-"in position" signal): the frames of the first state at rest after the arm has moved
-(every joint slower than the arm's `settle_velocity` for `settle_hold_s`, actuators at their
-commands), or of the state `settle_timeout_s` after the request. The state of a capture is
+"in position" signal): the frames of the first state at rest after the next command
+(`command`) has moved the arm (every joint slower than the arm's `settle_velocity` for
+`settle_hold_s`, actuators at their commands), or of the state `settle_timeout_s` after that
+command. A consumer requests first, then commands: a capture never shows the posture before
+its command (a command that overtook its request leaves the capture waiting, and the
+consumer times out, never learns from a wrong picture). The state of a capture is
 always handed to `on_state`. Captures are rendered in lock-step at either pace (never
 dropped). A request puts the cameras in trigger mode, as an industrial camera's: no
 periodic frame while a capture is pending nor until `trigger_hold_s` of wall time after the
 last request, so every frame a triggering consumer gets after its request is its capture.
 Lock-step, nothing is rendered during a movement then: the physics runs through it, and
 states go out only with the captures and at most `trigger_state_rate_hz` per wall second
-(the consumers of the trigger need the rest, not the way there; /clock stays alive); from
-a capture to the next request (the consumer deciding) it runs in real time.
+(the consumers of the trigger need the rest, not the way there; /clock stays alive); while
+no commanded capture is pending (the consumer deciding, a command in flight) it runs in
+real time.
 
 Commands, target placement and resets go through `with_arm`, which runs a function on the
 arm under the lock the physics thread steps under. Stamps stay monotonic across resets.
@@ -95,19 +99,21 @@ class RunnerStats:
 class _Capture:
     """A pending capture: the settle criterion of `MujocoArm.settle`, one sample per state."""
 
-    requested_ns: int
+    commanded_ns: int | None = None    # when the command after the request came
     moved: bool = False
     still_since_ns: int | None = None
 
     def ready(self, stamp_ns: int, still: bool, hold_ns: int, timeout_ns: int) -> bool | None:
-        """True: at rest; None: timed out; False: not yet."""
+        """True: at rest; None: timed out; False: not yet (or no command yet)."""
+        if self.commanded_ns is None:
+            return False
         if not still:
             self.moved, self.still_since_ns = True, None
         elif self.still_since_ns is None and self.moved:
             self.still_since_ns = stamp_ns
         if self.still_since_ns is not None and stamp_ns - self.still_since_ns >= hold_ns:
             return True
-        return None if stamp_ns - self.requested_ns >= timeout_ns else False
+        return None if stamp_ns - self.commanded_ns >= timeout_ns else False
 
 
 class SimRunner:
@@ -160,6 +166,15 @@ class SimRunner:
         with self._lock:
             return fn(self.arm)
 
+    def command(self, fn: Callable[[MujocoArm], T]) -> T:
+        """Run fn(arm) (a command) between physics steps; a pending capture waits for the
+        rest after the first command since its request."""
+        with self._lock:
+            result = fn(self.arm)
+            if self._capture is not None and self._capture.commanded_ns is None:
+                self._capture.commanded_ns = self.stamp_ns
+            return result
+
     def reset(self, seed: int | None = None) -> None:
         with self._lock:
             self._offset_ns += self.arm.time_ns
@@ -171,7 +186,7 @@ class SimRunner:
         if not self.publish_cameras:
             return False
         with self._lock:
-            self._capture = _Capture(self.stamp_ns)
+            self._capture = _Capture()
             self._last_request_wall = time.monotonic()
         return True
 
@@ -262,10 +277,10 @@ class SimRunner:
             now = time.monotonic()
             stats.sim_time_s = (stamp - sim_start) / 1e9
             stats.wall_time_s = now - first_wall
-            # Lock-step in trigger mode, between a capture and the next request, nobody
+            # Lock-step in trigger mode, unless a commanded movement is to be captured, nobody
             # waits for anything the physics could make: real time, not a spinning core.
-            speed = self.speed_factor or (1.0 if triggered and (capture is None or captured)
-                                          else 0.0)
+            moving = capture is not None and not captured and capture.commanded_ns is not None
+            speed = self.speed_factor or (1.0 if triggered and not moving else 0.0)
             if speed != last_speed:
                 wall0, sim0, last_speed = now, stamp, speed
             if speed > 0:

@@ -17,8 +17,8 @@ and never reach the physics.
 `speed_factor` 0 runs as fast as the compute allows, in lock-step with the cameras (the
 physics waits for each frame's render and publish: frames are never behind), with
 joint_states, sim/* and clock at most `joint_state_rate_hz` per wall second (and with
-every frame). `camera/trigger` (std_msgs/Empty) asks for a capture: the frames of the next
-state at rest, published with that state (see `softarm_sim.sim_runner`).
+every frame). `camera/trigger` (std_msgs/Empty) asks for a capture: the frames of the state at
+rest after the next command, published with that state (see `softarm_sim.sim_runner`).
 """
 
 from __future__ import annotations
@@ -118,14 +118,14 @@ class SimNode(Node):
     def _on_joint_command(self, msg: Float64MultiArray) -> None:
         try:
             motor = convert.motor_from_msg(msg, self.arm.n_motors, field='joint_command')
-            self.runner.with_arm(lambda arm: arm.apply_motor(motor))
+            self.runner.command(lambda arm: arm.apply_motor(motor))
         except MessageError as exc:
             self._reject(names.JOINT_COMMAND, exc)
 
     def _on_pressures(self, msg: Float64MultiArray) -> None:
         try:
             pressures = convert.pressures_from_msg(msg, self.arm.n_motors)
-            self.runner.with_arm(lambda arm: arm.apply_pressures(pressures))
+            self.runner.command(lambda arm: arm.apply_pressures(pressures))
         except MessageError as exc:
             self._reject(names.PRESSURE_COMMAND, exc)
 

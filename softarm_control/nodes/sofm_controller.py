@@ -12,12 +12,12 @@ Modes (service `sofm_controller/set_babble`, std_srvs/SetBool: true = babble, fa
   than `settle_timeout_s` is taken as settled (counted in the log); a hand not seen in every
   camera within `observe_timeout_s` skips the update (counted).
 - babble with the camera trigger (`use_trigger`, when a simulator subscribes
-  `camera/trigger`): publish the command, then a trigger; the simulator captures the state
-  at rest (the same settle criterion, there at every physics state) and publishes it on
+  `camera/trigger`): publish a trigger, then the command; the simulator captures the state
+  at rest after that command (the same settle criterion, there at every physics state) and publishes it on
   joint_states and its frames; learn from the first hand pixels of every camera after the
   command and that state's Theta. No joint_states stream is needed meanwhile, so the
-  simulator runs through the movement. Waits are in wall time (`trigger_timeout_s`: the
-  trigger once more, then the step is skipped, counted).
+  simulator runs through the movement. Waits are in wall time (`trigger_timeout_s`: trigger
+  and command once more, then the step is skipped, counted).
 - reach: answer the newest complete set of `camera/<cam>/target_px` (every camera, the same
   image stamp) with V_s on `motor_command` (paper eq. 3).
 - corrected reach (`corrected`, service `sofm_controller/set_corrected`; the map needs local
@@ -291,11 +291,11 @@ class SofmControllerNode(Node):
         """Command `motor` and await the view of the arm at rest there."""
         step = self._step = BabbleStep(motor, now)
         self._hand.clear()
-        self._publish(motor)
         if self.cfg.use_trigger and self._trigger_pub.get_subscription_count() > 0:
-            # after the command: the capture is of the rest after it (or its timeout)
+            # before the command: the capture is of the rest after the next command
             self._trigger_pub.publish(Empty())
             step.triggered_wall, step.settled_ns = time.monotonic(), now
+        self._publish(motor)
 
     def _check_trigger(self) -> None:
         """A triggered step whose frames did not come: trigger once more, then skip it."""
@@ -304,9 +304,10 @@ class SofmControllerNode(Node):
             return
         if time.monotonic() - step.triggered_wall < self.cfg.trigger_timeout_s:
             return
-        if not step.retriggered:
+        if not step.retriggered:     # the command again: the capture waits for one
             step.retriggered, step.triggered_wall = True, time.monotonic()
             self._trigger_pub.publish(Empty())
+            self._publish(step.motor)
             return
         self._finish_step(None)
 

@@ -222,13 +222,18 @@ class _SimTimeCommander:
         self._pub = self.node.create_publisher(Float64MultiArray, names.JOINT_COMMAND,
                                                qos_profile(qos.COMMAND))
         self.ticks = 0
-        self._fire_at = delay_s / 0.01
+        self._delay_ticks = int(round(delay_s / 0.01))
+        self._fire_at: int | None = None
         self._motor = motor
         self.node.create_timer(0.01, self._tick)      # sim time
         self._executor = SingleThreadedExecutor(context=probe.context)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._executor.spin, daemon=True)
         self._thread.start()
+
+    def arm(self) -> None:
+        """Send the command delay_s of simulated time from now."""
+        self._fire_at = self.ticks + self._delay_ticks
 
     def _tick(self) -> None:
         self.ticks += 1
@@ -271,7 +276,8 @@ def test_lock_step_capture_waits_for_a_command_sent_on_sim_time_without_deadlock
         while commander.ticks < 5 and time.monotonic() < deadline:   # it follows /clock
             time.sleep(0.02)
         before = len(frames)
-        trigger.publish(Empty())
+        trigger.publish(Empty())         # first the trigger, then (on sim time) the command
+        commander.arm()
         goal = -1.5708 + 0.9 * 3.1416
         captured = None
         deadline = time.monotonic() + 30

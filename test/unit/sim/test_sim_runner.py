@@ -68,7 +68,9 @@ def test_a_capture_shows_the_arm_at_rest_after_the_movement_and_nothing_else():
             time.sleep(0.01)
         assert runner.request_capture()
         requested = runner.stamp_ns
-        runner.with_arm(lambda a: a.apply_motor(np.array([0.9, 0.2, 0.7])))
+        time.sleep(0.3)            # no command yet: the capture waits for one
+        assert runner.stats.captures == 0
+        runner.command(lambda a: a.apply_motor(np.array([0.9, 0.2, 0.7])))
         while runner.stats.captures < 1 and time.monotonic() < deadline:
             time.sleep(0.01)
         time.sleep(0.3)            # trigger mode: no periodic frame follows the capture
@@ -87,19 +89,23 @@ def test_a_capture_shows_the_arm_at_rest_after_the_movement_and_nothing_else():
     assert frames[-2] <= requested < captured
 
 
-def test_a_capture_without_movement_comes_at_the_settle_timeout():
+def test_a_command_that_does_not_move_the_arm_is_captured_at_the_settle_timeout():
     frames = []
     arm = make_arm('planar')
     runner = SimRunner(arm, speed_factor=0.0, on_frames=lambda stamp, images: frames.append(stamp))
+    motor = np.array([0.6, 0.4, 0.5])
     runner.start()
     try:
-        runner.request_capture()
         deadline = time.monotonic() + 20
-        while runner.stats.captures < 1 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        for n in (1, 2):           # the second time the arm is there already
+            runner.request_capture()
+            runner.command(lambda a: a.apply_motor(motor))
+            while runner.stats.captures < n and time.monotonic() < deadline:
+                time.sleep(0.01)
     finally:
         runner.stop()
-    assert runner.stats.capture_timeouts == 1
+    assert runner.error is None, runner.error
+    assert runner.stats.captures == 2 and runner.stats.capture_timeouts == 1
 
 
 def test_commands_move_the_arm_and_reset_keeps_time_monotonic():

@@ -1,6 +1,6 @@
 """The topic contract of softarm_control: names, QoS, and message <-> numpy conversions.
 
-The wire uses standard ROS 2 message types only (see DESIGN.md); this package owns their
+The wire uses standard ROS 2 message types only (docs/design.md, "Topics"); this package owns their
 layouts, units and validation. Nobody builds these messages by hand elsewhere.
 """
 

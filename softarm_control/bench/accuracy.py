@@ -14,7 +14,7 @@ run per arm and vision mode serves every row and every point of the learning cur
   them (`basic_view`): learning A_j does not change w_j or V_j (sofm.train_step), so it is
   the basic map of the same run.
 
-Errors come from the simulator's ground truth (DESIGN.md "How results are measured");
+Errors come from the simulator's ground truth (docs/design.md, "How results are measured");
 success of a map row is ground-truth error <= delta-hat (the cerebellar threshold), of a
 cerebellar row the stage's own psi = 1 within its iteration budget.
 """

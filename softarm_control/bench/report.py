@@ -18,7 +18,7 @@ import numpy as np
 from softarm_core import atomic_write
 from softarm_core.arms import ARMS
 
-#: literature anchors (DESIGN.md "How results are measured"), shown beside our rows.
+#: literature anchors (docs/design.md, "How results are measured"), shown beside our rows.
 LITERATURE: list[dict[str, str]] = [
     {'source': 'this paper, simulation', 'method': 'basic map',
      'figure': 'trained after ~3000 babbling steps'},

@@ -11,7 +11,7 @@ tested without processes:
   the simulator runs), never from wall-clock sleeps, so a simulator running faster than real
   time is followed, not assumed.
 - `WorkspaceTracker`: hand positions seen while babbling -> the workspace extent
-  (DESIGN.md: largest side of their bounding box, ground truth).
+  (docs/design.md: largest side of their bounding box, ground truth).
 - `TargetResult`, `ExperimentResults`: per-target errors (% of extent) for the untrained map,
   the basic map and the cerebellar stage, practice iterations, and the summary table; written
   as `results.json` and `results.md` (temp file + rename: no half-written results).

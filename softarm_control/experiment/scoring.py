@@ -1,4 +1,4 @@
-"""Reach scoring as DESIGN.md defines it (reusable by every stage and benchmark).
+"""Reach scoring as docs/design.md defines it (reusable by every stage and benchmark).
 
 - Workspace extent: the largest side of the axis-aligned box of the hand positions reached
   during babbling, world coordinates, simulator ground truth.

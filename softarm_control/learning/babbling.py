@@ -3,7 +3,7 @@
 One step: random motor command u (own seeded RNG) -> apply -> settle -> observe r (hand) and
 Theta (encoders) -> `SensoryMotorMap.train_step(r, Theta, u)`. The ground-truth hand position
 of every step is recorded as well: it defines the workspace extent the errors are scored in
-(DESIGN.md, "How results are measured"); the map never sees it.
+(docs/design.md, "How results are measured"); the map never sees it.
 """
 
 from __future__ import annotations

@@ -27,7 +27,7 @@ or two give comparable numbers). Task tolerance: targets whose delta to a stored
 target is <= `task_tolerance` (default 0.5 % of the workspace, half of delta-hat: a target
 that close is reached by the same correction to within delta-hat) are the same task.
 
-Variants (the paper is ambiguous; DESIGN.md). All share eq. 5-7, 9, 11, 12; they differ in
+Variants (the paper is ambiguous; docs/design.md, "Algorithms"). All share eq. 5-7, 9, 11, 12; they differ in
 eq. 8's factor and in where a practice movement starts:
 - `literal`: eq. 8 as printed, v_c = kappa * e * phi_c with e, phi in [0, 1]: every joint is
   only ever pushed one way. Each practice iteration restarts from V_s (the arm goes back to the

@@ -29,7 +29,7 @@ Modes (service `sofm_controller/set_babble`, std_srvs/SetBool: true = babble, fa
   (diagnostic_msgs/DiagnosticStatus, `convert.reach_to_msg`). Target frames of the same
   target are answered with the reach's current command.
 
-Per DESIGN.md only `motor_command` is this node's output; the cerebellar_corrector passes it
+Per docs/design.md only `motor_command` is this node's output; the cerebellar_corrector passes it
 to `joint_command` / `pressure_command`. For testing without the corrector, `direct_output:
 true` also publishes each command on `joint_command` (position-servo arms only: the softarm
 simulator takes `pressure_command` and ignores it).

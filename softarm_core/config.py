@@ -41,6 +41,14 @@ def check_arm(arm: str) -> None:
         raise ConfigError(f'arm: {arm!r} is not one of {list(ARMS)}')
 
 
+def require_positive(cfg: object, keys: typing.Iterable[str], prefix: str = '') -> None:
+    """ConfigError naming `prefix + key` unless every field `key` of `cfg` is > 0 (NaN is not)."""
+    for key in keys:
+        value = getattr(cfg, key)
+        if not value > 0:
+            raise ConfigError(f'{prefix}{key}: {value} must be > 0')
+
+
 def _flatten(prefix: str, tree: dict[str, Any], out: dict[str, Any]) -> None:
     for key, value in tree.items():
         name = f'{prefix}{key}'

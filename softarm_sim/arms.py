@@ -42,7 +42,7 @@ import numpy as np
 
 from softarm_core.arm_api import Arm, CameraModel
 from softarm_core.arms import ARMS, pressure_driven
-from softarm_core.config import ConfigError, from_params, load_node_params
+from softarm_core.config import ConfigError, from_params, load_node_params, require_positive
 from softarm_core.paths import arm_config
 from softarm_msgs.convert import CHAMBERS, check_unit_interval, finite_array, motor_to_pressures
 from softarm_msgs.errors import MessageError
@@ -75,9 +75,7 @@ class ArmConfig:
                               f'{self.camera_height} must be positive')
         if self.camera_width > 1280 or self.camera_height > 960:
             raise ConfigError('model.camera_width/height: at most 1280x960 (offscreen buffer)')
-        for key in ('settle_velocity', 'settle_hold_s', 'settle_timeout_s'):
-            if getattr(self, key) <= 0:
-                raise ConfigError(f'model.{key}: {getattr(self, key)} must be > 0')
+        require_positive(self, ('settle_velocity', 'settle_hold_s', 'settle_timeout_s'), 'model.')
         for key in ('encoder_noise_rad', 'encoder_resolution_rad'):
             value = getattr(self, key)
             if value is not None and value < 0:

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from softarm_core.config import ConfigError
+from softarm_core.config import ConfigError, require_positive
 
 
 @dataclass(frozen=True)
@@ -94,9 +94,7 @@ class PneumaticsConfig:
     def validate(self) -> None:
         positive = ('max_kpa', 'stiffness_kpa', 'time_constant_s', 'max_rate_kpa_s',
                     'dahl_sigma', 'end_correction')
-        for key in positive:
-            if getattr(self, key) <= 0:
-                raise ConfigError(f'model.pneumatics.{key}: {getattr(self, key)} must be > 0')
+        require_positive(self, positive, 'model.pneumatics.')
         if self.stiffness_kpa > 2 * self.max_kpa:
             raise ConfigError(f'model.pneumatics.stiffness_kpa: {self.stiffness_kpa} exceeds '
                               f'2 * max_kpa = {2 * self.max_kpa}')

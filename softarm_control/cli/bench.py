@@ -85,27 +85,28 @@ class Sizes:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+def per_arm(planar: Any, limb3d: Any, softarm: Any) -> dict[str, Any]:
+    """{arm: value} in `ARMS` order."""
+    return dict(zip(ARMS, (planar, limb3d, softarm), strict=True))
+
+
 def default_sizes(seed: int = 1) -> Sizes:
     return Sizes(
         mode='default', seed=seed,
+        # the SoftArm's muscles settle ~15x slower than the servo arms: its curve stops at
+        # 3000 steps to fit 30 minutes (`--arms softarm` alone has room for more)
         projected=VisionSizes(
-            # the SoftArm's muscles settle ~15x slower than the servo arms: its curve stops at
-            # 3000 steps to fit 30 minutes (`--arms softarm` alone has room for more)
-            record_steps={'planar': 10000, 'limb3d': 10000, 'softarm': 3000},
-            accuracy_steps=3000,
+            record_steps=per_arm(10000, 10000, 3000), accuracy_steps=3000,
             curve_steps=[100, 300, 1000, 3000, 10000], targets=100, curve_targets=50,
-            corrections=3, cerebellar_targets={'planar': 40, 'limb3d': 20, 'softarm': 8},
-            max_iterations={'planar': 100, 'limb3d': 100, 'softarm': 40},
-            final_delta_hat={'planar': 0.003, 'limb3d': 0.0, 'softarm': 0.0},
+            corrections=3, cerebellar_targets=per_arm(40, 20, 8),
+            max_iterations=per_arm(100, 100, 40), final_delta_hat=per_arm(0.003, 0.0, 0.0),
             final_iterations=50, all_variants=True),
         # rendering is the cost: fewer steps and targets
         rendered=VisionSizes(
-            record_steps={'planar': 1000, 'limb3d': 500, 'softarm': 500}, accuracy_steps=1000,
+            record_steps=per_arm(1000, 500, 500), accuracy_steps=1000,
             curve_steps=[100, 300, 500, 1000], targets=30, curve_targets=20, corrections=3,
-            cerebellar_targets={'planar': 5, 'limb3d': 4, 'softarm': 4},
-            max_iterations={'planar': 15, 'limb3d': 15, 'softarm': 15},
-            final_delta_hat={'planar': 0.0, 'limb3d': 0.0, 'softarm': 0.0},
-            final_iterations=0, all_variants=False),
+            cerebellar_targets=per_arm(5, 4, 4), max_iterations=per_arm(15, 15, 15),
+            final_delta_hat=per_arm(0.0, 0.0, 0.0), final_iterations=0, all_variants=False),
         neurons=[100, 400, 1024, 2500, 10000], throughput_steps=2000, repeats=2,
         winner_queries=2000, input_dims=[4, 8, 16, 32, 64], input_dim_neurons=1024,
         input_dim_steps=1000, detector_frames=12, detector_repeat=5, render_seconds=2.0,
@@ -118,20 +119,14 @@ def quick_sizes(seed: int = 1) -> Sizes:
     return Sizes(
         mode='quick', seed=seed,
         projected=VisionSizes(
-            record_steps={'planar': 300, 'limb3d': 300, 'softarm': 150}, accuracy_steps=300,
-            curve_steps=[50, 150, 300], targets=8,
-            curve_targets=4, corrections=1,
-            cerebellar_targets={'planar': 3, 'limb3d': 2, 'softarm': 2},
-            max_iterations={'planar': 5, 'limb3d': 3, 'softarm': 3},
-            final_delta_hat={'planar': 0.003, 'limb3d': 0.0, 'softarm': 0.0},
+            record_steps=per_arm(300, 300, 150), accuracy_steps=300, curve_steps=[50, 150, 300],
+            targets=8, curve_targets=4, corrections=1, cerebellar_targets=per_arm(3, 2, 2),
+            max_iterations=per_arm(5, 3, 3), final_delta_hat=per_arm(0.003, 0.0, 0.0),
             final_iterations=3, all_variants=True),
         rendered=VisionSizes(
-            record_steps={'planar': 50, 'limb3d': 40, 'softarm': 40}, accuracy_steps=50,
-            curve_steps=[20, 40, 50], targets=3,
-            curve_targets=2, corrections=1,
-            cerebellar_targets={'planar': 1, 'limb3d': 1, 'softarm': 1},
-            max_iterations={'planar': 2, 'limb3d': 2, 'softarm': 2},
-            final_delta_hat={'planar': 0.0, 'limb3d': 0.0, 'softarm': 0.0},
+            record_steps=per_arm(50, 40, 40), accuracy_steps=50, curve_steps=[20, 40, 50],
+            targets=3, curve_targets=2, corrections=1, cerebellar_targets=per_arm(1, 1, 1),
+            max_iterations=per_arm(2, 2, 2), final_delta_hat=per_arm(0.0, 0.0, 0.0),
             final_iterations=0, all_variants=False),
         neurons=[100, 400, 1024], throughput_steps=200, repeats=1, winner_queries=200,
         input_dims=[4, 8, 16], input_dim_neurons=100, input_dim_steps=100, detector_frames=2,

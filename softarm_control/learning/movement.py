@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from softarm_core.arm_api import Arm
-from softarm_core.config import ConfigError
+from softarm_core.config import ConfigError, require_positive
 
 
 @dataclass
@@ -30,9 +30,7 @@ class MovementConfig:
     rest_frames: int = 3            # at rest, psi is checked on the mean of this many frames
 
     def validate(self) -> None:
-        for key in ('duration_s', 'settle_timeout_s'):
-            if not getattr(self, key) > 0:
-                raise ConfigError(f'movement.{key}: {getattr(self, key)} must be > 0')
+        require_positive(self, ('duration_s', 'settle_timeout_s'), 'movement.')
         if self.rest_frames < 1:
             raise ConfigError(f'movement.rest_frames: {self.rest_frames} must be >= 1')
 

@@ -46,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from softarm_core import atomic_write
-from softarm_core.config import ConfigError
+from softarm_core.config import ConfigError, require_positive
 
 MAP_FORMAT = 'softarm_control.learning.sofm'
 #: 2 added `resume` (the trainer's own state, for continuing an interrupted babbling session);
@@ -100,9 +100,7 @@ class MapConfig:
             value = getattr(self, key)
             if not 0.0 < value <= 1.0:
                 raise ConfigError(f'map.{key}: {value} must be in (0, 1]')
-        for key in ('sigma_start', 'sigma_end', 'jacobian_delta'):
-            if not getattr(self, key) > 0.0:
-                raise ConfigError(f'map.{key}: {getattr(self, key)} must be > 0')
+        require_positive(self, ('sigma_start', 'sigma_end', 'jacobian_delta'), 'map.')
         for key in ('theta_weight', 'reach_posture_weight'):
             if not getattr(self, key) >= 0.0:
                 raise ConfigError(f'map.{key}: {getattr(self, key)} must be >= 0')

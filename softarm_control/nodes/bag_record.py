@@ -16,9 +16,7 @@ a complete bag. DIR must not exist.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 import time
 from typing import Any
 
@@ -26,7 +24,6 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 from softarm_control.bags.storage import (
     STORAGES,
@@ -37,19 +34,9 @@ from softarm_control.bags.storage import (
     type_hash,
 )
 from softarm_control.bags.topics import is_default_topic
+from softarm_control.ros.options import init_rclpy, parse_node_args
 from softarm_control.ros.runtime import qos_profile
 from softarm_msgs.qos import QosSpec
-
-
-def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
-    """(our arguments, argv for rclpy.init): everything from `--ros-args` on goes to rclpy.
-
-    Not `rclpy.utilities.remove_ros_args`: it would take our `FROM:=TO` remaps for ROS ones.
-    """
-    if '--ros-args' in argv:
-        i = argv.index('--ros-args')
-        return argv[1:i], [argv[0], *argv[i:]]
-    return argv[1:], [argv[0]]
 
 
 class BagRecordNode(Node):
@@ -115,7 +102,7 @@ class BagRecordNode(Node):
         self.bag.write(topic, stamp, data)
 
 
-def parse_args(argv: list[str]) -> argparse.Namespace:
+def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='bag_record', description=__doc__.splitlines()[0])
     parser.add_argument('topics', nargs='*', metavar='TOPIC',
                         help='topics to record (default: the contract topics)')
@@ -129,12 +116,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         help='start a new storage file every S seconds (0 = one file)')
     parser.add_argument('-b', '--max-bag-size', type=int, default=0, metavar='BYTES',
                         help='start a new storage file once the open one has BYTES (0 = one file)')
-    return parser.parse_args(argv)
+    return parser
 
 
 def main(args: list[str] | None = None) -> int:
-    ours, ros_args = split_ros_args(sys.argv if args is None else args)
-    cli = parse_args(ours)
+    cli, ros_args = parse_node_args(make_parser(), args)
     try:
         # Durable twice a second: a SIGKILL loses at most half a second of what was written,
         # plus what a busy recorder had not taken from the middleware yet.
@@ -143,16 +129,7 @@ def main(args: list[str] | None = None) -> int:
     except BagError as exc:
         print(f'[bag_record] error: {exc}', file=sys.stderr)
         return 1
-    # Camera frames (0.9 MB at 640x480) need the simulator's large shared-memory segment
-    # (config/fastdds.xml); set before rclpy creates the participant.
-    from softarm_control.ros.runtime import use_large_frame_transport
-    use_large_frame_transport()
-    # Our own SIGINT / SIGTERM handling: rclpy's would shut the context down at once, and
-    # what the middleware has already received but the executor not yet taken would be lost.
-    rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = init_rclpy(ros_args)   # our own SIGINT / SIGTERM handling (see there)
     node = None
     code = 0
     executor = SingleThreadedExecutor()

@@ -9,7 +9,6 @@ with `use_sim_time:=true` on recorded data. Timing and options: `bag_playback.Pl
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import threading
 import time
@@ -19,12 +18,11 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from softarm_control.bags.playback import Player, PlayOptions, parse_remaps
 from softarm_control.bags.storage import BagError, BagReader, message_class
-from softarm_control.nodes.bag_record import split_ros_args
+from softarm_control.ros.options import init_rclpy, parse_node_args
 from softarm_control.ros.runtime import health
 from softarm_msgs import names, qos
 from softarm_msgs.convert import clock_msg
@@ -65,7 +63,7 @@ class BagReplayNode(Node):
             time.sleep(0.02)
 
 
-def parse_args(argv: list[str]) -> argparse.Namespace:
+def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='bag_replay', description=__doc__.splitlines()[0])
     parser.add_argument('bag', metavar='DIR', help='rosbag2 folder (or a .db3 / .mcap file)')
     parser.add_argument('-r', '--rate', type=float, default=1.0,
@@ -83,12 +81,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
                         help='before playing, wait up to S seconds until every topic has a '
                              'subscriber')
-    return parser.parse_args(argv)
+    return parser
 
 
 def main(args: list[str] | None = None) -> int:
-    ours, ros_args = split_ros_args(sys.argv if args is None else args)
-    cli = parse_args(ours)
+    cli, ros_args = parse_node_args(make_parser(), args)
     reader = None
     try:
         opts = PlayOptions(rate=cli.rate, loop=cli.loop, start_offset_s=cli.start_offset,
@@ -109,17 +106,7 @@ def main(args: list[str] | None = None) -> int:
         if reader is not None:
             reader.close()
         return 1
-    # Camera frames (0.9 MB at 640x480) need the simulator's large shared-memory segment
-    # (config/fastdds.xml); set before rclpy creates the participant.
-    from softarm_control.ros.runtime import use_large_frame_transport
-    use_large_frame_transport()
-    # Our own SIGINT / SIGTERM handling (as bag_record): rclpy's would shut the context down
-    # under a publish in flight ("publisher's context is invalid" and a traceback); here a
-    # signal stops the player between two messages, then the summary, then the shutdown.
-    rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = init_rclpy(ros_args)   # our own SIGINT / SIGTERM handling (see there)
     node = None
     code = 0
     executor = SingleThreadedExecutor()

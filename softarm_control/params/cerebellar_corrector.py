@@ -17,6 +17,7 @@ from pathlib import Path
 
 from softarm_control.learning.cerebellum import CerebellumConfig
 from softarm_control.learning.movement import MovementConfig
+from softarm_control.params.common import check_cameras
 from softarm_core.config import ConfigError, load_arm_node_config
 
 NODE_NAME = 'cerebellar_corrector'
@@ -45,8 +46,7 @@ class CerebellarCorrectorConfig:
     #                                   0 = publish only when the command changes
 
     def validate(self) -> None:
-        if not self.cameras:
-            raise ConfigError('cameras: at least one camera is needed')
+        check_cameras(self.cameras)
         if self.max_iterations < 1:
             raise ConfigError(f'max_iterations: {self.max_iterations} must be >= 1')
         for key in ('workspace_extent_px', 'workspace_extent_m'):

@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from softarm_core.config import ConfigError, check_arm
+from softarm_core.config import ConfigError, check_arm, require_positive
 
 NODE_NAME = 'experiment'
 
@@ -57,12 +57,10 @@ class ExperimentConfig:
             raise ConfigError(f'targets: {self.targets} must be >= 1')
         if not self.run_dir:
             raise ConfigError('run_dir: required (the directory results are written to)')
-        for key in ('settle_velocity', 'settle_hold_s', 'reach_timeout_s', 'practice_timeout_s',
-                    'corrected_timeout_s',
-                    'target_tolerance_m', 'service_timeout_s', 'stall_timeout_s', 'min_wait_s',
-                    'silence_warn_s'):
-            if not getattr(self, key) > 0:
-                raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
+        require_positive(self, ('settle_velocity', 'settle_hold_s', 'reach_timeout_s',
+                                'practice_timeout_s', 'corrected_timeout_s',
+                                'target_tolerance_m', 'service_timeout_s', 'stall_timeout_s',
+                                'min_wait_s', 'silence_warn_s'))
         if self.silence_warn_s >= self.stall_timeout_s:
             raise ConfigError(f'silence_warn_s: {self.silence_warn_s} must be less than '
                               f'stall_timeout_s ({self.stall_timeout_s})')

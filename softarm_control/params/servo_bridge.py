@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from softarm_core.config import ConfigError
+from softarm_core.config import ConfigError, require_positive
 from softarm_core.drive_calibration import DriveCalibration
 
 NODE_NAME = 'servo_bridge'
@@ -53,11 +53,9 @@ class ServoBridgeConfig:
         if not self.min_kpa <= self.safe_vent_kpa <= self.max_kpa:
             raise ConfigError(f'safe_vent_kpa: {self.safe_vent_kpa} is outside '
                               f'[min_kpa, max_kpa] = [{self.min_kpa}, {self.max_kpa}]')
-        for key in ('watchdog_timeout_s', 'heartbeat_period_s', 'status_period_s',
-                    'link_timeout_s', 'reopen_after_s', 'reconnect_min_s', 'reconnect_max_s',
-                    'diagnostics_period_s'):
-            if not getattr(self, key) > 0:
-                raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
+        require_positive(self, ('watchdog_timeout_s', 'heartbeat_period_s', 'status_period_s',
+                                'link_timeout_s', 'reopen_after_s', 'reconnect_min_s',
+                                'reconnect_max_s', 'diagnostics_period_s'))
         for key in ('velocity_window_s', 'warn_throttle_s', 'first_move_kpa_s', 'dry_run_print_s'):
             if not getattr(self, key) >= 0:
                 raise ConfigError(f'{key}: {getattr(self, key)} must be >= 0')

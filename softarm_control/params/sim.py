@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from softarm_core.config import ConfigError, check_arm
+from softarm_core.config import ConfigError, check_arm, require_positive
 from softarm_sim.arms import NODE_NAME as NODE_NAME  # the section ArmConfig is read from
 from softarm_sim.arms import ArmConfig
 
@@ -36,6 +36,4 @@ class SimConfig:
         if self.speed_factor < 0:
             raise ConfigError(f'speed_factor: {self.speed_factor} must be >= 0 '
                               '(0 = as fast as possible)')
-        for key in ('joint_state_rate_hz', 'camera_rate_hz', 'diagnostics_period_s'):
-            if getattr(self, key) <= 0:
-                raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
+        require_positive(self, ('joint_state_rate_hz', 'camera_rate_hz', 'diagnostics_period_s'))

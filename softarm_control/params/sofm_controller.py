@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Literal
 
 from softarm_control.learning.sofm import MapConfig
-from softarm_core.config import ConfigError, load_arm_node_config
+from softarm_control.params.common import check_cameras
+from softarm_core.config import ConfigError, load_arm_node_config, require_positive
 
 NODE_NAME = 'sofm_controller'
 
@@ -51,12 +52,9 @@ class SofmControllerConfig:
     target_tolerance: float = 0.005
 
     def validate(self) -> None:
-        if not self.cameras:
-            raise ConfigError('cameras: at least one camera is needed')
-        for key in ('settle_velocity', 'settle_hold_s', 'settle_timeout_s', 'observe_timeout_s',
-                    'trigger_timeout_s'):
-            if not getattr(self, key) > 0:
-                raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
+        check_cameras(self.cameras)
+        require_positive(self, ('settle_velocity', 'settle_hold_s', 'settle_timeout_s',
+                                'observe_timeout_s', 'trigger_timeout_s'))
         if self.progress_every < 1:
             raise ConfigError(f'progress_every: {self.progress_every} must be >= 1')
         if self.lattice_period_s < 0:

@@ -12,9 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from softarm_control.params.common import check_cameras
 from softarm_control.vision.detector import DetectorConfig
-from softarm_core.config import ConfigError, load_arm_node_config
-from softarm_msgs import names
+from softarm_core.config import ConfigError, load_arm_node_config, require_positive
 
 NODE_NAME = 'target_detector'
 
@@ -32,20 +32,10 @@ class TargetDetectorConfig:
     opencv_threads: int = 1            # cv2.setNumThreads; small ROIs: threads cost more than they give
 
     def validate(self) -> None:
-        if not self.cameras:
-            raise ConfigError('cameras: at least one camera is needed')
-        if len(set(self.cameras)) != len(self.cameras):
-            raise ConfigError(f'cameras: {self.cameras} has duplicates')
-        for cam in self.cameras:
-            try:
-                names.image_raw(cam)
-            except ValueError as exc:
-                raise ConfigError(f'cameras: {exc}') from None
+        check_cameras(self.cameras)
         if not 0.0 <= self.min_confidence <= 1.0:
             raise ConfigError(f'min_confidence: {self.min_confidence} must be in [0, 1]')
-        for key in ('camera_timeout_s', 'max_reprojection_px'):
-            if not getattr(self, key) > 0:
-                raise ConfigError(f'{key}: {getattr(self, key)} must be > 0')
+        require_positive(self, ('camera_timeout_s', 'max_reprojection_px'))
         if self.opencv_threads < 0:
             raise ConfigError(f'opencv_threads: {self.opencv_threads} must be >= 0 (0 = OpenCV default)')
         if self.sync_window < 1:

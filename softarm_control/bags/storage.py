@@ -64,6 +64,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 from ruamel.yaml import YAML
 
+from softarm_core.process import alive
 from softarm_msgs.qos import QosSpec
 
 STORAGES: dict[str, StoragePlugin] = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
@@ -638,18 +639,8 @@ def interrupted(path: str | Path) -> bool:
         pid = int((open_dir / _PID_FILE).read_text())
     except (OSError, ValueError):
         return True
-    if pid != os.getpid() and _alive(pid):
+    if pid != os.getpid() and alive(pid):
         raise BagError(f'{path}: still being recorded (bag_record, pid {pid}); stop it first')
-    return True
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
     return True
 
 

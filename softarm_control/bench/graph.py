@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import os
 import re
-import subprocess
 import sys
 import tempfile
 import threading
@@ -32,7 +31,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from softarm_control.bench.latency import GRAPH, ROOT, _domain_of, _stop
+from softarm_control.bench.launched import GRAPH, launched_graph, not_started
 
 _PID = re.compile(r'started (\w+) \(pid (\d+)\)')
 _UPDATE_MS = re.compile(r'map update ([0-9.]+) ms')
@@ -116,24 +115,13 @@ def measure_graph(arm: str, steps: int, seed: int, log: Callable[[str], None],
             'softarm_sim:\n  ros__parameters:\n    speed_factor: 0.0\n'
             f'sofm_controller:\n  ros__parameters:\n    mode: reach\n    babble_seed: {seed}\n'
             f'    progress_every: {max(1, steps // 4)}\n')
-        env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
-        env['PYTHONUNBUFFERED'] = '1'
         log_path = tmp_path / 'sim.sh.log'
         run_dir = tmp_path / 'run'
-        cmd = ['bash', str(ROOT / 'launch' / 'sim.sh'), arm, '--params', str(params),
-               '--run-dir', str(run_dir), '--timeout', str(int(startup_timeout_s))]
-        with open(log_path, 'wb') as fh:
-            proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT,
-                                    stdin=subprocess.DEVNULL, env=env, start_new_session=True)
-        try:
-            domain = _domain_of(proc, log_path, timeout_s=startup_timeout_s)
+        with launched_graph(arm, params, run_dir, log_path, startup_timeout_s) as (proc, domain):
             if domain is None:
-                return {'available': False, 'reason': 'launch/sim.sh did not start: '
-                        + log_path.read_text(errors='replace')[-800:]}
+                return not_started(log_path)
             graph = _probe(proc, log_path, run_dir, domain, steps, warmup_steps, idle_s,
                            startup_timeout_s, log)
-        finally:
-            _stop(proc, log_path)
     if not graph.get('available'):
         return graph
     det = detection_ms(arm)

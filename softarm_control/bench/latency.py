@@ -21,9 +21,6 @@ cleanup stops every node; SIGKILL by pid for any left after the grace period).
 
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
 import tempfile
 import threading
 import time
@@ -32,10 +29,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from softarm_control.bench.launched import GRAPH, launched_graph, not_started
 from softarm_msgs import names
-
-ROOT = Path(__file__).resolve().parents[2]
-GRAPH = ['softarm_sim', 'target_detector', 'sofm_controller', 'cerebellar_corrector']
 
 
 def percentiles_ms(values_s: list[float]) -> dict[str, Any]:
@@ -83,36 +78,6 @@ def _train_map(arm: str, steps: int, seed: int, path: Path) -> float:
     return extent_px
 
 
-def _stop(proc: subprocess.Popen, log_path: Path, grace_s: float = 20.0) -> None:
-    """SIGINT the launch script (its trap stops the nodes); SIGKILL anything left by pid."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=grace_s)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=5)
-    # the script names each node's pid in its log ("started NAME (pid N)")
-    for line in log_path.read_text(errors='replace').splitlines():
-        if '(pid ' in line:
-            try:
-                pid = int(line.rsplit('(pid ', 1)[1].rstrip(')'))
-                os.killpg(pid, signal.SIGKILL)
-            except (ValueError, ProcessLookupError, PermissionError):
-                pass
-
-
-def _domain_of(proc: subprocess.Popen, log_path: Path, timeout_s: float) -> int | None:
-    """The ROS_DOMAIN_ID the launch script announced in its log (None if it exited)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and proc.poll() is None:
-        for line in log_path.read_text(errors='replace').splitlines():
-            if 'ROS_DOMAIN_ID=' in line:
-                return int(line.split('ROS_DOMAIN_ID=', 1)[1].split()[0])
-        time.sleep(0.2)
-    return None
-
-
 def measure_latency(arm: str, moves: int, babble_steps: int, seed: int,
                     log: Callable[[str], None], move_period_s: float = 2.0,
                     startup_timeout_s: float = 120.0) -> dict[str, Any]:
@@ -130,26 +95,14 @@ def measure_latency(arm: str, moves: int, babble_steps: int, seed: int,
             f'    mode: reach\n'
             f'cerebellar_corrector:\n  ros__parameters:\n'
             f'    workspace_extent_px: {extent_px:.6f}\n')
-        # the script claims a free ROS domain (and says which); ours must not leak into it
-        env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
-        env['PYTHONUNBUFFERED'] = '1'
         log_path = tmp_path / 'sim.sh.log'
-        cmd = ['bash', str(ROOT / 'launch' / 'sim.sh'), arm, '--params', str(params),
-               '--run-dir', str(tmp_path / 'run'), '--timeout', str(int(startup_timeout_s)),
-               '--only', *nodes]
         log(f'latency: starting {" ".join(nodes)} with launch/sim.sh')
-        with open(log_path, 'wb') as fh:
-            proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT,
-                                    stdin=subprocess.DEVNULL, env=env, start_new_session=True)
-        try:
-            domain = _domain_of(proc, log_path, timeout_s=startup_timeout_s)
+        with launched_graph(arm, params, tmp_path / 'run', log_path, startup_timeout_s,
+                            only=nodes) as (proc, domain):
             if domain is None:
-                return {'available': False, 'reason': 'launch/sim.sh did not start: '
-                        + log_path.read_text(errors='replace')[-800:]}
+                return not_started(log_path)
             return _probe(proc, log_path, domain, arm, nodes, final_topic, moves,
                           move_period_s, startup_timeout_s, log)
-        finally:
-            _stop(proc, log_path)
 
 
 def _probe(proc, log_path: Path, domain: int, arm: str, nodes: list[str], final_topic: str,

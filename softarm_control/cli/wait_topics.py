@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import argparse
 import fnmatch
-import os
 import sys
 import time
+
+from softarm_core.process import alive
 
 EXIT_TIMEOUT = 1
 EXIT_DIED = 3
@@ -48,21 +49,6 @@ def missing_topics(wanted: list[str], published: set[str]) -> list[str]:
     return out
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    # A zombie (exited, not yet reaped by its parent) counts as dead.
-    try:
-        with open(f'/proc/{pid}/stat') as f:
-            return f.read().rsplit(')', 1)[1].split()[0] != 'Z'
-    except OSError:
-        return True
-
-
 def run(args: argparse.Namespace) -> int:
     if args.timeout <= 0:
         print(f'wait-topics: --timeout must be > 0, got {args.timeout}', file=sys.stderr)
@@ -79,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
                     print(f'wait-topics: {len(args.topics)} topic(s) up after '
                           f'{time.monotonic() - start:.1f} s', file=sys.stderr)
                 return 0
-            dead = [p for p in args.pid if not _alive(p)]
+            dead = [p for p in args.pid if not alive(p)]
             if dead:
                 print(f'wait-topics: process(es) {dead} died; still missing: {missing}',
                       file=sys.stderr)

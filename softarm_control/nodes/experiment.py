@@ -23,6 +23,7 @@ import time
 import traceback
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rclpy
@@ -158,11 +159,10 @@ class ExperimentNode(Node):
             # No notify at this rate (hundreds per second): the worker polls, see _wait.
 
     def _on_hand(self, msg: PointStamped) -> None:
-        try:
-            xyz, stamp = point_from_msg(msg)
-        except MessageError as exc:
-            self._warnings.ignoring(names.sim_point('hand'), exc)
+        got = self._parse(msg, point_from_msg, names.sim_point('hand'))
+        if got is None:
             return
+        xyz, stamp = got
         with self._cv:
             self._hand = (xyz, stamp)
             self._advance(stamp)
@@ -175,31 +175,28 @@ class ExperimentNode(Node):
             self._heard['clock'] = time.monotonic()
 
     def _on_target(self, msg: PointStamped) -> None:
-        try:
-            xyz, stamp = point_from_msg(msg)
-        except MessageError as exc:
-            self._warnings.ignoring(names.sim_point('target'), exc)
+        got = self._parse(msg, point_from_msg, names.sim_point('target'))
+        if got is None:
             return
+        xyz, stamp = got
         with self._cv:
             self._target = (xyz, stamp)
 
     def _on_target_px(self, cam: str, msg: PointStamped) -> None:
-        try:
-            _uv, stamp = pixel_from_msg(msg)
-        except MessageError as exc:
-            self._warnings.ignoring(names.pixel_point(cam, 'target'), exc)
+        got = self._parse(msg, pixel_from_msg, names.pixel_point(cam, 'target'))
+        if got is None:
             return
+        _uv, stamp = got
         with self._cv:
             self._target_px_ns[cam] = max(stamp, self._target_px_ns.get(cam, 0))
             self._heard['pixels'] = time.monotonic()
             self._cv.notify_all()
 
     def _on_hand_px(self, cam: str, msg: PointStamped) -> None:
-        try:
-            uv, _stamp = pixel_from_msg(msg)
-        except MessageError as exc:
-            self._warnings.ignoring(names.pixel_point(cam, 'hand'), exc)
+        got = self._parse(msg, pixel_from_msg, names.pixel_point(cam, 'hand'))
+        if got is None:
             return
+        uv, _stamp = got
         with self._cv:
             self._hand_px[cam] = uv
             self._heard['pixels'] = time.monotonic()
@@ -222,12 +219,17 @@ class ExperimentNode(Node):
                     self.babble_hand_px.setdefault(cam, []).append(uv)
             self._cv.notify_all()
 
-    def _on_practice(self, msg: DiagnosticStatus) -> None:
+    def _parse(self, msg: Any, parse: Callable[[Any], Any], topic: str) -> Any:
+        """What `parse` reads from `msg`, or None for a bad message (warned about, per topic)."""
         try:
-            event = practice_from_msg(msg)
+            return parse(msg)
         except MessageError as exc:
-            self.get_logger().warning(f'ignoring a practice report: {exc}',
-                                      throttle_duration_sec=5.0)
+            self._warnings.ignoring(topic, exc)
+            return None
+
+    def _on_practice(self, msg: DiagnosticStatus) -> None:
+        event = self._parse(msg, practice_from_msg, names.CEREBELLAR_PRACTICE)
+        if event is None:
             return
         with self._cv:
             hand = None if self._hand is None else self._hand[0].copy()
@@ -235,10 +237,8 @@ class ExperimentNode(Node):
             self._cv.notify_all()
 
     def _on_reach_report(self, msg: DiagnosticStatus) -> None:
-        try:
-            event = reach_from_msg(msg)
-        except MessageError as exc:
-            self.get_logger().warning(f'ignoring a reach report: {exc}', throttle_duration_sec=5.0)
+        event = self._parse(msg, reach_from_msg, names.SOFM_REACH)
+        if event is None:
             return
         with self._cv:
             self._reach_reports.append(event)

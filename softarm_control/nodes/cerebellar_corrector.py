@@ -224,6 +224,8 @@ class CerebellarCorrectorNode(Node):
     def _on_joint_states(self, msg: JointState) -> None:
         try:
             names_ = self._joint_names or list(msg.name)
+            if not names_:     # the wrist model needs the joints by name
+                raise MessageError('name: empty (no joint names)')
             position, velocity = convert.joint_state_from_msg(msg, names_)
         except MessageError as exc:
             self._warnings.ignoring(names.JOINT_STATES, exc)

@@ -4,6 +4,7 @@
 #   launch/demo.sh [--arm planar|limb3d|softarm] [--steps N] [--targets N] [--seed S]
 #                  [--speed F] [--autosave-every N] [--network] [--view] [--run-dir DIR]
 #                  [--params FILE] [--timeout S]
+#   launch/demo.sh --hardware (--port DEV | --emulate) [--dry-run] [--steps N] [--targets N] ...
 #   launch/demo.sh --resume RUN_DIR [--network] [--view] [--params FILE] [--timeout S]
 #
 # Starts the graph of launch/sim.sh (simulator with cameras, target_detector,
@@ -29,6 +30,13 @@
 #                its own settings: babbling from the last autosave (at most N steps are done
 #                again, with the same commands), the untrained baseline and the workspace
 #                measured so far kept; a run whose map stage had finished goes on to practice.
+#   --hardware   the real arm: servo_bridge on --port DEV and the camera nodes of
+#                config/hardware.yaml instead of the simulator (launch/hardware.sh's graph),
+#                wall-clock time; virtual targets (the observed hands of held-out random
+#                commands, shown to the controllers as target_px), scored by the stereo
+#                cameras (results.json: scored_by cameras). --emulate: the emulated drive and
+#                cameras (calibrated by `softarm calibrate --emulate`), and the emulator's
+#                ground truth beside the camera scores (results.json: ground_truth)
 #   --view       watch it live: a Foxglove WebSocket on ws://127.0.0.1:8765 (--view-port P):
 #                camera images with the detections, the map's lattice unfolding over them,
 #                the arm from its URDF, the reach error per target (the `viewer` node)
@@ -40,6 +48,7 @@ is_int() { [[ "$1" =~ ^[0-9]+$ ]] || sa_die "$2 needs a non-negative integer, go
 
 sa_parse_common "$@"
 arm=planar steps=3000 targets=10 seed=1 speed=0 autosave=100 resume=''
+hardware=0 emulate=0 port='' SA_BRIDGE_ARGS=()
 set -- ${SA_REST[@]+"${SA_REST[@]}"}
 own=()
 while [ $# -gt 0 ]; do
@@ -49,6 +58,10 @@ while [ $# -gt 0 ]; do
               resume="$2"; shift ;;
     --autosave-every) [ $# -ge 2 ] || sa_die "--autosave-every needs N"
                       is_int "$2" --autosave-every; autosave="$2"; own+=("$1"); shift ;;
+    --hardware) hardware=1 ;;
+    --emulate) emulate=1 ;;
+    --port) [ $# -ge 2 ] || sa_die "--port needs a device path"; port="$2"; shift ;;
+    --dry-run) SA_BRIDGE_ARGS+=("dry_run=true") ;;
     --arm) [ $# -ge 2 ] || sa_die "--arm needs a name"; arm="$2"; shift ;;
     --steps) [ $# -ge 2 ] || sa_die "--steps needs N"; is_int "$2" --steps; steps="$2"; shift ;;
     --targets) [ $# -ge 2 ] || sa_die "--targets needs N"; is_int "$2" --targets; targets="$2"; shift ;;
@@ -78,6 +91,13 @@ if [ -n "$resume" ]; then
   done < "$resume/demo.conf"
   SA_RUN_DIR="$resume"
 fi
+if [ "$hardware" = 1 ]; then
+  [ -z "$resume" ] || sa_die "--resume is not supported with --hardware yet"
+  [ "$emulate" = 1 ] || [ -n "$port" ] || sa_die "--hardware needs --port /dev/ttyX (or --emulate)"
+  arm=softarm
+elif [ "$emulate" = 1 ] || [ -n "$port" ]; then
+  sa_die "--emulate and --port go with --hardware"
+fi
 case "$arm" in planar|limb3d|softarm) ;; *) sa_die "--arm: '$arm' is not one of planar limb3d softarm" ;; esac
 [ "$steps" -ge 1 ] && [ "$targets" -ge 1 ] || sa_die "--steps and --targets must be >= 1"
 
@@ -88,10 +108,19 @@ if [ -z "$resume" ]; then
   printf 'arm=%s\nsteps=%s\ntargets=%s\nseed=%s\nspeed=%s\nautosave=%s\n' \
     "$arm" "$steps" "$targets" "$seed" "$speed" "$autosave" > "$SA_RUN_DIR/demo.conf"
 fi
-GRAPH=(softarm_sim target_detector sofm_controller cerebellar_corrector)
-sa_say "arm $arm, $steps babbling steps, $targets targets, seed $seed, sim speed ${speed}x (0 = max)"
-sa_start_node softarm_sim "$arm" "speed_factor=$speed"
-sa_start_node target_detector "$arm"
+exp_mode=()
+if [ "$hardware" = 1 ]; then
+  GRAPH=(sofm_controller cerebellar_corrector)
+  sa_say "hardware arm ($([ "$emulate" = 1 ] && echo emulated || echo "$port")), $steps babbling steps, $targets virtual targets, seed $seed, wall-clock time"
+  sa_start_hardware "$emulate" "$port" servo_bridge camera target_detector || exit 1
+  exp_mode=("scoring=cameras")
+  [ -n "$SA_SCENE" ] && exp_mode+=("truth_scene_file='$SA_SCENE'")
+else
+  GRAPH=(softarm_sim target_detector sofm_controller cerebellar_corrector)
+  sa_say "arm $arm, $steps babbling steps, $targets targets, seed $seed, sim speed ${speed}x (0 = max)"
+  sa_start_node softarm_sim "$arm" "speed_factor=$speed"
+  sa_start_node target_detector "$arm"
+fi
 # An existing map.npz (--resume) is loaded: the controller babbles on from its autosave.
 sa_start_node sofm_controller "$arm" "map_file='$SA_RUN_DIR/map.npz'" \
   "autosave_every=$autosave"
@@ -102,7 +131,7 @@ sa_start_node cerebellar_corrector "$arm" "memory_file='$SA_RUN_DIR/map.npz'"
 for n in "${GRAPH[@]}"; do sa_wait_node "$n" "$arm" || exit 1; done
 sa_start_view "$arm" || exit 1
 exp=("run_dir='$SA_RUN_DIR'" "map_file='$SA_RUN_DIR/map.npz'" "steps=$steps"
-     "targets=$targets" "seed=$seed")
+     "targets=$targets" "seed=$seed" ${exp_mode[@]+"${exp_mode[@]}"})
 # Stage map: untrained baseline, babbling, basic and corrected reaches. The corrector passes the map's commands through
 # meanwhile (the stage is off, and it has no workspace extent yet).
 if [ -n "$resume" ] && python -c 'import json, sys

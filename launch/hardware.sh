@@ -65,53 +65,15 @@ fi
 
 sa_setup
 sa_begin hardware.sh
-SA_SIM_TIME=0          # real arm: every node on wall-clock time
-if [ "$emulate" = 1 ]; then
-  [ -n "$port" ] || port="$SA_RUN_DIR/drive"
-  scene="$SA_RUN_DIR/scene"
-  sa_start emulate-drive softarm emulate-drive --link "$port" --stats "$SA_RUN_DIR/drive_stats.json" \
-    --scene "$scene"
-  # The emulator creates the link once its pseudo-terminal is open.
-  for _ in $(seq 1 $(( SA_TIMEOUT * 10 ))); do
-    [ -e "$port" ] && break
-    i="$(sa_index emulate-drive)"
-    sa_reap "$i" && { sa_report_failure emulate-drive "exited (code ${SA_RC[$i]}) before opening $port"; exit 1; }
-    sleep 0.1
-  done
-  [ -e "$port" ] || { sa_report_failure emulate-drive "did not create $port within $SA_TIMEOUT s"; exit 1; }
-  sa_say "emulated drive on $port"
-  # Before any --params file: the user's files still override the emulated cameras' settings.
-  SA_EXTRA_PARAMS=(--params-file "$SA_ROOT/config/hardware_emulated.yaml"
-                   ${SA_EXTRA_PARAMS[@]+"${SA_EXTRA_PARAMS[@]}"})
-elif [ -n "$port" ] && [ ! -e "$port" ]; then
-  sa_die "--port $port: no such device (is the drive connected? or use --emulate)"
-fi
-# One `camera` process per `camera_<name>:` section of config/hardware.yaml.
-procs=()
+hw=() ctl=()
 for n in "${nodes[@]}"; do
-  if [ "$n" = camera ]; then
-    mapfile -t cams < <(grep -oE '^camera_[A-Za-z0-9_]+:' "$SA_ROOT/config/hardware.yaml" | tr -d :)
-    [ ${#cams[@]} -gt 0 ] || sa_die "no camera_<name>: section in config/hardware.yaml for the camera node (add one per camera, or use --no-camera)"
-    procs+=("${cams[@]}")
-  else
-    procs+=("$n")
-  fi
+  case "$n" in servo_bridge|camera|target_detector) hw+=("$n") ;; *) ctl+=("$n") ;; esac
 done
-sa_say "hardware: ${procs[*]}"
-for n in "${procs[@]}"; do
-  case "$n" in
-    servo_bridge) sa_start_node servo_bridge hardware "port='$port'" ${bridge_args[@]+"${bridge_args[@]}"} ;;
-    camera_*) if [ "$emulate" = 1 ]; then
-                sa_start_named "$n" camera hardware "scene_file='$scene'"
-              else
-                sa_start_named "$n" camera hardware
-              fi ;;
-    *) sa_start_node "$n" hardware ;;
-  esac
-done
-for n in "${procs[@]}"; do
-  sa_wait_node "$n" hardware || exit 1
-done
+SA_BRIDGE_ARGS=(${bridge_args[@]+"${bridge_args[@]}"})
+sa_start_hardware "$emulate" "$port" ${hw[@]+"${hw[@]}"} || exit 1
+# The controllers take the arm's own sections (config/softarm.yaml: cameras, map, corrector).
+for n in ${ctl[@]+"${ctl[@]}"}; do sa_start_node "$n" softarm; done
+for n in ${ctl[@]+"${ctl[@]}"}; do sa_wait_node "$n" softarm || exit 1; done
 sa_start_view hardware || exit 1      # no ground truth here: reach error from visual/*
 sa_say "graph up; Ctrl-C to stop"
 sa_supervise

@@ -413,3 +413,65 @@ sa_select_nodes() {
     nodes=("${only[@]}")
   fi
 }
+
+# --- the hardware side of the graph (hardware.sh, demo.sh --hardware) ------------------------
+
+# Start the arm's hardware nodes of NODE... (servo_bridge, camera, target_detector; `camera`
+# = one process per `camera_<name>:` section of config/hardware.yaml) on wall-clock time,
+# with config/hardware.yaml, and wait for them. EMULATE=1: first `softarm emulate-drive` on
+# PORT (default <run dir>/drive) sharing its scene in <run dir>/scene (SA_SCENE) for the
+# emulated cameras of config/hardware_emulated.yaml. servo_bridge gets PORT and the
+# KEY=VALUEs of the array SA_BRIDGE_ARGS. Returns 1 (after reporting) if one fails.
+sa_start_hardware() {  # EMULATE PORT NODE...
+  local emulate="$1" port="$2" n i cams procs=()
+  shift 2
+  SA_SIM_TIME=0          # real arm: every node on wall-clock time
+  SA_SCENE=''
+  if [ "$emulate" = 1 ]; then
+    [ -n "$port" ] || port="$SA_RUN_DIR/drive"
+    SA_SCENE="$SA_RUN_DIR/scene"
+    # No physical target marker in the emulated scene (--hide-target): unattended runs use
+    # virtual targets; a detector seeing the ring would hand the controllers a target.
+    sa_start emulate-drive softarm emulate-drive --link "$port" --stats "$SA_RUN_DIR/drive_stats.json" \
+      --scene "$SA_SCENE" --hide-target
+    # The emulator creates the link once its pseudo-terminal is open.
+    for _ in $(seq 1 $(( SA_TIMEOUT * 10 ))); do
+      [ -e "$port" ] && break
+      i="$(sa_index emulate-drive)"
+      sa_reap "$i" && { sa_report_failure emulate-drive "exited (code ${SA_RC[$i]}) before opening $port"; return 1; }
+      sleep 0.1
+    done
+    [ -e "$port" ] || { sa_report_failure emulate-drive "did not create $port within $SA_TIMEOUT s"; return 1; }
+    sa_say "emulated drive on $port"
+    # Before any --params file: the user's files still override the emulated cameras' settings.
+    SA_EXTRA_PARAMS=(--params-file "$SA_ROOT/config/hardware_emulated.yaml"
+                     ${SA_EXTRA_PARAMS[@]+"${SA_EXTRA_PARAMS[@]}"})
+  elif [ -n "$port" ] && [ ! -e "$port" ]; then
+    sa_die "--port $port: no such device (is the drive connected? or use --emulate)"
+  fi
+  for n in "$@"; do
+    if [ "$n" = camera ]; then
+      mapfile -t cams < <(grep -oE '^camera_[A-Za-z0-9_]+:' "$SA_ROOT/config/hardware.yaml" | tr -d :)
+      [ ${#cams[@]} -gt 0 ] || sa_die "no camera_<name>: section in config/hardware.yaml for the camera node (add one per camera, or use --no-camera)"
+      procs+=("${cams[@]}")
+    else
+      procs+=("$n")
+    fi
+  done
+  sa_say "hardware: ${procs[*]}"
+  for n in "${procs[@]}"; do
+    case "$n" in
+      servo_bridge) sa_start_node servo_bridge hardware "port='$port'" \
+                      ${SA_BRIDGE_ARGS[@]+"${SA_BRIDGE_ARGS[@]}"} ;;
+      camera_*) if [ -n "$SA_SCENE" ]; then
+                  sa_start_named "$n" camera hardware "scene_file='$SA_SCENE'"
+                else
+                  sa_start_named "$n" camera hardware
+                fi ;;
+      *) sa_start_node "$n" hardware ;;
+    esac
+  done
+  for n in "${procs[@]}"; do
+    sa_wait_node "$n" hardware || return 1
+  done
+}

@@ -21,6 +21,8 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
+
 from softarm_core.drive_calibration import (
     CalibrationError,
     load_calibration,
@@ -52,6 +54,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--scene', type=Path,
                         help="share the arm's state here for emulated cameras "
                              '(camera node source:=emulated scene_file:=PATH)')
+    parser.add_argument('--hide-target', action='store_true',
+                        help="no target marker in the scene (it is put below the floor)")
     parser.add_argument('--scene-rate', type=float, default=100.0,
                         help='scene file rewrites per wall second')
 
@@ -75,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
         if not pressure_driven(args.arm):
             raise ValueError(f'arm {args.arm!r} has position servos; the drive emulates '
                              'pressure valves (use --arm softarm)')
+        if args.hide_target:   # a rig without a physical marker: out of every camera's view
+            arm.place_target(np.array([0.0, 0.0, -10.0]))
         scene = SceneWriter(args.scene, args.scene_rate) if args.scene else None
         emulator = DriveEmulator(arm, cal, args.link, cfg, record=args.record, scene=scene)
     except (CalibrationError, ValueError, FileNotFoundError) as exc:

@@ -271,6 +271,8 @@ class ExperimentResults:
     # False until the last phase is done: results written on the way (`run_experiment`'s
     # checkpoint) or by a run that failed or was stopped are the results so far
     complete: bool = False
+    scored_by: str = 'simulator'           # 'simulator' (ground truth) or 'cameras'
+    ground_truth: dict | None = None       # cameras + emulated drive: the true errors beside
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ExperimentResults:
@@ -287,7 +289,9 @@ class ExperimentResults:
                        phase_sim_s=dict(data['phase_sim_s']),
                        babble_steps_seen=int(data['babble_steps_seen']),
                        workspace_extent_px=data.get('workspace_extent_px'),
-                       notes=list(data['notes']), complete=bool(data.get('complete', True)))
+                       notes=list(data['notes']), complete=bool(data.get('complete', True)),
+                       scored_by=str(data.get('scored_by', 'simulator')),
+                       ground_truth=data.get('ground_truth'))
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f'not a results file of this experiment ({exc!r})') from None
 
@@ -334,7 +338,8 @@ class ExperimentResults:
                 'babble_steps_seen': self.babble_steps_seen,
                 'workspace_extent_px': self.workspace_extent_px,
                 'phase_wall_s': self.phase_wall_s, 'phase_sim_s': self.phase_sim_s,
-                'notes': self.notes, 'complete': self.complete,
+                'notes': self.notes, 'complete': self.complete, 'scored_by': self.scored_by,
+                'ground_truth': self.ground_truth,
                 'targets': [{**asdict(t), **{f'{stage}_error_pct': t.error_pct(
                     stage, self.workspace_extent_m) for stage in STAGES}}
                     for t in self.targets]}
@@ -370,18 +375,24 @@ class ExperimentResults:
                  f'seed {self.seed}', '',
                  f'Error in % of the workspace extent ({self.workspace_extent_m:.3f} m, '
                  'largest side of the box of hand positions reached while babbling; '
-                 'simulator ground truth).', '',
+                 + ('simulator ground truth).' if self.scored_by == 'simulator' else
+                    f'scored by the {self.scored_by}: triangulated hand and targets).'), '',
                  '| ' + ' | '.join(rows[0]) + ' |',
                  '|' + '---|' * len(rows[0])]
         lines += ['| ' + ' | '.join(r) + ' |' for r in rows[1:]]
         s = self.summary()
+        truth = self.ground_truth or {}
         lines.append('')
-        for stage in STAGES:
-            if stage in s:
-                e = s[stage]
-                lines.append(f'- {stage}: mean {e["mean_error_pct"]:.2f}%, median '
-                             f'{e["median_error_pct"]:.2f}%, p95 {e["p95_error_pct"]:.2f}% '
-                             f'({e["scored_targets"]} targets scored)')
+        for label, table in (('', s), ('ground truth (emulator), ', truth)):
+            for stage in STAGES:
+                if stage in table:
+                    e = table[stage]
+                    lines.append(f'- {label}{stage}: mean {e["mean_error_pct"]:.2f}%, median '
+                                 f'{e["median_error_pct"]:.2f}%, p95 {e["p95_error_pct"]:.2f}% '
+                                 f'({e["scored_targets"]} targets scored)')
+            if label and truth:
+                lines.append(f'- ground truth workspace extent {truth["workspace_extent_m"]:.3f} m '
+                             '(true hands of the babbling steps the cameras observed)')
         if 'practice' in s:
             p = s['practice']
             rate = '-' if p['success_rate'] is None else f"{100 * p['success_rate']:.0f}%"

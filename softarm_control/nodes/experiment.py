@@ -8,7 +8,12 @@ the final command (`joint_command` or `pressure_command`: a movement has been co
 time), the corrector's practice reports `cerebellar_corrector/practice` (task started, each
 iteration, the outcome) and the ground truth `sim/hand`, `sim/target` (scoring only). The phases, the scoring
 and the results files are `softarm_control.experiment.procedure`; this module is the GraphPort over
-DDS. The procedure runs in a worker thread with blocking waits while the executor spins;
+DDS. With `scoring: cameras` (the real arm, `softarm_control.experiment.camera_scoring`)
+there is no sim topic at all: the clock is joint_states' stamps, the hand is the stereo
+cameras' `visual/hand`, the targets are virtual (the observed hands of held-out random
+commands this node sends on `motor_command` before anything is learned, then shown to the
+controllers as `camera/<cam>/target_px`), and with `truth_scene_file` (the emulated drive)
+the true errors are written beside. The procedure runs in a worker thread with blocking waits while the executor spins;
 when it is done the node shuts the process down with exit code 0 (1 on failure).
 
     experiment --ros-args --params-file config/planar.yaml -p use_sim_time:=true \
@@ -37,6 +42,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
+from softarm_control.experiment.camera_scoring import (
+    SCORED_BY,
+    VIRTUAL_TARGETS,
+    TruthLog,
+    VirtualTarget,
+    held_out_commands,
+    load_virtual_targets,
+    nearest,
+    save_virtual_targets,
+    truth_summary,
+)
 from softarm_control.experiment.procedure import (
     BabbleResume,
     ExperimentResults,
@@ -55,6 +71,7 @@ from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_msgs import names, qos
 from softarm_msgs.convert import (
     joint_state_from_msg,
+    motor_to_msg,
     pixel_from_msg,
     point_from_msg,
     point_to_msg,
@@ -115,11 +132,26 @@ class ExperimentNode(Node):
         # sim/hand carries the simulator's time (the stamp of every joint_states): it is the
         # experiment's clock. joint_states (settling) and sim/target (placement) come at the
         # same high rate and are only subscribed while needed, to spare the CPU the graph runs on.
-        self.create_subscription(PointStamped, names.sim_point('hand'), self._on_hand, state)
+        self._by_cameras = self.cfg.scoring == 'cameras'
+        self._virtual: list[VirtualTarget] = []
+        self._shown: int | None = None          # the virtual target shown to the controllers
+        self._target_px_pubs: dict[str, object] = {}
+        self._hand_px_ns: dict[str, int] = {}
+        self._n_joints = 0
+        self._truth: TruthLog | None = None
+        self._truth_model = None
+        self._hand_truth: np.ndarray | None = None   # the true hand at the last visual/hand
+        if self._by_cameras:
+            self.create_subscription(PointStamped, names.visual_point('hand'), self._on_hand, state)
+            self.create_subscription(JointState, names.JOINT_STATES, self._on_clock, state)
+            self._motor_pub = health(self).publisher(Float64MultiArray, names.MOTOR_COMMAND, command)
+            self.create_timer(0.1, self._show_target, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        else:
+            self.create_subscription(PointStamped, names.sim_point('hand'), self._on_hand, state)
+            self._set_target = health(self).publisher(PointStamped, names.SIM_SET_TARGET, command)
         self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor, command)
         final = names.command_topic(self.cfg.arm)
         self.create_subscription(Float64MultiArray, final, self._on_final_command, command)
-        self._set_target = health(self).publisher(PointStamped, names.SIM_SET_TARGET, command)
         self._babble_srv = self.create_client(SetBool, names.SOFM_SET_BABBLE)
         self._enable_srv = self.create_client(SetBool, names.CEREBELLAR_ENABLE)
         self._save_srv = self.create_client(Trigger, names.SOFM_SAVE)
@@ -158,13 +190,42 @@ class ExperimentNode(Node):
                 self._settled = still and stamp - self._command_ns >= self._settle.hold_ns
             # No notify at this rate (hundreds per second): the worker polls, see _wait.
 
+    def _on_clock(self, msg: JointState) -> None:
+        """cameras scoring: the bridge's joint_states are the clock (wall time)."""
+        with self._cv:
+            self._n_joints = len(msg.name)
+            self._advance(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+
+    def _true_hand(self) -> np.ndarray | None:
+        """The emulator's true hand now (truth_scene_file), None without one."""
+        if not self.cfg.truth_scene_file:
+            return None
+        from softarm_sim.emulated_camera import read_scene, scene_markers
+        return scene_markers(self._truth_model, read_scene(self.cfg.truth_scene_file))['hand']
+
+    def _show_target(self) -> None:
+        """cameras scoring: the shown virtual target's pixels as every camera's target_px,
+        one stamp for all (as a stereo frame), at 10 Hz."""
+        with self._cv:
+            shown = None if self._shown is None else self._virtual[self._shown]
+        if shown is None or not self._target_px_pubs:
+            return
+        stamp = self.get_clock().now().nanoseconds
+        for cam, pub in self._target_px_pubs.items():
+            pub.publish(point_to_msg(np.append(shown.pixels[cam], 0.0), stamp,
+                                     names.optical_frame(cam)))
+
     def _on_hand(self, msg: PointStamped) -> None:
-        got = self._parse(msg, point_from_msg, names.sim_point('hand'))
+        got = self._parse(msg, point_from_msg, names.visual_point('hand') if self._by_cameras
+                          else names.sim_point('hand'))
         if got is None:
             return
         xyz, stamp = got
+        truth = self._true_hand() if self._truth is not None and \
+            self._babble_workspace is not None else None
         with self._cv:
             self._hand = (xyz, stamp)
+            self._hand_truth = truth
             self._advance(stamp)
 
     def _advance(self, stamp: int) -> None:
@@ -196,9 +257,10 @@ class ExperimentNode(Node):
         got = self._parse(msg, pixel_from_msg, names.pixel_point(cam, 'hand'))
         if got is None:
             return
-        uv, _stamp = got
+        uv, stamp = got
         with self._cv:
             self._hand_px[cam] = uv
+            self._hand_px_ns[cam] = stamp
             self._heard['pixels'] = time.monotonic()
 
     def _on_motor(self, _msg: Float64MultiArray) -> None:
@@ -215,6 +277,10 @@ class ExperimentNode(Node):
                         None if self._hand is None else self._hand[0],
                         np.concatenate([self._hand_px[c] for c in self._cameras])
                         if seen else None)
+                    if self._truth is not None and self._hand_truth is not None:
+                        # the true hand where the cameras last triangulated it: the true
+                        # extent of the workspace the cameras observed
+                        self._truth.workspace.add(self._hand_truth)
                 for cam, uv in self._hand_px.items():
                     self.babble_hand_px.setdefault(cam, []).append(uv)
             self._cv.notify_all()
@@ -438,7 +504,16 @@ class ExperimentNode(Node):
         return done - 1
 
     def _place_target(self, target: np.ndarray) -> int:
-        """Move the simulator's target; returns the stamp of the first sim/target there."""
+        """Move the simulator's target; returns the stamp of the first sim/target there.
+        cameras scoring: show the virtual target at `target` instead; returns now."""
+        if self._by_cameras:
+            i = nearest(self._virtual, target)
+            stamp = self.get_clock().now().nanoseconds
+            with self._cv:
+                self._shown = i
+                self._target = (self._virtual[i].point.copy(), stamp)
+            self._show_target()
+            return stamp
         with self._cv:
             self._target = None           # only a sample from this subscription counts
         sub = self._subscribe(PointStamped, names.sim_point('target'), self._on_target)
@@ -469,7 +544,10 @@ class ExperimentNode(Node):
 
     def reach(self, target: np.ndarray) -> ReachOutcome:
         self._await_answer(np.asarray(target, dtype=np.float64))
-        return self._settled_outcome()
+        out = self._settled_outcome()
+        if self._truth is not None:
+            self._truth.reaches.append((self._shown, self._true_hand()))
+        return out
 
     def reach_corrected(self, target: np.ndarray) -> ReachOutcome:
         """As `reach`, then until the map reports the corrected reach of this target done
@@ -553,10 +631,13 @@ class ExperimentNode(Node):
                                'outcome; scored where the arm was')
         iterations = result.iteration if result is not None else (curve[-1][0] if curve else 0)
         out = self._settled_outcome()
+        if self._truth is not None:
+            self._truth.practices.append((self._shown, self._true_hand()))
         return PracticeReport(out.hand, out.target, iterations,
                               result is not None and result.reached, curve)
 
-    def _settled_outcome(self) -> ReachOutcome:
+    def _await_settled(self, what: str) -> tuple[bool, int]:
+        """Until the arm has settled (reach_timeout_s): (settled, message time then)."""
         with self._cv:
             self._settle = SettleDetector(self.cfg.settle_velocity,
                                           int(self.cfg.settle_hold_s * 1e9))
@@ -564,13 +645,56 @@ class ExperimentNode(Node):
             self._settled = False
         sub = self._subscribe(JointState, names.JOINT_STATES, self._on_joint_states)
         try:
-            settled = self._wait(lambda: self._settled, 'settling',
+            settled = self._wait(lambda: self._settled, what,
                                  sim_timeout_s=self.cfg.reach_timeout_s)
         finally:
             self._unsubscribe(sub)
         with self._cv:
             self._settle = None
+            return settled, self._now_ns
+
+    def _settled_outcome(self) -> ReachOutcome:
+        settled, settled_ns = self._await_settled('settling')
+        if self._by_cameras:
+            # the hand the cameras triangulate after the arm came to rest (not in flight)
+            if not self._wait(lambda: self._hand is not None and self._hand[1] >= settled_ns,
+                              'the cameras seeing the hand at rest (visual/hand)',
+                              sim_timeout_s=self.cfg.reach_timeout_s):
+                self._notes.append('a reach was scored with the last hand the cameras saw '
+                                   '(not seen at rest)')
+        with self._cv:
             return ReachOutcome(self._hand[0].copy(), self._target[0].copy(), settled)
+
+    def _collect_virtual_targets(self, n: int) -> list[VirtualTarget]:
+        """Execute held-out random commands; each settled hand both cameras see is a target."""
+        from softarm_control.experiment.scoring import seed_streams
+        self._wait(lambda: self._n_joints > 0, 'waiting for joint_states')
+        commands = held_out_commands(seed_streams(self.cfg.seed)['targets'], self._n_joints)
+        out: list[VirtualTarget] = []
+        tries = 0
+        bar = Progress(n, 'virtual targets')
+        while len(out) < n:
+            tries += 1
+            if tries > 5 * n:
+                raise GraphError(f'only {len(out)} of {n} held-out commands put the hand where '
+                                 'every camera sees it')
+            u = next(commands)
+            self._motor_pub.publish(motor_to_msg(u))
+            _, t = self._await_settled('settling at a held-out command')
+            cams = self._cameras
+            seen = self._wait(lambda: self._hand is not None and self._hand[1] >= t and
+                              all(self._hand_px_ns.get(c, -1) >= t for c in cams),
+                              'the cameras seeing the hand at a held-out command', sim_timeout_s=2.0)
+            if not seen:
+                continue
+            with self._cv:
+                target = VirtualTarget(u, {c: self._hand_px[c].copy() for c in cams},
+                                       self._hand[0].copy())
+            target.truth = self._true_hand()
+            out.append(target)
+            bar.update(len(out))
+        bar.close()
+        return out
 
     # --- the procedure -----------------------------------------------------------------------
 
@@ -647,12 +771,16 @@ class ExperimentNode(Node):
                             lambda m, c=cam: self._on_target_px(c, m))
             self._subscribe(PointStamped, names.pixel_point(cam, 'hand'),
                             lambda m, c=cam: self._on_hand_px(c, m))
-        self._wait(lambda: self._hand is not None, 'waiting for sim/hand')
+        self._wait(lambda: self._hand is not None,
+                   'waiting for ' + ('visual/hand' if self._by_cameras else 'sim/hand'))
         log.info(f'cameras {self._cameras}; making {cfg.targets} test targets (seed {cfg.seed})')
         scratch = make_arm(cfg.arm, load_arm_config(cfg.arm))
         try:
-            targets = make_test_targets(scratch, cfg.targets, seed_streams(cfg.seed)['targets'])
-            cameras = {c: scratch.camera(c) for c in self._cameras}
+            if self._by_cameras:
+                targets = self._virtual_targets()
+            else:
+                targets = make_test_targets(scratch, cfg.targets, seed_streams(cfg.seed)['targets'])
+            cameras = {c: scratch.camera(c) for c in self._cameras}   # for the plots only
         finally:
             getattr(scratch, 'close', lambda: None)()
         previous = ExperimentResults.read(cfg.run_dir) if cfg.stage == 'practice' else None
@@ -661,6 +789,10 @@ class ExperimentNode(Node):
                                  resume=resume, checkpoint_dir=cfg.run_dir,
                                  checkpoint=self._checkpoint)
         results.notes += self._notes
+        if self._by_cameras:
+            results.scored_by = SCORED_BY['cameras']
+            if self._truth is not None:
+                results.ground_truth = self._truth_results(previous)
         with self._cv:
             hand_px = {c: np.array(v).reshape(-1, 2) for c, v in self.babble_hand_px.items()}
         paths = list(results.write(cfg.run_dir).values())
@@ -673,6 +805,44 @@ class ExperimentNode(Node):
             log.info(f'workspace extent in the cameras: {results.workspace_extent_px:.1f} px')
         log.info('wrote ' + ', '.join(str(p) for p in paths))
         return 0
+
+    def _virtual_targets(self) -> np.ndarray:
+        """cameras scoring: collect the virtual targets (stage map, all), or load the ones
+        stage map collected (stage practice); (n, 3) their triangulated points."""
+        cfg = self.cfg
+        path = Path(cfg.run_dir) / VIRTUAL_TARGETS
+        if cfg.truth_scene_file:
+            import mujoco
+
+            from softarm_sim.arms import model_path
+            self._truth_model = mujoco.MjModel.from_xml_path(str(model_path(cfg.arm)))
+        with self._cv:   # the map answers no target while held-out commands are executed
+            self._shown = None
+        self._in_executor(lambda: self._target_px_pubs.update({
+            c: health(self).publisher(PointStamped, names.pixel_point(c, 'target'),
+                                     qos_profile(qos.STATE)) for c in self._cameras}))
+        if cfg.stage == 'practice' or cfg.resume:
+            self._virtual = load_virtual_targets(path)
+        else:
+            self.set_cerebellar(False)        # the corrector passes the commands through
+            self._virtual = self._collect_virtual_targets(cfg.targets)
+            save_virtual_targets(path, self._virtual)
+        if cfg.truth_scene_file:
+            self._truth = TruthLog([t.truth for t in self._virtual])
+        return np.array([t.point for t in self._virtual])
+
+    def _truth_results(self, previous: ExperimentResults | None) -> dict:
+        """The ground truth beside the camera scores (stage practice: merged with stage map's)."""
+        truth = self._truth
+        errors = truth.stage_errors_m(self.cfg.score_untrained and self.cfg.stage != 'practice'
+                                      and not self.cfg.resume)
+        before = (previous.ground_truth or {}) if previous is not None else {}
+        extent = before.get('workspace_extent_m') or truth.workspace.extent_m
+        for stage, vals in before.get('errors_m', {}).items():
+            if all(v is None for v in errors[stage]):
+                errors[stage] = vals
+        return {**truth_summary(errors, extent), 'errors_m': errors,
+                'targets_true_m': [None if t is None else t.tolist() for t in truth.targets]}
 
     def _checkpoint(self, results: ExperimentResults) -> None:
         """The results so far on disk (complete False): a run that dies keeps them."""

@@ -46,6 +46,13 @@ class ExperimentConfig:
     # a node's stall of a few s, which gets a warning after silence_warn_s
     stall_timeout_s: float = 30.0
     silence_warn_s: float = 2.0
+    # 'sim': targets placed in the simulator, scored by its ground truth (sim/hand, sim/target);
+    # 'cameras' (the real arm, softarm_control.experiment.camera_scoring): virtual targets
+    # (observed hands of held-out random commands, given as target_px), scored by the
+    # stereo cameras (visual/hand), wall-clock time from joint_states
+    scoring: Literal['sim', 'cameras'] = 'sim'
+    truth_scene_file: str = ''        # cameras + emulated drive: its --scene file, the ground
+                                      # truth reported beside the camera scores
     min_wait_s: float = 3.0           # wall s a sim-time timeout lasts at least (frames come
                                       # at the renderer's pace however fast the sim runs)
 

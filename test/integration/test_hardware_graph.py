@@ -4,11 +4,14 @@
   render the emulator's arm, the detector finds the hand in them, the corrector advertises
   pressure_command,
   the calibrated cameras (config/emulated, `softarm calibrate --emulate`) triangulate the hand
-  where the emulator's ground truth has it, and no `sim/*` topic or /clock exists.
+  where the emulator's ground truth has it,
+- `launch/demo.sh --hardware --emulate` small: the paper's experiment on the hardware path,
+  scored by the cameras, with the emulator's ground truth beside, and no `sim/*` topic or /clock exists.
 """
 
 from __future__ import annotations
 
+import json
 import time
 
 import mujoco
@@ -61,3 +64,36 @@ def test_hardware_sh_emulate_runs_the_whole_graph_without_a_simulator(tmp_path, 
     assert {'emulate-drive', 'servo_bridge', 'camera_left', 'camera_right'} <= set(pids)
     hw.kill()
     assert not [n for n, p in pids.items() if alive(p)], f'processes left:\n{hw.text}'
+
+
+SMALL_PRACTICE = """
+cerebellar_corrector:
+  ros__parameters:
+    max_iterations: 5
+"""
+
+
+def test_demo_hardware_emulate_is_scored_by_the_cameras(tmp_path, script_cleanup):
+    """demo.sh --hardware --emulate, small: virtual targets, camera scores in results.json,
+    and the emulator's ground truth beside them agreeing with the cameras per reach."""
+    small = tmp_path / 'small.yaml'
+    small.write_text(SMALL_PRACTICE)
+    run_dir = tmp_path / 'run'
+    demo = Script(['launch/demo.sh', '--hardware', '--emulate', '--steps', '20', '--targets', '3',
+                   '--params', str(small), '--run-dir', str(run_dir)], script_env(next_domain_id()))
+    script_cleanup.append(demo)
+    assert demo.wait(timeout=600) == 0, demo.text
+    assert 'softarm_sim' not in demo.pids()
+    results = json.loads((run_dir / 'results.json').read_text())
+    assert results['scored_by'] == 'cameras' and results['complete']
+    truth = results['ground_truth']
+    s = results['summary']
+    assert s['basic']['scored_targets'] == 3 and s['cerebellar']['scored_targets'] == 3
+    assert s['basic']['mean_error_pct'] < s['untrained']['mean_error_pct']
+    for stage in ('untrained', 'basic', 'cerebellar'):
+        cams = [t[f'{stage}_m'] for t in results['targets']]
+        # the same reach, by the cameras and by the emulator's truth: triangulation error only
+        np.testing.assert_allclose(cams, truth['errors_m'][stage], atol=0.02)
+    targets = json.loads((run_dir / 'virtual_targets.json').read_text())
+    for t in targets:   # each virtual target is where the cameras saw the hand
+        assert np.linalg.norm(np.subtract(t['point'], t['truth'])) < 0.01

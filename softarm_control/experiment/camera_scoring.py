@@ -75,24 +75,24 @@ def nearest(targets: list[VirtualTarget], point: np.ndarray) -> int:
 
 @dataclass
 class TruthLog:
-    """The true hand at each scored reach, in the order the procedure made them."""
+    """The true hand at each scored reach, by stage (the procedure's phase names; the
+    practice phase scores the cerebellar stage)."""
 
     targets: list[np.ndarray]                       # (3,) true target per index
-    reaches: list[tuple[int, np.ndarray]] = field(default_factory=list)    # (index, hand)
-    practices: list[tuple[int, np.ndarray]] = field(default_factory=list)
+    hands: dict[str, dict[int, np.ndarray]] = field(default_factory=dict)   # stage -> index -> hand
     workspace: WorkspaceTracker = field(default_factory=WorkspaceTracker)
 
-    def stage_errors_m(self, untrained: bool) -> dict[str, list[float | None]]:
-        """Per stage, per target, the true error (m): reaches are untrained then basic (or
-        basic only), practices are cerebellar."""
+    def record(self, phase: str, index: int, hand: np.ndarray) -> None:
+        stage = 'cerebellar' if phase == 'practice' else phase
+        self.hands.setdefault(stage, {})[index] = np.asarray(hand, dtype=np.float64)
+
+    def stage_errors_m(self) -> dict[str, list[float | None]]:
+        """Per stage, per target, the true error (m), None where not reached."""
         n = len(self.targets)
         out: dict[str, list[float | None]] = {s: [None] * n for s in STAGES}
-        stages = ['untrained', 'basic'] if untrained else ['basic']
-        for k, (i, hand) in enumerate(self.reaches):
-            stage = stages[min(k // n, len(stages) - 1)]
-            out[stage][i] = distance_m(hand, self.targets[i])
-        for i, hand in self.practices:
-            out['cerebellar'][i] = distance_m(hand, self.targets[i])
+        for stage, hands in self.hands.items():
+            for i, hand in hands.items():
+                out[stage][i] = distance_m(hand, self.targets[i])
         return out
 
 

@@ -140,6 +140,7 @@ class ExperimentNode(Node):
         self._n_joints = 0
         self._truth: TruthLog | None = None
         self._truth_model = None
+        self._phase = 'start'
         self._hand_truth: np.ndarray | None = None   # the true hand at the last visual/hand
         if self._by_cameras:
             self.create_subscription(PointStamped, names.visual_point('hand'), self._on_hand, state)
@@ -544,9 +545,12 @@ class ExperimentNode(Node):
 
     def reach(self, target: np.ndarray) -> ReachOutcome:
         self._await_answer(np.asarray(target, dtype=np.float64))
-        out = self._settled_outcome()
+        return self._scored(self._settled_outcome())
+
+    def _scored(self, out: ReachOutcome) -> ReachOutcome:
+        """With ground truth: log the true hand of this reach under the current phase."""
         if self._truth is not None:
-            self._truth.reaches.append((self._shown, self._true_hand()))
+            self._truth.record(self._phase, self._shown, self._true_hand())
         return out
 
     def reach_corrected(self, target: np.ndarray) -> ReachOutcome:
@@ -559,7 +563,7 @@ class ExperimentNode(Node):
         if not done:
             self._notes.append(f'corrected reach of {target.tolist()}: no report in '
                                f'{self.cfg.corrected_timeout_s:g} s sim; scored where the arm was')
-        return self._settled_outcome()
+        return self._scored(self._settled_outcome())
 
     def _await_answer(self, target: np.ndarray) -> int:
         """Place the target, then wait until the map has answered a frame that shows it;
@@ -630,9 +634,7 @@ class ExperimentNode(Node):
                                f'silent for {self.cfg.practice_timeout_s:g} s sim without an '
                                'outcome; scored where the arm was')
         iterations = result.iteration if result is not None else (curve[-1][0] if curve else 0)
-        out = self._settled_outcome()
-        if self._truth is not None:
-            self._truth.practices.append((self._shown, self._true_hand()))
+        out = self._scored(self._settled_outcome())
         return PracticeReport(out.hand, out.target, iterations,
                               result is not None and result.reached, curve)
 
@@ -785,7 +787,12 @@ class ExperimentNode(Node):
             getattr(scratch, 'close', lambda: None)()
         previous = ExperimentResults.read(cfg.run_dir) if cfg.stage == 'practice' else None
         resume = self._resume_point(targets) if cfg.resume and cfg.stage != 'practice' else None
-        results = run_experiment(cfg, self, targets, time.monotonic, log.info, previous,
+        def say(text: str) -> None:
+            if text.startswith('phase '):
+                self._phase = text.split()[1]    # the stage the ground truth is logged under
+            log.info(text)
+
+        results = run_experiment(cfg, self, targets, time.monotonic, say, previous,
                                  resume=resume, checkpoint_dir=cfg.run_dir,
                                  checkpoint=self._checkpoint)
         results.notes += self._notes
@@ -834,8 +841,7 @@ class ExperimentNode(Node):
     def _truth_results(self, previous: ExperimentResults | None) -> dict:
         """The ground truth beside the camera scores (stage practice: merged with stage map's)."""
         truth = self._truth
-        errors = truth.stage_errors_m(self.cfg.score_untrained and self.cfg.stage != 'practice'
-                                      and not self.cfg.resume)
+        errors = truth.stage_errors_m()
         before = (previous.ground_truth or {}) if previous is not None else {}
         extent = before.get('workspace_extent_m') or truth.workspace.extent_m
         for stage, vals in before.get('errors_m', {}).items():

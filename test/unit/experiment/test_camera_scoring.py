@@ -37,18 +37,19 @@ def test_held_out_commands_are_in_range_and_seeded():
     assert np.min(a) >= 0.0 and np.max(a) <= 1.0 and np.shape(a) == (20, 5)
 
 
-def test_truth_log_maps_reaches_to_stages_in_order():
+def test_truth_log_scores_each_stage_against_the_true_target():
     targets = [np.zeros(3), np.array([1.0, 0, 0])]
     log = TruthLog(targets)
     hand = np.array([0.0, 0.1, 0.0])
-    for k in range(4):        # untrained 0, 1 then basic 0, 1
-        log.reaches.append((k % 2, hand * (k + 1)))
-    log.practices.append((1, np.array([1.0, 0.0, 0.05])))
-    errors = log.stage_errors_m(untrained=True)
+    for k, phase in enumerate(['untrained', 'untrained', 'basic', 'basic']):
+        log.record(phase, k % 2, hand * (k + 1))
+    log.record('practice', 1, np.array([1.0, 0.0, 0.05]))
+    errors = log.stage_errors_m()
     np.testing.assert_allclose(errors['untrained'], [0.1, np.hypot(1, 0.2)])
     np.testing.assert_allclose(errors['basic'][0], 0.3)
+    assert errors['corrected'] == [None, None]
     assert errors['cerebellar'][0] is None and errors['cerebellar'][1] == pytest.approx(0.05)
     s = truth_summary(errors, extent_m=2.0)
     assert s['basic']['scored_targets'] == 2 and s['cerebellar']['scored_targets'] == 1
     assert s['cerebellar_error_pct'][1] == pytest.approx(2.5)
-    assert log.stage_errors_m(untrained=False)['basic'][1] == pytest.approx(np.hypot(1, 0.4))
+    assert 'corrected' not in s

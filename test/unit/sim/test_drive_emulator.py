@@ -57,9 +57,11 @@ class Host:
     def send(self, msg):
         os.write(self.fd, self.seq.encode(msg))
 
-    def read(self, emu, seconds):
-        msgs, end = [], time.monotonic() + seconds
-        while time.monotonic() < end:
+    def read(self, emu, seconds, until=None):
+        """What arrives in `seconds` of wall time; with `until`, until until() holds (at most
+        10 s: a loaded machine delivers fewer frames per wall second, never none)."""
+        msgs, end = [], time.monotonic() + (seconds if until is None else 10.0)
+        while time.monotonic() < end and not (until is not None and until()):
             emu.poll(0.002)
             try:
                 msgs += [dp.decode(f) for f in self.parser.feed(os.read(self.fd, 4096))]
@@ -129,12 +131,14 @@ def test_refusals_status_heartbeat_and_host_timeout(rig):
 def test_corrupt_and_drop_faults(rig):
     arm, emu, host = rig
     emu.set_faults(corrupt_rate=1.0)
-    msgs = host.read(emu, 0.2)
+    msgs = host.read(emu, 0.2, until=lambda: emu.stats.frames_corrupted > 11)
     assert not of(msgs, dp.Encoders)
     assert host.parser.stats.crc_errors >= emu.stats.frames_corrupted - 1 > 10
     emu.set_faults(corrupt_rate=0.0, drop_rate=0.05)
-    host.read(emu, 0.3)
-    assert emu.stats.bytes_dropped > 0 and host.parser.stats.frames > 0
+    frames = host.parser.stats.frames
+    host.read(emu, 0.3, until=lambda: emu.stats.bytes_dropped > 0
+              and host.parser.stats.frames > frames)
+    assert emu.stats.bytes_dropped > 0 and host.parser.stats.frames > frames
     with pytest.raises(ValueError, match='drop_rate'):
         emu.set_faults(drop_rate=2.0)
 

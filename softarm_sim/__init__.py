@@ -8,3 +8,7 @@ import os as _os
 _os.environ.setdefault('MUJOCO_GL', 'egl')
 if _os.environ['MUJOCO_GL'] in ('egl', 'osmesa'):
     _os.environ.setdefault('PYOPENGL_PLATFORM', _os.environ['MUJOCO_GL'])
+
+# The public modules (their own __all__ name what each offers).
+__all__ = ['arms', 'calibration_board', 'cameras', 'drive_emulator', 'emulated_camera',
+           'muscle', 'sim_runner', 'urdf']

@@ -54,6 +54,7 @@ cerebellar_corrector:
       neurons: 100             # D
       kappa: [0.1]             # one value or one per joint (motor units); tuned on seed 2
       delta_hat: 0.01          # fraction of the workspace extent
+      stop_margin: 0.2         # psi = 1 at delta <= 0.8 delta_hat (true error on the threshold otherwise)
       task_tolerance: 0.005    # same task within this fraction of the extent
       adaptive_kappa: false
       kappa_error_ref: 0.05
@@ -64,3 +65,4 @@ cerebellar_corrector:
       duration_s: 0.5
       settle_timeout_s: 3.0
       rest_frames: 3
+      confirm_looks: 1         # 2: a success at rest is looked at again on fresh frames

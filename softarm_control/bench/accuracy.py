@@ -15,8 +15,9 @@ run per arm and vision mode serves every row and every point of the learning cur
   the basic map of the same run.
 
 Errors come from the simulator's ground truth (docs/design.md, "How results are measured");
-success of a map row is ground-truth error <= delta-hat (the cerebellar threshold), of a
-cerebellar row the stage's own psi = 1 within its iteration budget.
+success of every row is ground-truth error <= delta-hat (the cerebellar threshold; a
+cerebellar row within its iteration budget, a target not seen or not scored failed); a
+cerebellar row also gives the stage's own psi = 1 as `observed_success_rate`.
 """
 
 from __future__ import annotations
@@ -189,6 +190,8 @@ def cerebellar_rows(ctx: Context, smap: SensoryMotorMap, targets: np.ndarray, ex
         summary = cerebellar_experiment._summary(run, sizes.max_iterations, sizes.final_delta_hat)
         row = error_row(run.errors_pct, extent_m, cfg.delta_hat)
         row.update(success_rate=summary['success_rate'],
+                   observed_success_rate=summary['observed_success_rate'],
+                   success_at_0_iterations=summary['success_at_0_iterations'],
                    median_iterations=summary['median_iterations'],
                    p90_iterations=summary['p90_iterations'],
                    max_iterations=sizes.max_iterations, delta_hat=cfg.delta_hat,
@@ -198,6 +201,8 @@ def cerebellar_rows(ctx: Context, smap: SensoryMotorMap, targets: np.ndarray, ex
             fin = error_row(run.final_errors_pct, extent_m, sizes.final_delta_hat)
             row.update(continued_delta_hat=sizes.final_delta_hat,
                        continued_success_rate=summary['continued_success_rate'],
+                       continued_observed_success_rate=summary[
+                           'continued_observed_success_rate'],
                        continued_median_iterations=summary['continued_median_iterations'],
                        continued_mean_pct=fin['mean_pct'], continued_median_pct=fin['median_pct'],
                        continued_mean_mm=fin['mean_mm'])

@@ -36,15 +36,22 @@ def _pct(v: Any, digits: int = 3) -> str:
 def section(results: dict[str, Any], path: str) -> str:
     """The block (markers included) for `results` (a results.json of `softarm bench`), which
     lives at `path` relative to the repository root."""
+    # results from before ground-truth success hold psi = 1 as the cerebellar success_rate
+    ground = any('observed_success_rate' in acc['rows'].get(_CEREBELLAR, {})
+                 for acc in results.get('accuracy', {}).values())
     lines = [BEGIN.format(path=path), '',
              f"Measured by `{results.get('command', 'softarm bench')}` on {results['date']} "
              f"(code at commit {results.get('machine', {}).get('git') or 'unknown'}, seed "
              f"{results['seed']}, {results['mode']} sizes), in-process; error is the "
              'ground-truth distance hand-target in % of the workspace extent (mean over the '
-             'targets); the cerebellar success is the observed one (psi = 1). Every figure: '
-             f'[{path}]({path}).', '',
+             'targets); the cerebellar success is '
+             + ('the ground-truth one (true error within delta-hat), the observed psi = 1 '
+                'beside it' if ground else 'the observed one (psi = 1)')
+             + f'. Every figure: [{path}]({path}).', '',
              '| arm | vision | babbling steps | ' + ' | '.join(name for _, name in _METHODS) +
-             ' | cerebellar (bipolar_best): mean, observed success, median iterations |',
+             ' | cerebellar (bipolar_best): mean, '
+             + ('success (observed)' if ground else 'observed success')
+             + ', median iterations |',
              '|---|---|---|' + '---|' * len(_METHODS) + '---|']
     order = {'planar': 0, 'limb3d': 1, 'softarm': 2}
     for key in sorted(results.get('accuracy', {}), key=lambda k: (order.get(k.split('/')[0], 9), k)):
@@ -56,8 +63,9 @@ def section(results: dict[str, Any], path: str) -> str:
         c = rows.get(_CEREBELLAR)
         median = None if c is None else c.get('median_iterations')
         cb = '–' if c is None else (
-            f"{_pct(c['mean_pct'])}, {100 * c['success_rate']:.0f} % of {c['scored']} within "
-            f"delta-hat (≤{c['max_iterations']} it), median "
+            f"{_pct(c['mean_pct'])}, {100 * c['success_rate']:.0f} % "
+            + (f"({100 * c['observed_success_rate']:.0f} %) " if ground else '')
+            + f"of {c['scored']} within delta-hat (≤{c['max_iterations']} it), median "
             + ('–' if median is None else f'{median:g}'))
         lines.append(f"| {arm} | {_VISION.get(vision, vision)} | {acc['steps']} | "
                      + ' | '.join(cells) + f' | {cb} |')

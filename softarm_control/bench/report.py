@@ -151,26 +151,31 @@ def _by_arm(entries: dict[str, Any]) -> list[tuple[str, Any]]:
 
 def accuracy_table(results: dict[str, Any]) -> str:
     header = ['arm', 'vision', 'method', 'steps', 'targets', 'mean %', 'median %', 'p95 %',
-              'mean mm', 'median mm', 'p95 mm', 'success', 'practice it (median)',
-              'literature']
+              'mean mm', 'median mm', 'p95 mm', 'success', 'observed (psi = 1)',
+              'practice it (median)', 'literature']
     rows = []
     for key, acc in _by_arm(results.get('accuracy', {})):
         arm, vision = key.split('/')
         for method, r in acc['rows'].items():
             success = r.get('success_rate', r.get('within_delta_hat'))
             its = r.get('median_iterations') if 'success_rate' in r else r.get('practice')
+            observed = r.get('observed_success_rate')
             label = method
             if 'success_rate' in r:
                 label = f"{method} (≤{r['max_iterations']} it)"
+                if observed is None:    # a results file from before ground-truth success:
+                    success, observed = None, success   # its success_rate was psi = 1
             rows.append([arm, vision, label, acc['steps'], r.get('scored'), r['mean_pct'],
                          r['median_pct'], r['p95_pct'], r['mean_mm'], r['median_mm'],
                          r['p95_mm'], None if success is None else f'{100 * success:.0f} %',
+                         None if observed is None else f'{100 * observed:.0f} %',
                          its, reference_for(arm, method.split('/')[0])])
     note = ('Error: ground-truth |hand - target| in % of the workspace extent (largest side of '
-            'the box of babbling hand positions) and in mm. Success: cerebellar rows, psi = 1 '
-            '(observed error <= delta-hat = 1 %) within the iteration budget; map rows, '
-            'ground-truth error <= 1 %. `llm+K`: local linear maps and K visually guided '
-            'corrections.')
+            'the box of babbling hand positions) and in mm. Success: the share of all targets '
+            'whose ground-truth error ends <= delta-hat = 1 % (cerebellar rows: within the '
+            'iteration budget; a target not seen or not scored counts as failed). Observed: '
+            'cerebellar rows, the practice\'s own psi = 1 (observed error <= delta-hat), which '
+            'is not success. `llm+K`: local linear maps and K visually guided corrections.')
     return md_table(header, rows) + '\n\n' + note
 
 
@@ -180,15 +185,20 @@ def continued_table(results: dict[str, Any]) -> str:
         arm, vision = key.split('/')
         for method, r in acc['rows'].items():
             if 'continued_delta_hat' in r:
+                success = r['continued_success_rate']
+                observed = r.get('continued_observed_success_rate')
+                if 'continued_observed_success_rate' not in r:   # older file: psi = 1
+                    success, observed = None, success
                 rows.append([arm, vision, method, f"{100 * r['continued_delta_hat']:.2g} %",
-                             None if r['continued_success_rate'] is None
-                             else f"{100 * r['continued_success_rate']:.0f} %",
+                             None if success is None else f'{100 * success:.0f} %',
+                             None if observed is None else f'{100 * observed:.0f} %',
                              r['continued_median_iterations'], r['continued_mean_pct'],
                              r['continued_median_pct'], r['continued_mean_mm']])
     if not rows:
         return '(continued practice not run at these sizes)'
-    return md_table(['arm', 'vision', 'variant', 'delta-hat', 'success', 'median it',
-                     'mean %', 'median %', 'mean mm'], rows)
+    return md_table(['arm', 'vision', 'variant', 'delta-hat', 'success (ground truth)',
+                     'observed (psi = 1)', 'median it', 'mean %', 'median %', 'mean mm'],
+                    rows)
 
 
 def curve_table(results: dict[str, Any]) -> str:

@@ -11,10 +11,15 @@ Practice is the `cerebellar_corrector` node's own `learning.practice.PracticeLoo
 `SimulatedGraph` on the simulated clock at the rates the node gets with the simulator
 (joint_states, camera frames, its control rate; `graph_rates`).
 
-Printed per variant (and written to `--json`): success rate within `--max-iterations`,
-practice iterations (median, p90, over the reached targets; a target the map already
-reaches within delta-hat counts 0), final error (mean, median) in % of the workspace from
-ground truth, after the first phase and after continued practice, and the replay rate.
+Printed per variant (and written to `--json`): success rate within `--max-iterations` by
+ground truth (`success_rate`: the share of all targets whose true error, |hand - target| /
+workspace extent in m, ends within delta-hat; a target not seen or not scored counts as
+failed), beside the practice's own verdict (`observed_success_rate`: psi = 1) and the share
+that succeeded at 0 iterations (`success_at_0_iterations`: the map alone was within
+delta-hat by ground truth and the practice did not move); practice iterations (median, p90,
+over the targets that succeeded by ground truth), final error (mean, median, p95) in % of the
+workspace from ground truth, after the first phase and after continued practice (whose
+success is also by ground truth, against `--final-delta-hat`), and the replay rate.
 
     softarm experiment --arm planar --stage cerebellar --variant all --delta-hat 0.01 \\
         --max-iterations 100 --steps 3000 --targets 100 --seed 1 --json out.json
@@ -88,14 +93,27 @@ class VariantRun:
     final_errors_pct: np.ndarray    # (n,) after continued practice (NaN if skipped)
     replay_first_try: float         # fraction of stored tasks reached again on one movement
     clip_count: int
+    delta_hat: float                # the first phase's threshold (fraction)
+
+
+def ground_truth_success(errors_pct: np.ndarray, delta_hat: float) -> np.ndarray:
+    """(n,) bool: true error (% of the workspace, NaN = not seen or not scored) within
+    delta-hat (fraction); NaN counts as failed."""
+    e = np.asarray(errors_pct, dtype=np.float64)
+    return np.isfinite(e) & (np.nan_to_num(e, nan=np.inf) <= 100.0 * delta_hat)
 
 
 def _summary(run: VariantRun, max_iterations: int, final_delta_hat: float) -> dict[str, Any]:
-    ok = np.array([o.reached for o in run.outcomes])
-    its = np.array([o.iterations for o in run.outcomes if o.reached])
-    fin_ok = np.array([o.reached for o in run.final_outcomes]) if run.final_outcomes else None
-    fin_its = np.array([o.iterations for o in run.final_outcomes if o.reached]) \
-        if run.final_outcomes else np.array([])
+    ok = ground_truth_success(run.errors_pct, run.delta_hat)
+    observed = np.array([o.reached for o in run.outcomes], dtype=bool)
+    all_its = np.array([o.iterations for o in run.outcomes])
+    its = all_its[ok]
+    fin_ok = ground_truth_success(run.final_errors_pct, final_delta_hat) \
+        if run.final_outcomes else None
+    # continued practice skips unseen targets: its outcomes are those of the seen ones
+    seen = np.isfinite(run.final_errors_pct)
+    fin_its = np.array([o.iterations for o in run.final_outcomes])[fin_ok[seen]] \
+        if fin_ok is not None else np.array([])
 
     def stat(fn, a):
         a = a[np.isfinite(a)] if a.dtype.kind == 'f' else a
@@ -103,15 +121,22 @@ def _summary(run: VariantRun, max_iterations: int, final_delta_hat: float) -> di
 
     out = {
         'variant': run.variant, 'adaptive_kappa': run.adaptive_kappa,
-        'success_rate': float(ok.mean()), 'max_iterations': max_iterations,
+        'success_rate': float(ok.mean()),
+        'observed_success_rate': float(observed.mean()),
+        'success_at_0_iterations': float((ok & (all_its == 0)).mean()),
+        'max_iterations': max_iterations,
         'median_iterations': stat(np.median, its),
         'p90_iterations': stat(lambda a: np.percentile(a, 90), its),
         'mean_final_error_pct': stat(np.mean, run.errors_pct),
         'median_final_error_pct': stat(np.median, run.errors_pct),
+        'p95_final_error_pct': stat(lambda a: np.percentile(a, 95), run.errors_pct),
         'map_mean_error_pct': stat(np.mean, run.initial_errors_pct),
         'map_median_error_pct': stat(np.median, run.initial_errors_pct),
         'continued_delta_hat': final_delta_hat,
         'continued_success_rate': float(fin_ok.mean()) if fin_ok is not None else float('nan'),
+        'continued_observed_success_rate': float(np.mean([o.reached for o in
+                                                          run.final_outcomes]))
+        if run.final_outcomes else float('nan'),
         'continued_median_iterations': stat(np.median, fin_its),
         'continued_mean_error_pct': stat(np.mean, run.final_errors_pct),
         'continued_median_error_pct': stat(np.median, run.final_errors_pct),
@@ -217,7 +242,7 @@ def run_variant(arm: Arm, observer: Observer, smap: SensoryMotorMap, geometry: W
             bar.update(i + 1, f'reached {sum(o.reached for o in final_outcomes)}/{i + 1}')
         bar.close()
     return VariantRun(label, cfg.variant, cfg.adaptive_kappa, outcomes, errs, init_errs,
-                      final_outcomes, final_errs, replay_rate, cb.clip_count)
+                      final_outcomes, final_errs, replay_rate, cb.clip_count, cfg.delta_hat)
 
 
 def _hand_after_map(arm: Arm, smap: SensoryMotorMap, r_target: np.ndarray,
@@ -340,9 +365,13 @@ def _or(value: float | None, default: float) -> float:
 
 
 def format_results(results: dict[str, dict[str, Any]], delta_hat: float) -> str:
-    cols = [('success_rate', 'success', '{:.0%}'), ('median_iterations', 'med it', '{:.0f}'),
+    cols = [('success_rate', 'success', '{:.0%}'),
+            ('observed_success_rate', 'observed', '{:.0%}'),
+            ('success_at_0_iterations', 'at 0 it', '{:.0%}'),
+            ('median_iterations', 'med it', '{:.0f}'),
             ('p90_iterations', 'p90 it', '{:.0f}'), ('mean_final_error_pct', 'mean %', '{:.3f}'),
             ('median_final_error_pct', 'med %', '{:.3f}'),
+            ('p95_final_error_pct', 'p95 %', '{:.3f}'),
             ('map_mean_error_pct', 'map mean %', '{:.3f}'),
             ('continued_success_rate', 'cont. success', '{:.0%}'),
             ('continued_mean_error_pct', 'cont. mean %', '{:.3f}'),
@@ -351,7 +380,8 @@ def format_results(results: dict[str, dict[str, Any]], delta_hat: float) -> str:
             ('clipped_commands', 'clipped', '{}')]
     width = max(len(k) for k in results)
     head = f'{"variant":<{width}}  ' + '  '.join(f'{c[1]:>12}' for c in cols)
-    lines = [f'cerebellar stage, delta-hat {delta_hat:.2%}', head]
+    lines = [f'cerebellar stage, delta-hat {delta_hat:.2%}; success = true error within '
+             'delta-hat (ground truth), observed = psi = 1', head]
     for label, r in results.items():
         cells = []
         for key, _, fmt in cols:

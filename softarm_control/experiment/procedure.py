@@ -267,6 +267,7 @@ class ExperimentResults:
     phase_sim_s: dict[str, float] = field(default_factory=dict)
     babble_steps_seen: int = 0
     workspace_extent_px: float | None = None
+    delta_hat: float | None = None         # the corrector's threshold (from its reports)
     notes: list[str] = field(default_factory=list)
     # False until the last phase is done: results written on the way (`run_experiment`'s
     # checkpoint) or by a run that failed or was stopped are the results so far
@@ -289,6 +290,7 @@ class ExperimentResults:
                        phase_sim_s=dict(data['phase_sim_s']),
                        babble_steps_seen=int(data['babble_steps_seen']),
                        workspace_extent_px=data.get('workspace_extent_px'),
+                       delta_hat=data.get('delta_hat'),
                        notes=list(data['notes']), complete=bool(data.get('complete', True)),
                        scored_by=str(data.get('scored_by', 'simulator')),
                        ground_truth=data.get('ground_truth'))
@@ -322,13 +324,30 @@ class ExperimentResults:
                 out[stage] = _summary(vals)
         iters = [t.practice_iterations for t in self.targets if t.practice_iterations is not None]
         if iters:
-            ok = [t.practice_success for t in self.targets if t.practice_success is not None]
             out['practice'] = {
                 'median_iterations': float(np.median(iters)),
                 'p90_iterations': float(np.percentile(iters, 90)),
-                'success_rate': float(np.mean(ok)) if ok else None,
+                **self.practice_success(),
             }
         out['wall_s'] = float(sum(self.phase_wall_s.values()))
+        return out
+
+    def practice_success(self) -> dict[str, float | None]:
+        """Shares of all targets: `success_rate` by ground truth (cerebellar_m / extent within
+        delta-hat; a target not practised or not scored fails; None without a delta-hat),
+        `success_at_0_iterations` (those the map alone put there: no practice movement) and
+        `observed_success_rate` (the corrector's psi = 1)."""
+        n = len(self.targets)
+        observed = sum(bool(t.practice_success) for t in self.targets)
+        out: dict[str, float | None] = {'success_rate': None, 'success_at_0_iterations': None,
+                                        'observed_success_rate': observed / n if n else None}
+        if self.delta_hat is None or not n or not self.workspace_extent_m > 0:
+            return out
+        ok = [t.cerebellar_m is not None and t.cerebellar_m <= self.delta_hat *
+              self.workspace_extent_m for t in self.targets]
+        out['success_rate'] = sum(ok) / n
+        out['success_at_0_iterations'] = sum(
+            o and t.practice_iterations == 0 for o, t in zip(ok, self.targets)) / n
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -337,6 +356,7 @@ class ExperimentResults:
                 'workspace_extent_m': self.workspace_extent_m,
                 'babble_steps_seen': self.babble_steps_seen,
                 'workspace_extent_px': self.workspace_extent_px,
+                'delta_hat': self.delta_hat,
                 'phase_wall_s': self.phase_wall_s, 'phase_sim_s': self.phase_sim_s,
                 'notes': self.notes, 'complete': self.complete, 'scored_by': self.scored_by,
                 'ground_truth': self.ground_truth,
@@ -351,22 +371,29 @@ class ExperimentResults:
         def pct(v: float | None) -> str:
             return '-' if v is None else f'{v:.2f}'
         head = ['target', 'untrained %', 'basic %', 'corrected %', 'cerebellar %', 'iterations',
-                'reached']
+                'reached (ground truth)', 'observed psi = 1']
         rows = [head]
         extent = self.workspace_extent_m
+
+        def yes(v: bool | None) -> str:
+            return '-' if v is None else ('yes' if v else 'no')
+
+        def share(v: float | None) -> str:
+            return '-' if v is None else f'{100 * v:.0f}%'
         for t in self.targets:
-            reached = '-' if t.practice_success is None else ('yes' if t.practice_success else 'no')
+            truth = None if self.delta_hat is None or t.cerebellar_m is None else \
+                t.cerebellar_m <= self.delta_hat * extent
             rows.append([str(t.index), *(pct(t.error_pct(st, extent)) for st in STAGES),
                          '-' if t.practice_iterations is None else str(t.practice_iterations),
-                         reached])
+                         yes(truth), yes(t.practice_success)])
         s = self.summary()
         practice = s.get('practice', {})
-        rate = practice.get('success_rate')
         rows.append(['mean',
                      *(pct(_finite_or_none(s[k]['mean_error_pct'])) if k in s else '-'
                        for k in STAGES),
                      f"median {practice['median_iterations']:.0f}" if practice else '-',
-                     '-' if rate is None else f'{100 * rate:.0f}%'])
+                     share(practice.get('success_rate')),
+                     share(practice.get('observed_success_rate'))])
         return rows
 
     def markdown(self) -> str:
@@ -395,9 +422,12 @@ class ExperimentResults:
                              '(true hands of the babbling steps the cameras observed)')
         if 'practice' in s:
             p = s['practice']
-            rate = '-' if p['success_rate'] is None else f"{100 * p['success_rate']:.0f}%"
+            def share(key: str) -> str:
+                return '-' if p[key] is None else f'{100 * p[key]:.0f}%'
             lines.append(f"- practice: median {p['median_iterations']:.0f} iterations, p90 "
-                         f"{p['p90_iterations']:.0f}, reached delta-hat: {rate}")
+                         f"{p['p90_iterations']:.0f}, within delta-hat by ground truth: "
+                         f"{share('success_rate')} ({share('success_at_0_iterations')} at 0 "
+                         f"iterations), observed psi = 1: {share('observed_success_rate')}")
         if self.phase_wall_s:
             lines.append('- wall time per phase: ' + ', '.join(
                 f'{k} {v:.0f} s' for k, v in self.phase_wall_s.items()))
@@ -459,8 +489,9 @@ class PracticeReport:
     hand: np.ndarray
     target: np.ndarray
     iterations: int
-    success: bool
+    success: bool                  # the corrector's psi = 1 (observed, not ground truth)
     curve_m: list[tuple[int, float]] = field(default_factory=list)  # ground truth per iteration
+    delta_hat: float | None = None  # the corrector's threshold, fraction of the extent
 
 
 class GraphPort(Protocol):
@@ -632,6 +663,8 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
             rec.cerebellar_m = distance_m(rep.hand, rep.target)
             rec.practice_iterations = rep.iterations
             rec.practice_success = rep.success
+            if rep.delta_hat is not None:
+                results.delta_hat = rep.delta_hat
             rec.curve_m = list(rep.curve_m)
             say(f'practice target {rec.index + 1}/{len(records)}: {rep.iterations} iterations, '
                 f'{"reached" if rep.success else "not reached"}, {1000 * rec.cerebellar_m:.1f} mm')

@@ -295,6 +295,10 @@ class CerebellumConfig:
     neurons: int = 100                 # D
     kappa: list[float] = field(default_factory=lambda: [0.1])  # one value, or one per joint
     delta_hat: float = 0.01            # eq. 12, fraction of the workspace extent
+    stop_margin: float = 0.2           # psi = 1 when delta <= (1 - stop_margin) * delta_hat:
+    #                                    stopping at the first observation below delta-hat
+    #                                    left the true error on the threshold (0.2: planar,
+    #                                    seeds 5 and 7, every target within by ground truth)
     task_tolerance: float = 0.005      # same task if targets are this close (fraction of extent)
     adaptive_kappa: bool = False
     kappa_error_ref: float = 0.05      # adaptive: delta (fraction) at which kappa is unscaled
@@ -310,6 +314,8 @@ class CerebellumConfig:
             raise ConfigError(f'kappa: {self.kappa} must be one or more positive numbers')
         if not 0 < self.delta_hat < 1:
             raise ConfigError(f'delta_hat: {self.delta_hat} must be a fraction in (0, 1)')
+        if not 0 <= self.stop_margin < 1:
+            raise ConfigError(f'stop_margin: {self.stop_margin} must be a fraction in [0, 1)')
         if not 0 <= self.task_tolerance < 1:
             raise ConfigError(f'task_tolerance: {self.task_tolerance} must be in [0, 1)')
         if self.kappa_error_ref <= 0:
@@ -477,8 +483,9 @@ class Practice:
         return self._move
 
     def check(self, hand: np.ndarray) -> bool:
-        """psi at a point q (eq. 11-12): True when delta <= delta-hat (stop the movement)."""
-        return self.cb.delta(self.target, hand) <= self.delta_hat
+        """psi at a point q (eq. 11-12): True when delta <= delta-hat (less the stop margin):
+        stop the movement."""
+        return self.cb.delta(self.target, hand) <= (1.0 - self.cb.cfg.stop_margin) * self.delta_hat
 
     def finish(self, reached: bool, fraction: float, command: np.ndarray,
                delta: float | None = None) -> None:

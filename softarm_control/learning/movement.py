@@ -28,11 +28,16 @@ class MovementConfig:
     duration_s: float = 0.5         # start -> goal
     settle_timeout_s: float = 3.0   # after the goal (or the stop), wait for the arm to rest
     rest_frames: int = 3            # at rest, psi is checked on the mean of this many frames
+    confirm_looks: int = 1          # psi = 1 at rest counts when this many looks in a row,
+    #                                 each on rest_frames fresh frames, say so (2: a second
+    #                                 look, free of the first one's lucky noise)
 
     def validate(self) -> None:
         require_positive(self, ('duration_s', 'settle_timeout_s'), 'movement.')
         if self.rest_frames < 1:
             raise ConfigError(f'movement.rest_frames: {self.rest_frames} must be >= 1')
+        if self.confirm_looks < 1:
+            raise ConfigError(f'movement.confirm_looks: {self.confirm_looks} must be >= 1')
 
 
 class Interpolation:

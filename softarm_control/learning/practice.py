@@ -12,7 +12,10 @@ one task (a target; a new one when the target moves by more than the task tolera
     to_best     (variants that keep the best) given up: back to the best posture, observe
     done        hold the final command until the next task
 At rest: every joint slower than `RestDetector.velocity` for its hold time (or the settle
-timeout); psi at rest is checked on the mean of `movement.rest_frames` fresh hand frames.
+timeout); psi at rest is checked on the mean of `movement.rest_frames` fresh hand frames. A
+success at rest (settle_map, confirm, settle_end) counts only when `movement.confirm_looks`
+such views in a row give psi = 1: the first view below delta-hat among many is the luckiest
+one, a second look on fresh frames is not. psi itself has the cerebellum's `stop_margin`.
 Every event (task started, each iteration with its observed delta, the outcome) goes to
 `report` as a `softarm_msgs.practice.PracticeEvent`; the node publishes them.
 
@@ -78,6 +81,7 @@ class RestDetector:
 TARGET_MOVED_FRAMES = 3
 
 _AT_REST = ('settle_map', 'to_start', 'confirm', 'settle_end', 'to_best')
+_JUDGED = ('settle_map', 'confirm', 'settle_end')    # rests whose psi = 1 ends the task
 
 
 class PracticeLoop:
@@ -110,6 +114,7 @@ class PracticeLoop:
         self._since = 0
         self._rested_ns: int | None = None          # when the current rest began
         self._frames: list[np.ndarray] = []         # hand frames at rest
+        self._looks = 0                             # views at rest with psi = 1 so far
         self._checked_ns = -1
         self._stop_fraction = 1.0
         self._paused_at = 0
@@ -171,7 +176,7 @@ class PracticeLoop:
             self._move(now_ns)
         elif self.phase in _AT_REST:
             ready, hand = self._view_at_rest(now_ns)
-            if ready:
+            if ready and not self._look_again(now_ns, hand):
                 getattr(self, f'_after_{self.phase}')(now_ns, hand)
         return self.command
 
@@ -187,7 +192,7 @@ class PracticeLoop:
         self.phase = phase
         self._since = now_ns
         self._slow_since = None   # rest is measured from here
-        self._rested_ns, self._frames = None, []
+        self._rested_ns, self._frames, self._looks = None, [], 0
         if command is not None:
             self.command = command
 
@@ -214,6 +219,20 @@ class PracticeLoop:
             return True, np.mean(self._frames, axis=0) if self._frames else None
         return False, None
 
+    def _look_again(self, now_ns: int, hand: np.ndarray | None) -> bool:
+        """After a view at rest with psi = 1 that would end the task: True (and a new view
+        begins, on frames taken from now) until `confirm_looks` views in a row said so."""
+        s = self.session
+        assert s is not None
+        if self.phase not in _JUDGED or hand is None or not s.check(hand) or \
+                (self.phase == 'settle_map' and s.stored is not None):
+            return False
+        self._looks += 1
+        if self._looks >= self.movement.confirm_looks:
+            return False
+        self._rested_ns, self._frames = now_ns, []
+        return True
+
     def _delta(self, hand: np.ndarray | None) -> float:
         assert self.target is not None
         return float('inf') if hand is None else float(self.cb.delta(self.target, hand))
@@ -222,7 +241,7 @@ class PracticeLoop:
         s = self.session
         assert s is not None
         delta = self._initial_delta = self._delta(hand)
-        if hand is not None and delta <= self.cb.cfg.delta_hat and s.stored is None:
+        if hand is not None and s.check(hand) and s.stored is None:
             # the map's own movement met delta-hat: nothing to correct (v_c = 0 stored)
             s.next_goal(0.0, delta)
             s.finish(True, 0.0, s.v_s, delta)

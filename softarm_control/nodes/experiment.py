@@ -636,7 +636,8 @@ class ExperimentNode(Node):
         iterations = result.iteration if result is not None else (curve[-1][0] if curve else 0)
         out = self._scored(self._settled_outcome())
         return PracticeReport(out.hand, out.target, iterations,
-                              result is not None and result.reached, curve)
+                              result is not None and result.reached, curve,
+                              None if result is None else result.delta_hat)
 
     def _await_settled(self, what: str) -> tuple[bool, int]:
         """Until the arm has settled (reach_timeout_s): (settled, message time then)."""

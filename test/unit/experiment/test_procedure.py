@@ -87,7 +87,7 @@ def _results() -> ExperimentResults:
                      practice_iterations=100, practice_success=False),
     ]
     return ExperimentResults('planar', 300, 1, 'graph', workspace_extent_m=1.0, targets=targets,
-                             phase_wall_s={'babble': 30.0, 'basic': 5.0})
+                             phase_wall_s={'babble': 30.0, 'basic': 5.0}, delta_hat=0.005)
 
 
 def test_summary_in_percent_of_the_extent():
@@ -98,6 +98,25 @@ def test_summary_in_percent_of_the_extent():
     assert s['practice']['median_iterations'] == pytest.approx(56.0)
     assert s['practice']['success_rate'] == pytest.approx(0.5)
     assert s['wall_s'] == pytest.approx(35.0)
+
+
+def test_practice_success_is_ground_truth_and_observed_psi_is_beside_it():
+    r = _results()         # delta-hat 0.5 % of a 1 m extent: 5 mm
+    r.targets[0].cerebellar_m = 0.006     # psi = 1 reported, but 6 mm from the target
+    r.targets[1].cerebellar_m = 0.004     # psi = 0 reported, yet within 5 mm by ground truth
+    r.targets.append(TargetResult(2, [0.0, 0.3, 0.0], basic_m=0.003, cerebellar_m=0.003,
+                                  practice_iterations=0, practice_success=True))
+    r.targets.append(TargetResult(3, [0.0, 0.0, 0.3]))    # not practised / not scored: failed
+    p = r.summary()['practice']
+    assert p['success_rate'] == pytest.approx(2 / 4)
+    assert p['success_at_0_iterations'] == pytest.approx(1 / 4)
+    assert p['observed_success_rate'] == pytest.approx(2 / 4)
+    r.targets[1].cerebellar_m = 0.0051
+    assert r.summary()['practice']['success_rate'] == pytest.approx(1 / 4)
+    back = ExperimentResults.from_dict(json.loads(json.dumps(r.to_dict())))
+    assert back.summary()['practice'] == r.summary()['practice']
+    r.delta_hat = None      # no threshold known (no report came): no ground-truth figure
+    assert r.summary()['practice']['success_rate'] is None
 
 
 def test_a_stage_that_did_not_run_is_absent_not_zero():
@@ -118,7 +137,9 @@ def test_write_json_and_markdown(tmp_path):
     assert data['targets'][1]['cerebellar_error_pct'] == pytest.approx(1.0)
     md = paths['markdown'].read_text()
     assert md.startswith('# Reach error, planar (graph)')
-    assert '| mean | 30.00 | 3.00 | - | 0.60 | median 56 | 50% |' in md   # no corrected stage
+    # no corrected stage; target 1 ends 1 cm off with delta-hat 5 mm: failed by ground truth
+    assert '| mean | 30.00 | 3.00 | - | 0.60 | median 56 | 50% | 50% |' in md
+    assert '| 1 | 40.00 | 4.00 | - | 1.00 | 100 | no | no |' in md
     assert not list((tmp_path / 'run').glob('.*tmp'))          # no temp files left
     table = _results().text_table()
     assert 'cerebellar %' in table.splitlines()[0]
@@ -186,7 +207,7 @@ class FakePort:
         self.calls.append(('practice',))
         errs = [self._error() / 2 ** k for k in range(1, 6)]
         return PracticeReport(target + np.array([errs[-1], 0, 0]), target, 5, True,
-                              list(enumerate(errs, 1)))
+                              list(enumerate(errs, 1)), delta_hat=0.01)
 
 
 def test_procedure_runs_the_phases_in_order_and_scores_them():
@@ -208,7 +229,9 @@ def test_procedure_runs_the_phases_in_order_and_scores_them():
     assert s['basic']['mean_error_pct'] == pytest.approx(100 * 0.02 / extent)
     assert s['corrected']['mean_error_pct'] == pytest.approx(100 * 0.02 / 4 / extent)
     assert s['cerebellar']['mean_error_pct'] == pytest.approx(100 * 0.02 / 32 / extent)
-    assert s['practice'] == {'median_iterations': 5.0, 'p90_iterations': 5.0, 'success_rate': 1.0}
+    assert s['practice'] == {'median_iterations': 5.0, 'p90_iterations': 5.0, 'success_rate': 1.0,
+                             'success_at_0_iterations': 0.0, 'observed_success_rate': 1.0}
+    assert res.delta_hat == 0.01          # from the corrector's reports
     assert list(res.phase_wall_s) == ['untrained', 'babble', 'basic', 'corrected', 'practice']
     assert res.curve_pct(res.targets[0])[0] == (1, pytest.approx(100 * 0.01 / extent))
     assert 'phase babble' in said

@@ -35,6 +35,7 @@ from softarm_control.learning.sofm import MapConfig, MapDims, SensoryMotorMap
 from softarm_control.learning.task_memory import MemoryFileError, load_memory, save_with_map
 from softarm_control.learning.wrist_geometry import WristGeometry
 from softarm_control.vision.observation import ProjectedObserver
+from softarm_core.config import ConfigError
 from softarm_msgs.practice import PracticeEvent
 from softarm_sim.arms import make_arm, model_path, reachable_targets
 
@@ -165,6 +166,51 @@ def test_psi_at_rest_is_checked_on_the_mean_of_rest_frames():
         _run(loop, A @ v_s, v_s, 0, max_ms=20_000, hand=hand)
         out = loop.outcomes[-1]
         assert (out.iterations == 0) is reached_at_once, (rest_frames, out)
+
+
+def test_stop_margin_practises_below_delta_hat():
+    """The map alone ends 0.9 % off (delta-hat 1 %): done at once without a margin; with
+    stop_margin 0.2 psi needs 0.8 %, so the practice moves and ends truly below it."""
+    v_s = np.full(3, 0.5)
+    r_target = A @ v_s + np.array([0.009, 0.0])
+    for margin, at_once in ((0.0, True), (0.2, False)):
+        loop = PracticeLoop(_fake_cb(stop_margin=margin), None, MovementConfig(duration_s=0.1),
+                            300, rest=RestDetector(hold_ns=20 * MS))
+        _t, command = _run(loop, r_target, v_s, 0, max_ms=2_000_000)
+        out = loop.outcomes[-1]
+        assert out.reached and (out.iterations == 0) is at_once, (margin, out)
+        assert np.linalg.norm(A @ command - r_target) <= (1 - margin) * 0.01 + 1e-12
+
+
+def test_a_second_look_at_rest_refuses_a_lucky_first_view():
+    """The map alone ends 1.5 % off (delta-hat 1 %), but the camera's noise puts the hand on
+    the target in the frames of the first view at rest (t < 60 ms): one look takes that for
+    success; confirm_looks 2 looks again on fresh frames, sees 1.5 %, and practises until
+    the hand is truly within delta-hat."""
+    v_s = np.full(3, 0.5)
+    r_target = A @ v_s + np.array([0.015, 0.0])
+
+    def hand(command, t):
+        return r_target.copy() if t < 60 * MS else A @ command
+
+    for looks in (1, 2):
+        loop = PracticeLoop(_fake_cb(), None, MovementConfig(duration_s=0.1, confirm_looks=looks),
+                            300, rest=RestDetector(hold_ns=20 * MS))
+        _t, command = _run(loop, r_target, v_s, 0, max_ms=2_000_000, hand=hand)
+        out = loop.outcomes[-1]
+        true = np.linalg.norm(A @ command - r_target)
+        assert out.reached
+        if looks == 1:      # misled: "reached" with the map alone, truly 1.5 % off
+            assert out.iterations == 0 and true == pytest.approx(0.015)
+        else:
+            assert out.iterations >= 1 and true <= 0.01
+
+
+def test_margin_and_looks_are_validated():
+    with pytest.raises(ConfigError, match='stop_margin'):
+        CerebellumConfig(stop_margin=1.0).validate()
+    with pytest.raises(ConfigError, match='confirm_looks'):
+        MovementConfig(confirm_looks=0).validate()
 
 
 def test_hand_out_of_view_is_a_blind_try_not_a_hang():

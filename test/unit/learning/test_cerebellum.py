@@ -131,11 +131,17 @@ def make(variant: str, **kw) -> Cerebellum:
 
 
 def test_termination_at_delta_hat():
-    cb = make('literal', delta_hat=2.0 ** -7)      # exact in binary: the boundary is sharp
+    # exact in binary: the boundary is sharp; stop_margin 0 is the paper's eq. 12
+    cb = make('literal', delta_hat=2.0 ** -7, stop_margin=0.0)
     pr = cb.begin(np.array([0.5, 0.5]), np.full(2, 0.5))
     assert pr.check(np.array([0.5, 0.505]))
     assert pr.check(np.array([0.5, 0.5 + 2.0 ** -7]))   # delta <= delta-hat: psi = 1
     assert not pr.check(np.array([0.5, 0.5 + 2.0 ** -7 + 1e-9]))
+    # with a margin psi needs delta <= (1 - margin) delta-hat
+    pr = make('literal', delta_hat=2.0 ** -7, stop_margin=0.5).begin(np.array([0.5, 0.5]),
+                                                                    np.full(2, 0.5))
+    assert pr.check(np.array([0.5, 0.5 + 2.0 ** -8]))
+    assert not pr.check(np.array([0.5, 0.5 + 2.0 ** -8 + 1e-9]))
 
 
 def test_literal_pushes_every_joint_one_way_and_restarts_from_v_s():

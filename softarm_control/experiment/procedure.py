@@ -333,8 +333,10 @@ class ExperimentResults:
         return out
 
     def practice_success(self) -> dict[str, float | None]:
-        """Shares of all targets: `success_rate` by ground truth (cerebellar_m / extent within
-        delta-hat; a target not practised or not scored fails; None without a delta-hat),
+        """Shares of all targets: `success_rate` by the scoring, not the corrector
+        (cerebellar_m / extent within delta-hat: simulator ground truth, or the triangulated
+        hand when `scored_by` is 'cameras'; a target not practised or not scored fails; None
+        without a delta-hat),
         `success_at_0_iterations` (those the map alone put there: no practice movement) and
         `observed_success_rate` (the corrector's psi = 1)."""
         n = len(self.targets)

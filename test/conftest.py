@@ -13,7 +13,7 @@ os.environ.setdefault('MUJOCO_GL', 'egl')
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 from helpers.launch_script import Script  # noqa: E402
-from helpers.ros_graph import RosGraph  # noqa: E402
+from helpers.ros_graph import RosGraph, release_domains  # noqa: E402
 from softarm_control.ros.runtime import use_large_frame_transport  # noqa: E402
 
 # The test process (its probe) and every process it starts carry full-size camera frames.
@@ -23,6 +23,14 @@ use_large_frame_transport()
 settings.register_profile('softarm', deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile('softarm')
+
+
+@pytest.fixture(autouse=True)
+def _domains_given_back():
+    """The ROS domains a test claimed are free again after it (this fixture is set up first,
+    so it is torn down last, after the fixtures that stop the test's processes)."""
+    yield
+    release_domains()
 
 
 @pytest.fixture

@@ -49,9 +49,10 @@ def _claim(domain: int) -> bool:
 
 
 @atexit.register
-def _release() -> None:
-    for lock in _claimed:
-        shutil.rmtree(lock, ignore_errors=True)
+def release_domains() -> None:
+    """Give back every domain this process claimed (after a test: its processes are gone)."""
+    while _claimed:
+        shutil.rmtree(_claimed.pop(), ignore_errors=True)
 
 
 def next_domain_id() -> int:

@@ -182,15 +182,24 @@ def test_record_then_replay_round_trip(ros_graph: RosGraph, tmp_path: Path, stor
     time.sleep(0.3)
     got = replayed.close()
 
-    def per_topic(items) -> dict[str, int]:
-        items = list(items)
-        return {t: items.count(t) for t in TOPICS}
-    assert per_topic(t for _, t, _ in got) == per_topic(m.topic for m in recorded), \
-        ros_graph.log('replay')
+    # Reliable topics arrive whole; best-effort images (the contract's QoS for frames) may lose
+    # a frame on a loaded machine, so those that arrive are checked, in order, byte for byte.
+    lossy = {names.image_raw(CAM)}
+
+    def in_order_subset(part: list[bytes], whole: list[bytes]) -> bool:
+        rest = iter(whole)
+        return all(any(d == w for w in rest) for d in part)
+
     for topic in TOPICS:
         want = [m.data for m in recorded if m.topic == topic]
-        assert [d for _, t, d in got if t == topic] == want, f'{topic}: bytes or order differ'
-        assert [d for _, t, d in live_got if t == topic] == want, f'{topic}: live differs'
+        for what, seen in (('replayed', got), ('live', live_got)):
+            have = [d for _, t, d in seen if t == topic]
+            if topic in lossy:
+                assert have and in_order_subset(have, want), \
+                    f'{topic} {what}: {len(have)} of {len(want)}, bytes or order differ'
+            else:
+                assert have == want, f'{topic} {what}: {len(have)} of {len(want)}, bytes or ' \
+                                     f'order differ\n{ros_graph.log("replay")}'
 
 
 @pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])

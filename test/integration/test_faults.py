@@ -56,8 +56,10 @@ def demo(tmp_path):
         small = tmp_path / 'small.yaml'
         small.write_text(SMALL)
         env = {**os.environ, 'ROS_DOMAIN_ID': str(next_domain_id()), 'PYTHONUNBUFFERED': '1'}
+        # --grace 20: a stopped experiment writes its results so far (with plots) before it
+        # exits, which takes longer than 5 s on a loaded machine; a SIGKILL then loses the note
         script = Script(['launch/demo.sh', '--steps', str(steps), '--targets', '1',
-                         '--seed', '3', '--speed', '4', '--grace', '5', '--params', str(small),
+                         '--seed', '3', '--speed', '4', '--grace', '20', '--params', str(small),
                          '--run-dir', str(tmp_path / 'run')], env)
         started.append(script)
         return script

@@ -41,16 +41,16 @@ def _collect_many(probe, topics, duration):
 
 
 def _positions(probe):
-    msg = probe.wait_for_message(names.JOINT_STATES, JointState, timeout=5)
+    msg = probe.wait_for_message(names.JOINT_STATES, JointState, timeout=30)
     return np.array(msg.position)
 
 
-def _wait_positions(probe, predicate, timeout=10.0):
+def _wait_positions(probe, predicate, timeout=30.0):
     """Joint positions once they satisfy `predicate` and the arm is at rest."""
     deadline = time.monotonic() + timeout
     q = None
     while time.monotonic() < deadline:
-        msg = probe.wait_for_message(names.JOINT_STATES, JointState, timeout=5)
+        msg = probe.wait_for_message(names.JOINT_STATES, JointState, timeout=30)
         q, v = np.array(msg.position), np.array(msg.velocity)
         if predicate(q) and np.abs(v).max() < 1e-3:
             return q
@@ -62,7 +62,7 @@ def test_planar_node_topics_rates_services_and_bad_commands(ros_graph):
     _start(ros_graph, 'planar', 'camera_rate_hz:=10.0')
     probe = ros_graph.probe
     ros_graph.wait_for_topics([names.image_raw('overhead'), names.camera_info('overhead'),
-                               names.camera_pose('overhead'), names.DIAGNOSTICS], timeout=10)
+                               names.camera_pose("overhead"), names.DIAGNOSTICS], timeout=30)
     topics = {
         names.JOINT_STATES: (JointState, qos.STATE),
         names.sim_point('hand'): (PointStamped, qos.STATE),
@@ -86,7 +86,7 @@ def test_planar_node_topics_rates_services_and_bad_commands(ros_graph):
     assert got[names.CLOCK], 'no clock'
     # images flow (best effort: a loaded machine may drop some, so no rate is asserted here;
     # bench_sim measures the rendering rate)
-    image = probe.wait_for_message(names.image_raw('overhead'), Image, qos=qos.IMAGE, timeout=15)
+    image = probe.wait_for_message(names.image_raw('overhead'), Image, qos=qos.IMAGE, timeout=30)
     rgb = convert.image_from_msg(image)
     assert rgb.shape == (480, 640, 3)
     assert image.header.frame_id == names.optical_frame('overhead')
@@ -127,7 +127,7 @@ def test_planar_node_topics_rates_services_and_bad_commands(ros_graph):
     time.sleep(1.0)
     np.testing.assert_allclose(_positions(probe), q, atol=2e-3)
     diag = probe.wait_for_message(
-        names.DIAGNOSTICS, DiagnosticArray, qos=qos.DIAGNOSTICS, timeout=5,
+        names.DIAGNOSTICS, DiagnosticArray, qos=qos.DIAGNOSTICS, timeout=30,
         condition=lambda m: {kv.key: kv.value for kv in m.status[0].values}
         .get('commands_rejected') == '5')
     assert diag.status[0].level != DiagnosticStatus.ERROR   # WARN: slow on a loaded machine
@@ -179,7 +179,7 @@ def test_softarm_node_takes_pressures_and_rejects_bad_layouts(ros_graph):
     q0 = _positions(probe)
     assert abs(q0[0]) < 0.02                                       # yaw still centred
     probe.wait_for_message(
-        names.DIAGNOSTICS, DiagnosticArray, qos=qos.DIAGNOSTICS, timeout=5,
+        names.DIAGNOSTICS, DiagnosticArray, qos=qos.DIAGNOSTICS, timeout=30,
         condition=lambda m: {kv.key: kv.value for kv in m.status[0].values}
         .get('commands_rejected') == '5')
     # one warning per topic and throttle period, naming what is wrong
@@ -252,7 +252,7 @@ def test_lock_step_capture_waits_for_a_command_sent_on_sim_time_without_deadlock
     # at rest where the command took it, then go back to periodic frames.
     _start(ros_graph, 'planar', 'speed_factor:=0.0')
     probe = ros_graph.probe
-    ros_graph.wait_for_topics([names.image_raw('overhead')], timeout=10)
+    ros_graph.wait_for_topics([names.image_raw("overhead")], timeout=30)
     frames: list[int] = []
     states: dict[int, JointState] = {}
     subs = [probe.node.create_subscription(

@@ -5,7 +5,8 @@ import os
 import subprocess
 import sys
 
-from softarm_control.cli.wait_topics import _alive, add_arguments, missing_topics
+from softarm_control.cli.wait_topics import add_arguments, missing_topics
+from softarm_core.process import alive as _alive
 
 
 def test_names_and_patterns():

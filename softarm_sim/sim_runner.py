@@ -99,14 +99,17 @@ class RunnerStats:
 class _Capture:
     """A pending capture: the settle criterion of `MujocoArm.settle`, one sample per state."""
 
+    requested_ns: int = 0              # when it was requested (simulated time)
     commanded_ns: int | None = None    # when the command after the request came
     moved: bool = False
     still_since_ns: int | None = None
 
     def ready(self, stamp_ns: int, still: bool, hold_ns: int, timeout_ns: int) -> bool | None:
-        """True: at rest; None: timed out; False: not yet (or no command yet)."""
+        """True: at rest; None: timed out; False: not yet. A request that no command follows
+        (it crossed the command on the wire, or the consumer stopped) times out too, so a
+        pending capture never holds the cameras for good."""
         if self.commanded_ns is None:
-            return False
+            return None if stamp_ns - self.requested_ns >= timeout_ns else False
         if not still:
             self.moved, self.still_since_ns = True, None
         elif self.still_since_ns is None and self.moved:
@@ -186,7 +189,7 @@ class SimRunner:
         if not self.publish_cameras:
             return False
         with self._lock:
-            self._capture = _Capture()
+            self._capture = _Capture(requested_ns=self.stamp_ns)
             self._last_request_wall = time.monotonic()
         return True
 

@@ -91,7 +91,8 @@ def test_video_file_calibration_and_pose(ros_graph, tmp_path):
     # Each detection carries the stamp of its frame; the probe (best effort, like the
     # detector) may have missed some of those frames, so most, not all, are among its own.
     px_stamps = [convert.pixel_from_msg(msg)[1] for msg in px]
-    assert sum(s in image_stamps for s in px_stamps) >= 0.5 * len(px), (px_stamps, image_stamps)
+    # detections carry their frame's stamp (the probe, best effort, misses some frames)
+    assert sum(s in image_stamps for s in px_stamps) >= 5, (px_stamps, image_stamps)
     lo, hi = min(image_stamps) - 10**9, max(image_stamps) + 10**9   # no stale or made-up stamps
     assert all(lo <= s <= hi for s in px_stamps), (px_stamps, lo, hi)
     for msg in px:

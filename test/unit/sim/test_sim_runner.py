@@ -108,6 +108,29 @@ def test_a_command_that_does_not_move_the_arm_is_captured_at_the_settle_timeout(
     assert runner.stats.captures == 2 and runner.stats.capture_timeouts == 1
 
 
+def test_a_request_no_command_follows_times_out_and_periodic_frames_come_back():
+    """A trigger that crossed its command on the wire (or whose consumer stopped) must not
+    hold the cameras for good: the capture times out, then the periodic frames return."""
+    frames = []
+    arm = make_arm('planar')
+    runner = SimRunner(arm, speed_factor=0.0, trigger_hold_s=0.2,
+                       on_frames=lambda stamp, images: frames.append(stamp))
+    runner.start()
+    try:
+        runner.request_capture()                      # and no command after it
+        deadline = time.monotonic() + 30
+        while runner.stats.captures < 1 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        seen = len(frames)
+        while len(frames) < seen + 3 and time.monotonic() < deadline:
+            time.sleep(0.01)
+    finally:
+        runner.stop()
+    assert runner.error is None, runner.error
+    assert runner.stats.captures == 1 and runner.stats.capture_timeouts == 1
+    assert len(frames) >= seen + 3, 'no periodic frames after the timed-out capture'
+
+
 def test_commands_move_the_arm_and_reset_keeps_time_monotonic():
     states = []
     arm = make_arm('planar')

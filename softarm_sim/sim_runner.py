@@ -95,6 +95,10 @@ class RunnerStats:
         return 1e3 * self.render_s / max(1, self.frames * n_cameras)
 
 
+#: A capture request that no command follows gives up after this much simulated time.
+_NO_COMMAND_NS = 10_000_000_000
+
+
 @dataclass
 class _Capture:
     """A pending capture: the settle criterion of `MujocoArm.settle`, one sample per state."""
@@ -108,8 +112,9 @@ class _Capture:
         """True: at rest; None: timed out; False: not yet. A request that no command follows
         (it crossed the command on the wire, or the consumer stopped) times out too, so a
         pending capture never holds the cameras for good."""
-        if self.commanded_ns is None:
-            return None if stamp_ns - self.requested_ns >= timeout_ns else False
+        if self.commanded_ns is None:     # generous: a consumer may command late, on sim time
+            return None if stamp_ns - self.requested_ns >= max(timeout_ns, _NO_COMMAND_NS) \
+                else False
         if not still:
             self.moved, self.still_since_ns = True, None
         elif self.still_since_ns is None and self.moved:

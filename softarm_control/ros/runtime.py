@@ -327,6 +327,10 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
     """
     global _command_line
     use_large_frame_transport()
+    # Started by a launch script or a test (SOFTARM_EXIT_WITH_PARENT=1): a node whose starter
+    # died uncleanly (SIGKILL, a crash) would live on unsupervised, so it stops. The starter
+    # is taken now, before the node is built (it may die while the node is being built).
+    parent = os.getppid() if os.environ.get(EXIT_WITH_PARENT) == '1' else None
     _command_line = list(args if args is not None else sys.argv)
     rclpy.init(args=_command_line, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
@@ -353,9 +357,6 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
                     else SingleThreadedExecutor())
         executor.add_node(node)
         watched = health(node)
-        # Started by a launch script or a test (SOFTARM_EXIT_WITH_PARENT=1): a node whose
-        # starter died uncleanly (SIGKILL, a crash) would live on unsupervised, so it stops.
-        parent = os.getppid() if os.environ.get(EXIT_WITH_PARENT) == '1' else None
         next_look = 0.0
         # Short waits so that the stop flag is seen within POLL_S of a signal.
         while not stop.is_set() and rclpy.ok():

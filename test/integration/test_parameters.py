@@ -91,8 +91,9 @@ def node_cases(tmp: Path) -> list[tuple[str, list[str], str, list[str]]]:
         ('sofm_controller', ['sofm_controller'], planar, p('use_sim_time', True)),
         ('cerebellar_corrector', ['cerebellar_corrector'], planar, p('use_sim_time', True)),
         ('servo_bridge', ['servo_bridge'], hardware, p('port', str(tmp / 'no_drive'))),
+        # as the planar arm's camera: the experiment of this graph finds only cameras it knows
         ('camera_left', ['camera', '--ros-args', '-r', '__node:=camera_left'], hardware,
-         p('source', str(write_clip(tmp / 'clip.avi'))) + p('loop', True)),
+         p('source', str(write_clip(tmp / 'clip.avi'))) + p('loop', True) + p('camera', 'overhead')),
         ('experiment', ['experiment'], planar, p('use_sim_time', True) + p('run_dir', str(tmp / 'run'))),
         ('bag_record', ['bag_record', '-o', str(tmp / 'bag')], planar, []),
         ('bag_replay', ['bag_replay', str(FIXTURE), '--loop', '--rate', '0.2'], planar, []),

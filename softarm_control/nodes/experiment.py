@@ -426,9 +426,15 @@ class ExperimentNode(Node):
 
     def _call(self, client, request, what: str,
               verdict: Callable[[object], tuple[bool, str]] = lambda r: (r.success, r.message)):
-        if not client.wait_for_service(timeout_sec=self.cfg.service_timeout_s):
-            raise GraphError(f'service {client.srv_name} not available after '
-                             f'{self.cfg.service_timeout_s:.0f} s ({what})')
+        # In short slices: a stop (the script stopping the graph) is seen at once, not after
+        # service_timeout_s, so the results so far are written before the process ends.
+        deadline = time.monotonic() + self.cfg.service_timeout_s
+        while not client.wait_for_service(timeout_sec=0.1):
+            if self._stop.is_set():
+                raise Stopped()
+            if time.monotonic() > deadline:
+                raise GraphError(f'service {client.srv_name} not available after '
+                                 f'{self.cfg.service_timeout_s:.0f} s ({what})')
         future = client.call_async(request)
         deadline = time.monotonic() + self.cfg.service_timeout_s
         while not future.done():

@@ -605,15 +605,17 @@ class ExperimentNode(Node):
         with self._cv:
             first = len(self._practice)
         self.set_cerebellar(True)
-        task: list[int] = []      # the corrector's number of the first task started since
+        task: list[int] = []      # the corrector's number of the newest task started since
 
         def outcome() -> PracticeEvent | None:
+            # The newest task: a report of a task begun before the stage was switched off
+            # may still arrive after `first` (reliable, in order); that task was dropped
+            # without an outcome, and the one begun for this target follows it.
             events = [e for e, _ in self._practice[first:]]
-            if not task:
-                started = next((e for e in events if e.kind == 'started'), None)
-                if started is None:
-                    return None
-                task.append(started.task)
+            started = [e.task for e in events if e.kind == 'started']
+            if not started:
+                return None
+            task[:] = started[-1:]
             return next((e for e in events if e.kind == 'outcome' and e.task == task[0]), None)
 
         # The timeout is on silence: every report shows the corrector is practising.

@@ -1,6 +1,6 @@
 """The whole graph as users run it: launch/sim.sh and launch/demo.sh, real processes over DDS.
 
-- demo.sh on `planar` and `softarm` with small sizes (120 babbling steps, 3 targets, at most
+- demo.sh on `planar` and `softarm` with small sizes (300 babbling steps, 3 targets, at most
   20 practice movements each, 320x240 frames) at its default pace (speed_factor 0: lock-step
   cameras, babbling on the camera trigger) and the cameras in the loop: every topic
   of the contract flows (watched by a probe in the script's ROS domain), the corrector's
@@ -46,7 +46,7 @@ cerebellar_corrector:
   ros__parameters:
     max_iterations: 20
 """
-STEPS, TARGETS = 120, 3
+STEPS, TARGETS = 300, 3
 
 
 def _flowing_topics(arm: str) -> dict[str, tuple[type, object]]:

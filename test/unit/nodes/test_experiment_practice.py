@@ -1,0 +1,76 @@
+"""The experiment node follows the corrector's practice reports of the task it started.
+
+The node is built in-process (no graph: its worker thread is off); the reports arrive through
+its subscription callback, as DDS hands them over. The case: a report of a task the corrector
+began before the stage was switched off for this target arrives late, after the node began
+listening. That task ends without an outcome (switching off drops it); the node must follow
+the task begun for this target, not wait for the dropped one's outcome until it times out.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import rclpy
+
+from softarm_control.experiment.procedure import ReachOutcome
+from softarm_core.paths import arm_config
+from softarm_msgs import convert
+from softarm_msgs.practice import PracticeEvent
+
+
+@pytest.fixture
+def node(monkeypatch):
+    from softarm_control.nodes.experiment import ExperimentNode
+    monkeypatch.setattr(ExperimentNode, '_main', lambda self: None)
+    rclpy.init(args=['node', '--ros-args', '--params-file', str(arm_config('planar')),
+                     '-p', 'run_dir:=/nonexistent-run-dir', '-p', 'min_wait_s:=0.01',
+                     '-p', 'practice_timeout_s:=0.01'])
+    try:
+        n = ExperimentNode()
+        yield n
+        n.destroy_node()
+    finally:
+        rclpy.shutdown()
+
+
+def _event(kind: str, task: int, iteration: int = 0, reached: bool = False) -> PracticeEvent:
+    return PracticeEvent(kind, task, iteration, 0.05, 0.01, reached, False, 1_000_000_000)
+
+
+def _deliver(node, events: list[PracticeEvent]) -> None:
+    for e in events:
+        node._on_practice(convert.practice_to_msg(e))
+
+
+def _practise(node, monkeypatch, on_enable: list[PracticeEvent]) -> object:
+    target = np.array([0.1, 0.2, 0.0])
+    node._hand = (np.array([0.1, 0.2, 0.01]), 0)     # the true hand each report comes with
+    monkeypatch.setattr(node, '_await_answer', lambda t: 0)
+    monkeypatch.setattr(node, '_settled_outcome',
+                        lambda: ReachOutcome(np.array([0.1, 0.2, 0.001]), target))
+    monkeypatch.setattr(node, 'set_cerebellar',
+                        lambda on: _deliver(node, on_enable) if on else None)
+    # Simulated time runs on (1 s per poll of a wait) with no report: a wait for an outcome
+    # that never comes ends at its bound, which the fixture makes short.
+
+    def clock_runs(*args) -> None:
+        node._now_ns += 1_000_000_000
+    monkeypatch.setattr(node, '_watch', clock_runs)
+    return node.practice(target)
+
+
+def test_a_late_report_of_a_dropped_task_is_not_followed(node, monkeypatch):
+    report = _practise(node, monkeypatch, [
+        _event('started', 1),                       # begun before the stage went off
+        _event('started', 2),                       # this target's task
+        _event('iteration', 2, 1),
+        _event('outcome', 2, 1, reached=True)])
+    assert report.success and report.iterations == 1
+    assert not [n for n in node._notes if 'fell silent' in n]
+
+
+def test_a_task_without_outcome_is_noted_not_waited_for(node, monkeypatch):
+    report = _practise(node, monkeypatch, [_event('started', 1), _event('iteration', 1, 1)])
+    assert not report.success and report.iterations == 1
+    assert [n for n in node._notes if 'fell silent' in n]

@@ -31,7 +31,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from softarm_control.bench.launched import GRAPH, launched_graph, not_started
+from softarm_control.bench.launched import GRAPH, launched_graph, not_started, wait_for_graph
 
 _PID = re.compile(r'started (\w+) \(pid (\d+)\)')
 _UPDATE_MS = re.compile(r'map update ([0-9.]+) ms')
@@ -141,7 +141,7 @@ def _probe(proc, log_path: Path, run_dir: Path, domain: int, steps: int, warmup_
     from std_msgs.msg import Float64MultiArray
     from std_srvs.srv import SetBool
 
-    from softarm_control.ros.graph_probe import GraphProbe, GraphTimeout
+    from softarm_control.ros.graph_probe import GraphProbe
     from softarm_control.ros.runtime import qos_profile
     from softarm_msgs import names, qos
 
@@ -180,18 +180,10 @@ def _probe(proc, log_path: Path, run_dir: Path, domain: int, steps: int, warmup_
         return False
 
     with GraphProbe(domain, name='bench_graph_probe') as probe:
-        deadline = time.monotonic() + startup_timeout_s
-        while True:
-            if proc.poll() is not None:
-                return {'available': False, 'reason': 'the graph stopped during start-up: '
-                        + log_path.read_text(errors='replace')[-800:]}
-            try:
-                probe.wait_for_topics([names.MOTOR_COMMAND, names.DIAGNOSTICS,
-                                       names.CAMERA_TRIGGER], timeout=2.0)
-                break
-            except GraphTimeout as exc:
-                if time.monotonic() > deadline:
-                    return {'available': False, 'reason': str(exc)}
+        why = wait_for_graph(probe, proc, log_path, [names.MOTOR_COMMAND, names.DIAGNOSTICS,
+                                                     names.CAMERA_TRIGGER], startup_timeout_s)
+        if why is not None:
+            return {'available': False, 'reason': why}
         node = probe.node
         subs = [node.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, on_motor,
                                          qos_profile(qos.COMMAND)),

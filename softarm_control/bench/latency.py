@@ -29,7 +29,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from softarm_control.bench.launched import GRAPH, launched_graph, not_started
+from softarm_control.bench.launched import GRAPH, launched_graph, not_started, wait_for_graph
 from softarm_msgs import names
 
 
@@ -130,18 +130,9 @@ def _probe(proc, log_path: Path, domain: int, arm: str, nodes: list[str], final_
     images: list[tuple[float, int]] = []
     lock = threading.Lock()
     with GraphProbe(domain, name='bench_latency_probe') as probe:
-        deadline = time.monotonic() + startup_timeout_s
-        while True:
-            if proc.poll() is not None:
-                return {'available': False, 'reason': 'the graph stopped during start-up: '
-                        + log_path.read_text(errors='replace')[-800:]}
-            try:
-                probe.wait_for_topics(wanted, timeout=2.0)
-                break
-            except GraphTimeout as exc:
-                if time.monotonic() > deadline:
-                    return {'available': False, 'reason': f'{exc} (graph log tail: '
-                            f'{log_path.read_text(errors="replace")[-800:]})'}
+        why = wait_for_graph(probe, proc, log_path, wanted, startup_timeout_s)
+        if why is not None:
+            return {'available': False, 'reason': why}
         node = probe.node
         subs = [
             node.create_subscription(Clock, names.CLOCK, lambda m: _add(

@@ -14,6 +14,10 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:     # rclpy is imported only by the benchmarks that start a graph
+    from softarm_control.ros.graph_probe import GraphProbe
 
 ROOT = Path(__file__).resolve().parents[2]
 #: the nodes `launch/sim.sh ARM` starts
@@ -41,10 +45,31 @@ def launched_graph(arm: str, params: Path, run_dir: Path, log_path: Path,
         _stop(proc, log_path)
 
 
+def wait_for_graph(probe: GraphProbe, proc: subprocess.Popen, log_path: Path,
+                   topics: list[str], startup_timeout_s: float) -> str | None:
+    """Until every topic in `topics` has a publisher in the probe's domain: None, or why not
+    (the script stopped, or the bound passed), with the log's tail."""
+    from softarm_control.ros.graph_probe import GraphTimeout
+    deadline = time.monotonic() + startup_timeout_s
+    while True:
+        if proc.poll() is not None:
+            return 'the graph stopped during start-up: ' + _tail(log_path)
+        try:
+            probe.wait_for_topics(topics, timeout=2.0)
+            return None
+        except GraphTimeout as exc:
+            if time.monotonic() > deadline:
+                return f'{exc} (graph log tail: {_tail(log_path)})'
+
+
+def _tail(log_path: Path) -> str:
+    return log_path.read_text(errors='replace')[-800:]
+
+
 def not_started(log_path: Path) -> dict[str, object]:
     """The benchmarks' answer when the script did not come up: its log's tail."""
     return {'available': False,
-            'reason': 'launch/sim.sh did not start: ' + log_path.read_text(errors='replace')[-800:]}
+            'reason': 'launch/sim.sh did not start: ' + _tail(log_path)}
 
 
 def _stop(proc: subprocess.Popen, log_path: Path, grace_s: float = 20.0) -> None:

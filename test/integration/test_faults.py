@@ -25,6 +25,7 @@ from sensor_msgs.msg import Image, JointState
 
 from helpers.launch_script import Script, alive
 from helpers.ros_graph import RosGraph, next_domain_id
+from helpers.small_params import small_params
 from softarm_core.paths import arm_config
 from softarm_msgs import convert, names, qos
 
@@ -32,20 +33,11 @@ pytestmark = pytest.mark.integration
 
 GRAPH = ['softarm_sim', 'target_detector', 'sofm_controller', 'cerebellar_corrector']
 STALL_S = 10.0     # the experiment's stall_timeout_s here: more than the 5 s stop below
-SMALL = f"""
-softarm_sim:
-  ros__parameters:
-    model:
-      camera_width: 320
-      camera_height: 240
-cerebellar_corrector:
-  ros__parameters:
-    max_iterations: 3
-experiment:
+SMALL = small_params(3, f"""experiment:
   ros__parameters:
     stall_timeout_s: {STALL_S}
     silence_warn_s: 2.0
-"""
+""")
 
 
 @pytest.fixture

@@ -28,24 +28,14 @@ from std_msgs.msg import Float64MultiArray
 
 from helpers.launch_script import Script, alive, script_env
 from helpers.ros_graph import next_domain_id
+from helpers.small_params import small_params
 from softarm_control.ros.graph_probe import GraphProbe
 from softarm_msgs import names, qos
 
 pytestmark = pytest.mark.integration
 
 CAMERAS = {'planar': ['overhead'], 'softarm': ['left', 'right']}
-# Small sizes for 2 cores: smaller frames (rendering and shipping them is the cost of the
-# camera loop) and at most 20 practice movements per target.
-SMALL = """
-softarm_sim:
-  ros__parameters:
-    model:
-      camera_width: 320
-      camera_height: 240
-cerebellar_corrector:
-  ros__parameters:
-    max_iterations: 20
-"""
+SMALL = small_params(20)      # at most 20 practice movements per target
 STEPS, TARGETS = 300, 3
 
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import rclpy
 
+from helpers.ros_graph import next_domain_id
 from softarm_control.experiment.procedure import ReachOutcome
 from softarm_core.paths import arm_config
 from softarm_msgs import convert
@@ -25,7 +26,8 @@ def node(monkeypatch):
     monkeypatch.setattr(ExperimentNode, '_main', lambda self: None)
     rclpy.init(args=['node', '--ros-args', '--params-file', str(arm_config('planar')),
                      '-p', 'run_dir:=/nonexistent-run-dir', '-p', 'min_wait_s:=0.01',
-                     '-p', 'practice_timeout_s:=0.01'])
+                     '-p', 'practice_timeout_s:=0.01'],
+               domain_id=next_domain_id())     # no other process's reports reach it
     try:
         n = ExperimentNode()
         yield n

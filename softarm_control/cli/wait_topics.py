@@ -71,6 +71,9 @@ def run(args: argparse.Namespace) -> int:
                       file=sys.stderr)
                 return EXIT_DIED
             if time.monotonic() > deadline:
+                # the nodes it does see tell a node that is not there from a topic it lacks
+                seen = sorted(probe.node.get_node_names())
+                print(f'wait-topics: nodes seen: {seen}', file=sys.stderr)
                 print(f'wait-topics: no publisher after {args.timeout:.0f} s for: {missing}',
                       file=sys.stderr)
                 return EXIT_TIMEOUT

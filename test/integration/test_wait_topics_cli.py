@@ -36,3 +36,25 @@ def test_arguments():
     add_arguments(parser)
     args = parser.parse_args(['a', 'b', '--timeout', '5', '--pid', '1', '--pid', '2'])
     assert args.topics == ['a', 'b'] and args.timeout == 5.0 and args.pid == [1, 2]
+
+
+def test_a_live_node_whose_topics_stay_unseen_is_asked_for_again_then_named(tmp_path):
+    """launch/lib.sh: a node that is alive but not seen publishing gets a second look by a new
+    DDS participant (said, with the nodes the first one saw), then fails naming the topic."""
+    from helpers.launch_script import ROOT, Script, script_env
+    from helpers.ros_graph import next_domain_id
+    script = tmp_path / 'mute.sh'
+    script.write_text(f'set -euo pipefail\nsource {ROOT}/launch/lib.sh\n'
+                      'sa_setup\nsa_parse_common "$@"\nsa_begin mute\n'
+                      'sa_start mute sleep 60\n'
+                      'sa_wait_topics mute never/published || exit 1\n')
+    run = Script(['bash', str(script), '--timeout', '2', '--run-dir', str(tmp_path / 'run')],
+                 script_env(next_domain_id()))
+    try:
+        assert run.proc.wait(timeout=60) == 1, run.text
+    finally:
+        run.kill()
+    assert 'mute: not seen publishing never/published within 2 s; nodes seen: [' in run.text, \
+        run.text
+    assert "FAILED: mute did not publish ['never/published'] within 2 s" in run.text, run.text
+    assert not [p for p in run.pids().values() if _alive(p)], run.text

@@ -104,13 +104,14 @@ def update(readme: Path, results: dict[str, Any], path: str) -> bool:
 
 #: A measured figure in prose: a percentage, mm, ms, or a ratio like 1.38x.
 FIGURE = re.compile(r'(?<![\w.])\d+(?:[.,]\d+)*\s?(?:%|mm\b|ms\b|x\b)')
-#: A line that cites its artifact may quote figures from it.
+#: A paragraph that cites its artifact may quote figures from it.
 CITES = ('bench/results/', 'docs/examples/')
 
 
 def problems(readme_text: str, root: Path) -> list[str]:
     """What is wrong with a README's figures: the generated block differs from what its
-    results.json gives, or a figure outside the block does not cite an artifact."""
+    results.json gives, or a figure outside the block is not in an artifact its paragraph
+    cites."""
     out = []
     try:
         old, path, start, stop = block(readme_text)
@@ -125,7 +126,32 @@ def problems(readme_text: str, root: Path) -> list[str]:
         out.append(f'the results block differs from what {path} gives (regenerate it with '
                    f'`softarm bench --from-json {path}`)')
     outside = readme_text[:start] + readme_text[stop:]
-    for n, line in enumerate(outside.splitlines(), 1):
-        if FIGURE.search(line) and not any(c in line for c in CITES):
-            out.append(f'a figure outside the results block without its artifact: {line.strip()!r}')
+    # A paragraph (or a table) is one unit: its figures are cited anywhere in it.
+    for para in re.split(r'\n\s*\n', outside):
+        figures = FIGURE.findall(para)
+        if figures:
+            out += _cited_problems(' '.join(para.split()), figures, root)
+    return out
+
+
+_CITED = re.compile(r'((?:' + '|'.join(re.escape(c) for c in CITES) + r')[\w./-]*\w)')
+
+
+def _cited_problems(line: str, figures: list[str], root: Path) -> list[str]:
+    """A paragraph quoting figures must cite an artifact that exists and holds each of them
+    (the number as written there: `0.57` of `0.57 %`)."""
+    paths = _CITED.findall(line)
+    if not paths:
+        return [f'a figure outside the results block without its artifact: {line.strip()!r}']
+    texts = []
+    for path in paths:
+        try:
+            texts.append((root / path).read_text(errors='replace'))
+        except OSError:
+            return [f'a figure cites {path}, which cannot be read: {line.strip()!r}']
+    out = []
+    for fig in figures:
+        number = re.match(r'[\d.,]+', fig).group(0)
+        if not any(re.search(r'(?<![\w.])' + re.escape(number) + r'(?![\d])', t) for t in texts):
+            out.append(f'{fig.strip()} is not in {", ".join(paths)}: {line.strip()!r}')
     return out

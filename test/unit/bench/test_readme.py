@@ -27,8 +27,16 @@ def test_a_changed_figure_inside_or_outside_the_block_fails():
     assert any('differs' in p for p in readme.problems(edited, ROOT))
     outside = text[:start] + 'The demo reached 0.42 % here.\n' + text[start:]
     assert any('0.42 %' in p for p in readme.problems(outside, ROOT))
-    cited = text[:start] + 'See 0.42 % in bench/results/x/report.md.\n' + text[start:]
+    # cited: the figure must be in the artifact its paragraph names, and that must exist
+    example = 'docs/examples/demo-planar/results.md'
+    mean = readme.FIGURE.search(next(line for line in (ROOT / example).read_text().splitlines()
+                                     if line.startswith('- basic: mean'))).group(0)
+    cited = text[:start] + f'\nThe demo: {mean},\nper {example}.\n\n' + text[start:]
     assert readme.problems(cited, ROOT) == []
+    wrong = cited.replace(f'The demo: {mean}', 'The demo: 42.4242 %')
+    assert any('42.4242 % is not in' in p for p in readme.problems(wrong, ROOT))
+    missing = cited.replace(example, 'bench/results/x/report.md')
+    assert any('cannot be read' in p for p in readme.problems(missing, ROOT))
 
 
 def test_update_rewrites_only_the_block(tmp_path):

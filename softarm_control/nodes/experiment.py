@@ -110,7 +110,8 @@ class ExperimentNode(Node):
         # Wall time each node the experiment depends on was last heard from (see _watch):
         # simulated time advancing (softarm_sim), pixels (target_detector), motor_command
         # (sofm_controller), the final command (cerebellar_corrector).
-        self._heard: dict[str, float] = {'clock': time.monotonic()}
+        self._started = time.monotonic()
+        self._heard: dict[str, float] = {}       # wall time each dependency was last heard
         self._silent: dict[str, float] = {}   # warned about as silent: heard last then
         self._hand: tuple[np.ndarray, int] | None = None
         self._target: tuple[np.ndarray, int] | None = None
@@ -373,6 +374,10 @@ class ExperimentNode(Node):
                   'has cerebellar_corrector stopped?'),
     }
 
+    #: What each dependency is heard on.
+    _SOURCE = {'clock': 'joint_states, sim/hand', 'pixels': 'camera/*/hand_px, target_px',
+               'motor': 'motor_command', 'final': 'joint_command / pressure_command'}
+
     def _wait(self, ready: Callable[[], bool], what: str, sim_timeout_s: float | None = None,
               watch: tuple[str, ...] = ()) -> bool:
         """Until ready() (called under the lock). False at the timeout: `sim_timeout_s` of
@@ -404,13 +409,16 @@ class ExperimentNode(Node):
         commands only while babbling)."""
         cfg = self.cfg
         for key in keys:
-            heard = self._heard.get(key, begun)
+            never = key not in self._heard
+            heard = self._heard.get(key, self._started if key == 'clock' else begun)
             if key in fresh:
                 heard = max(heard, begun)
             silent = wall - heard
             who, text, hint = self._WATCHED[key]
+            if never:     # not stopped: not heard yet (a node starting, discovery under way)
+                text = f'no {self._SOURCE[key]} heard yet'
             if silent > cfg.stall_timeout_s:
-                clock_silent = wall - self._heard['clock']
+                clock_silent = wall - self._heard.get('clock', self._started)
                 if key != 'clock' and clock_silent > cfg.silence_warn_s:
                     # Stopped simulated time silences every node downstream: name the cause.
                     key, silent = 'clock', clock_silent

@@ -94,3 +94,17 @@ def test_a_task_without_outcome_is_noted_not_waited_for(node, monkeypatch):
     report = _practise(node, monkeypatch, [_event('started', 1), _event('iteration', 1, 1)])
     assert not report.success and report.iterations == 1
     assert [n for n in node._notes if 'fell silent' in n]
+
+
+def test_a_dependency_not_heard_yet_is_not_called_stopped(node, monkeypatch):
+    warned: list[str] = []
+    monkeypatch.setattr(node, 'get_logger', lambda: type('L', (), {
+        'warning': lambda self, m: warned.append(m)})())
+    begun = node._started
+    wall = begun + node.cfg.silence_warn_s + 0.5
+    node._watch('waiting for sim/hand', ('clock',), (), begun, wall)
+    assert warned and 'no joint_states, sim/hand heard yet' in warned[0], warned
+    node._heard['clock'] = wall          # heard, then silent: that is a stop
+    node._silent.clear()
+    node._watch('waiting for sim/hand', ('clock',), (), begun, wall + node.cfg.silence_warn_s + 1)
+    assert 'simulated time stopped' in warned[-1], warned

@@ -33,7 +33,8 @@ from softarm_control.learning.babbling import BabbleResult, babble
 from softarm_control.learning.reaching import reach_with_map
 from softarm_control.learning.sofm import MapDims, MapFileError, SensoryMotorMap
 from softarm_control.params.sofm_controller import SofmControllerConfig, load_controller_config
-from softarm_control.vision.observation import VISION_MODES, Observer, make_observer, visual_dims
+from softarm_control.vision.observation import VISION_MODES, Observer, visual_dims
+from softarm_control.vision.observers import make_observer
 from softarm_core import atomic_write
 from softarm_core.arm_api import Arm
 from softarm_core.arms import ARMS

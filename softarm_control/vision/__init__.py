@@ -2,4 +2,4 @@
 
 # The public modules (their own __all__ name what each offers).
 __all__ = ['annotation', 'board_calibration', 'calibration', 'detector', 'frame_sync',
-           'observation', 'rendered_observer', 'stereo']
+           'observation', 'observers', 'rendered_observer', 'stereo']

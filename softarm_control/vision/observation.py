@@ -7,12 +7,12 @@ contract's (u right, v down, pixel index coordinates).
 `Observer` is what babbling and reaching need; `ProjectedObserver` projects the simulator's
 ground-truth marker positions through the exact `CameraModel` and adds Gaussian pixel noise
 (fast, no rendering). `softarm_control.vision.rendered_observer.RenderedObserver` (the detector's)
-renders frames and runs the detector instead; `make_observer` picks one by name.
+renders frames and runs the detector instead; `softarm_control.vision.observers.make_observer`
+picks one by name.
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Sequence
 from typing import Protocol
 
@@ -73,19 +73,3 @@ class ProjectedObserver:
         if self.pixel_noise_px > 0.0:
             uv = uv + self._rng.normal(0.0, self.pixel_noise_px, uv.shape)
         return normalize_pixels(uv, sizes)
-
-
-def make_observer(mode: str, *, pixel_noise_px: float = 0.5, seed: int | None = 0) -> Observer:
-    """'projected' -> ProjectedObserver; 'rendered' -> the detector's RenderedObserver."""
-    if mode == 'projected':
-        return ProjectedObserver(pixel_noise_px=pixel_noise_px, seed=seed)
-    if mode == 'rendered':
-        try:
-            module = importlib.import_module('softarm_control.vision.rendered_observer')
-        except ModuleNotFoundError as exc:
-            if exc.name != 'softarm_control.vision.rendered_observer':
-                raise
-            raise ValueError('vision mode "rendered" is not available yet: '
-                             'softarm_control.vision.rendered_observer does not exist') from None
-        return module.RenderedObserver()
-    raise ValueError(f'unknown vision mode {mode!r}; known: {list(VISION_MODES)}')

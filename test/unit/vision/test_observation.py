@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pytest
 
 from softarm_control.vision.observation import (
     ProjectedObserver,
     denormalize_pixels,
-    make_observer,
     normalize_pixels,
     visual_dims,
 )
+from softarm_control.vision.observers import make_observer
+from softarm_control.vision.rendered_observer import RenderedObserver
 from softarm_sim.arms import make_arm
 
 
@@ -61,6 +60,4 @@ def test_vision_modes():
         make_observer('psychic')
     with pytest.raises(ValueError, match='pixel_noise_px'):
         ProjectedObserver(pixel_noise_px=-1)
-    if importlib.util.find_spec('softarm_control.vision.rendered_observer') is None:
-        with pytest.raises(ValueError, match='not available yet'):
-            make_observer('rendered')
+    assert isinstance(make_observer('rendered'), RenderedObserver)

@@ -100,7 +100,8 @@ class CerebellarCorrectorNode(Node):
                                          state_qos)
         self.create_service(SetBool, names.CEREBELLAR_ENABLE, self._on_enable)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.create_timer(1.0 / cfg.control_rate_hz, self._on_tick)
+        # runs only while a task is practised (a sim-time timer fires at every /clock step)
+        self._tick_timer = self.create_timer(1.0 / cfg.control_rate_hz, self._on_tick)
         self._last_msg: Float64MultiArray | None = None
         if cfg.hold_rate_hz > 0:
             self.create_timer(1.0 / cfg.hold_rate_hz, self._on_hold)
@@ -259,6 +260,8 @@ class CerebellarCorrectorNode(Node):
                 loop.on_target(r, self._now_ns())
         if loop.session is None:
             self._send(v_s)             # no target seen: nothing to practise
+        elif self._tick_timer.is_canceled():
+            self._tick_timer.reset()    # a task begun: practise it
 
     def _on_babbling(self, msg: Bool) -> None:
         self._babbling = bool(msg.data)
@@ -310,7 +313,8 @@ class CerebellarCorrectorNode(Node):
 
     def _on_tick(self) -> None:
         loop = self._loop
-        if loop is None or not self._active() or loop.session is None:
+        if loop is None or not self._active() or loop.session is None or loop.phase == 'done':
+            self._tick_timer.cancel()       # nothing to practise until the next task
             return
         before = len(loop.outcomes)
         command = loop.tick(self._now_ns())

@@ -162,3 +162,55 @@ def test_speed_factor_paces_simulated_time():
 def test_bad_runner_parameters():
     with pytest.raises(ValueError, match='speed_factor'):
         SimRunner(make_arm('planar'), speed_factor=-1.0)
+
+
+def test_lock_step_idles_in_real_time_until_a_new_command():
+    """An arm at rest with no new command for idle_after_s runs in real time (one-sided
+    checks: load can only slow simulated time down); a new command runs it flat out again,
+    the same command once more does not."""
+    arm = make_arm('planar')
+    runner = SimRunner(arm, speed_factor=0.0, publish_cameras=False, idle_after_s=0.5)
+
+    def sim_s_in(wall_s: float) -> float:
+        t0 = runner.stamp_ns
+        time.sleep(wall_s)
+        return (runner.stamp_ns - t0) / 1e9
+
+    command = np.array([0.9, 0.2, 0.7])
+    runner.start()
+    try:
+        deadline = time.monotonic() + 20.0
+        while runner.stamp_ns < 2e9 and time.monotonic() < deadline:   # at rest at home
+            time.sleep(0.01)
+        assert runner.stamp_ns >= 2e9, 'the idle arm did not reach 2 s of simulated time'
+        assert sim_s_in(0.5) < 0.9                        # idle: real time, not flat out
+        before, t0 = runner.stamp_ns, time.monotonic()
+        runner.command(lambda a: a.apply_motor(command))
+        while runner.stamp_ns < before + 1.5e9 and time.monotonic() < t0 + 10.0:
+            time.sleep(0.001)
+        # flat out: physics alone runs hundreds of times real time, so 1.5 s of simulated
+        # time in under a wall second (real time would take 1.5 s)
+        assert time.monotonic() - t0 < 1.0, 'a new command did not end idling'
+        deadline = time.monotonic() + 10.0
+        while not arm.is_still() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.6)                                   # at rest again: idle after 0.5 s
+        assert sim_s_in(0.5) < 0.9
+        runner.command(lambda a: a.apply_motor(command))   # the same command: nothing new
+        assert sim_s_in(0.5) < 0.9
+    finally:
+        runner.stop()
+    assert runner.error is None, runner.error
+
+
+@pytest.mark.parametrize('name', ['planar', 'softarm'])
+def test_actuator_targets_change_with_a_new_command_only(name):
+    arm = make_arm(name)
+    u = np.full(arm.n_motors, 0.7)
+    arm.apply_motor(u)
+    first = arm.actuator_targets()
+    arm.step(10)
+    arm.apply_motor(u)
+    np.testing.assert_array_equal(arm.actuator_targets(), first)
+    arm.apply_motor(np.full(arm.n_motors, 0.3))
+    assert not np.array_equal(arm.actuator_targets(), first)

@@ -158,11 +158,6 @@ class MujocoArm:
         check_unit_interval('motor', v)
         self._actuate(v)
 
-    def actuator_targets(self) -> np.ndarray:
-        """What the actuators are driving to now (a copy): a command that leaves this
-        unchanged commands nothing new."""
-        return self.data.ctrl.copy()
-
     def apply_pressures(self, pressures_kpa: np.ndarray) -> None:
         raise MessageError(f'arm {self.name!r} has position servos: command it with a motor '
                            'vector (joint_command), not pressures')
@@ -303,9 +298,6 @@ class SoftArm(MujocoArm):
     @property
     def command_kpa(self) -> np.ndarray:
         return self._muscles_or_build().command_kpa.copy()
-
-    def actuator_targets(self) -> np.ndarray:
-        return self.command_kpa         # the muscles' commanded pressures (ctrl is torque)
 
     def muscle_pairs(self) -> MusclePairs:
         return self._muscles_or_build()

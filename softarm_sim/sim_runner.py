@@ -14,10 +14,7 @@ Two paces:
   waits until the frames are rendered and handed to `on_frames` (published), so a frame is
   never behind the state it shows, and simulated time advances only as fast as the frames
   are made. States go to `on_state` at most `state_rate_hz` per wall second (and with every
-  frame): their rate does not scale with the speed-up. An arm at rest with no new command
-  (one that changes the actuators' targets) for `idle_after_s` of simulated time is idle: it
-  runs in real time until the next new command or movement (a graph with nothing to do, or a
-  map answering a still target with the same command, does not spin a core).
+  frame): their rate does not scale with the speed-up.
 
 Captures (`request_capture`, the simulated camera's hardware trigger wired to the arm's
 "in position" signal): the frames of the first state at rest after the next command
@@ -133,7 +130,7 @@ class SimRunner:
     def __init__(self, arm: MujocoArm, *, speed_factor: float = 1.0,
                  state_rate_hz: float = 200.0, camera_rate_hz: float = 10.0,
                  publish_cameras: bool = True, trigger_hold_s: float = 1.0,
-                 trigger_state_rate_hz: float = 10.0, idle_after_s: float = 5.0,
+                 trigger_state_rate_hz: float = 10.0,
                  on_state: Callable[[ArmState], None] | None = None,
                  on_frames: Callable[[int, dict[str, np.ndarray]], None] | None = None) -> None:
         if speed_factor < 0:
@@ -158,9 +155,6 @@ class SimRunner:
         self._offset_ns = 0
         self._capture: _Capture | None = None
         self.trigger_hold_s = trigger_hold_s
-        # Lock-step: an arm at rest this long with no command in between is idle
-        self.idle_after_ns = int(idle_after_s * 1e9)
-        self._still_since_ns: int | None = None
         self._last_request_wall = -math.inf
         self._stop = threading.Event()
         self._snapshots: queue.Queue[tuple[Snapshot, threading.Event | None]] = \
@@ -184,12 +178,9 @@ class SimRunner:
         """Run fn(arm) (a command) between physics steps; a pending capture waits for the
         rest after the first command since its request."""
         with self._lock:
-            before = self.arm.actuator_targets()
             result = fn(self.arm)
             if self._capture is not None and self._capture.commanded_ns is None:
                 self._capture.commanded_ns = self.stamp_ns
-            if not np.array_equal(before, self.arm.actuator_targets()):
-                self._still_since_ns = None      # a new command ends idling at once
             return result
 
     def reset(self, seed: int | None = None) -> None:
@@ -258,15 +249,8 @@ class SimRunner:
                 stats.physics_s += time.monotonic() - t0
                 stamp = self.stamp_ns
                 capture = self._capture
-                still = arm.is_still()
-                if not still:
-                    self._still_since_ns = None
-                elif self._still_since_ns is None:
-                    self._still_since_ns = stamp
-                idle = self._still_since_ns is not None and \
-                    stamp - self._still_since_ns >= self.idle_after_ns
                 if capture is not None:
-                    ready = capture.ready(stamp, still, hold_ns, timeout_ns)
+                    ready = capture.ready(stamp, arm.is_still(), hold_ns, timeout_ns)
                     if ready is not False:
                         self._capture, captured = None, True
                         stats.captures += 1
@@ -302,12 +286,9 @@ class SimRunner:
             stats.sim_time_s = (stamp - sim_start) / 1e9
             stats.wall_time_s = now - first_wall
             # Lock-step in trigger mode, unless a commanded movement is to be captured, nobody
-            # waits for anything the physics could make: real time, not a spinning core. Nor
-            # while the arm has been at rest with no command for `idle_after_s` (a graph
-            # between runs): frames of a still arm at the speed of the compute are no use.
+            # waits for anything the physics could make: real time, not a spinning core.
             moving = capture is not None and not captured and capture.commanded_ns is not None
-            speed = self.speed_factor or (1.0 if (triggered and not moving) or
-                                          (idle and capture is None) else 0.0)
+            speed = self.speed_factor or (1.0 if triggered and not moving else 0.0)
             if speed != last_speed:
                 wall0, sim0, last_speed = now, stamp, speed
             if speed > 0:

@@ -100,8 +100,7 @@ class CerebellarCorrectorNode(Node):
                                          state_qos)
         self.create_service(SetBool, names.CEREBELLAR_ENABLE, self._on_enable)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        # runs only while a task is practised (a sim-time timer fires at every /clock step)
-        self._tick_timer = self.create_timer(1.0 / cfg.control_rate_hz, self._on_tick)
+        self.create_timer(1.0 / cfg.control_rate_hz, self._on_tick)
         self._last_msg: Float64MultiArray | None = None
         if cfg.hold_rate_hz > 0:
             self.create_timer(1.0 / cfg.hold_rate_hz, self._on_hold)
@@ -260,8 +259,6 @@ class CerebellarCorrectorNode(Node):
                 loop.on_target(r, self._now_ns())
         if loop.session is None:
             self._send(v_s)             # no target seen: nothing to practise
-        elif self._tick_timer.is_canceled():
-            self._tick_timer.reset()    # a task begun: practise it
 
     def _on_babbling(self, msg: Bool) -> None:
         self._babbling = bool(msg.data)
@@ -313,8 +310,7 @@ class CerebellarCorrectorNode(Node):
 
     def _on_tick(self) -> None:
         loop = self._loop
-        if loop is None or not self._active() or loop.session is None or loop.phase == 'done':
-            self._tick_timer.cancel()       # nothing to practise until the next task
+        if loop is None or not self._active() or loop.session is None:
             return
         before = len(loop.outcomes)
         command = loop.tick(self._now_ns())

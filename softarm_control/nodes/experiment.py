@@ -168,9 +168,9 @@ class ExperimentNode(Node):
         self._notes: list[str] = []
         self._results: ExperimentResults | None = None   # so far (see _checkpoint)
         self._jobs: list[tuple[Callable[[], object], list, threading.Event]] = []
-        # A guard condition the worker triggers wakes the executor for its jobs: not a timer
-        # (a sim-time timer never fires once /clock stops; a wall timer polls while idle).
-        self._jobs_ready = self.create_guard_condition(self._run_jobs)
+        # On the wall clock: a sim-time timer never fires once /clock stops, and the worker
+        # waiting for its job would wait for ever.
+        self.create_timer(0.01, self._run_jobs, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._worker = threading.Thread(target=self._main, name='experiment', daemon=True)
         self._worker.start()
 
@@ -332,7 +332,6 @@ class ExperimentNode(Node):
         box: list[object] = []
         with self._cv:
             self._jobs.append((fn, box, done))
-        self._jobs_ready.trigger()
         deadline = time.monotonic() + self.cfg.stall_timeout_s
         while not done.wait(0.05):
             if self._stop.is_set() or not rclpy.ok(context=self.context):

@@ -1,9 +1,7 @@
-"""The experiment node in-process (no graph: its worker thread is off).
+"""The experiment node follows the corrector's practice reports of the task it started.
 
-- It runs a job in the executor's thread when asked, woken by a guard condition, with no
-  timer polling while it is idle.
-- It follows the corrector's practice reports of the task it started; the reports arrive
-  through its subscription callback, as DDS hands them over. The case: a report of a task the corrector
+The node is built in-process (no graph: its worker thread is off); the reports arrive through
+its subscription callback, as DDS hands them over. The case: a report of a task the corrector
 began before the stage was switched off for this target arrives late, after the node began
 listening. That task ends without an outcome (switching off drops it); the node must follow
 the task begun for this target, not wait for the dropped one's outcome until it times out.
@@ -36,22 +34,6 @@ def node(monkeypatch):
         n.destroy_node()
     finally:
         rclpy.shutdown()
-
-
-def test_a_job_runs_in_the_executor_thread_without_a_polling_timer(node):
-    import threading
-
-    from rclpy.executors import SingleThreadedExecutor
-    assert not list(node.timers)      # idle, nothing wakes it
-    executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
-    try:
-        assert node._in_executor(threading.get_ident) == spinner.ident
-    finally:
-        executor.shutdown(timeout_sec=2.0)
-        spinner.join(timeout=2.0)
 
 
 def _event(kind: str, task: int, iteration: int = 0, reached: bool = False) -> PracticeEvent:

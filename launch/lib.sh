@@ -162,6 +162,10 @@ sa_start() {
   SA_PIDS+=("$!")
   SA_RC+=('')
   sa_say "started $name (pid $!)"
+  # Apart, not at once: twice in long test runs a node started together with the others was
+  # alive but never discovered by any DDS participant (its own participant, it seems, lost
+  # the race for a participant id); half a second between starts keeps them apart.
+  sleep "${SA_START_GAP:-0.5}"
 }
 
 sa_log_tail() {  # last lines of NAME's log, indented

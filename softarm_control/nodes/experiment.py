@@ -13,7 +13,10 @@ there is no sim topic at all: the clock is joint_states' stamps, the hand is the
 cameras' `visual/hand`, the targets are virtual (the observed hands of held-out random
 commands this node sends on `motor_command` before anything is learned, then shown to the
 controllers as `camera/<cam>/target_px`), and with `truth_scene_file` (the emulated drive)
-the true errors are written beside. The procedure runs in a worker thread with blocking waits while the executor spins;
+the true errors are written beside. A placed target that a camera does not see with the arm
+where the last reach left it (the arm can hide it) is looked for once more after this node
+has sent the arm to mid-range on `motor_command` (the corrector is disabled then and passes
+it through), and noted. The procedure runs in a worker thread with blocking waits while the executor spins;
 when it is done the node shuts the process down with exit code 0 (1 on failure).
 
     experiment --ros-args --params-file config/planar.yaml -p use_sim_time:=true \
@@ -139,14 +142,17 @@ class ExperimentNode(Node):
         self._target_px_pubs: dict[str, object] = {}
         self._hand_px_ns: dict[str, int] = {}
         self._n_joints = 0
+        self._home: np.ndarray | None = None
         self._truth: TruthLog | None = None
         self._truth_model = None
         self._phase = 'start'
         self._hand_truth: np.ndarray | None = None   # the true hand at the last visual/hand
+        # the experiment's own commands (held-out postures, the way out of the cameras' view)
+        # go where the map's go: the corrector passes them through while it is disabled
+        self._motor_pub = health(self).publisher(Float64MultiArray, names.MOTOR_COMMAND, command)
         if self._by_cameras:
             self.create_subscription(PointStamped, names.visual_point('hand'), self._on_hand, state)
             self.create_subscription(JointState, names.JOINT_STATES, self._on_clock, state)
-            self._motor_pub = health(self).publisher(Float64MultiArray, names.MOTOR_COMMAND, command)
             self.create_timer(0.1, self._show_target, clock=Clock(clock_type=ClockType.STEADY_TIME))
         else:
             self.create_subscription(PointStamped, names.sim_point('hand'), self._on_hand, state)
@@ -518,6 +524,13 @@ class ExperimentNode(Node):
             self.set_babble(False)
         return done - 1
 
+    def _home_command(self) -> np.ndarray:
+        """(m,) every motor at mid-range: the arm clear of most of the workspace."""
+        if self._home is None:
+            from softarm_sim.arms import make_arm
+            self._home = np.full(make_arm(self.cfg.arm).n_motors, 0.5)
+        return self._home
+
     def _place_target(self, target: np.ndarray) -> int:
         """Move the simulator's target; returns the stamp of the first sim/target there.
         cameras scoring: show the virtual target at `target` instead; returns now."""
@@ -589,7 +602,19 @@ class ExperimentNode(Node):
         seen = self._wait(lambda: all(self._target_px_ns.get(c, -1) >= placed_ns for c in cams),
                           'seeing the placed target (camera/*/target_px)',
                           sim_timeout_s=self.cfg.reach_timeout_s)
-        if not seen:
+        if not seen and not self._by_cameras:
+            # The arm, where the last reach left it, may hide the target from a camera (the
+            # map answers only a target every camera sees): out of the way, and look again.
+            self._motor_pub.publish(motor_to_msg(self._home_command()))
+            self._await_settled('moving out of the cameras\' view')
+            seen = self._wait(
+                lambda: all(self._target_px_ns.get(c, -1) >= placed_ns for c in cams),
+                'seeing the placed target with the arm out of the way',
+                sim_timeout_s=self.cfg.reach_timeout_s)
+            self._notes.append(f'target {target.tolist()} not seen by every camera with the '
+                               'arm where it was; moved to mid-range: '
+                               + ('seen then' if seen else 'still not seen'))
+        elif not seen:
             self._notes.append(f'target {target.tolist()} not seen by every camera in time')
         # Two answers after that frame: the first may still be the answer to an older frame
         # that was in flight; the second answers a frame that shows the new target.

@@ -90,3 +90,16 @@ def test_a_dependency_not_heard_yet_is_not_called_stopped(node, monkeypatch):
     node._silent.clear()
     node._watch('waiting for sim/hand', ('clock',), (), begun, wall + node.cfg.silence_warn_s + 1)
     assert 'simulated time stopped' in warned[-1], warned
+
+
+def test_a_target_the_arm_hides_is_looked_for_again_with_the_arm_out_of_the_way(
+        node, monkeypatch):
+    sent: list = []
+    answers = iter([False, True, True])         # unseen; seen once moved; the map answers
+    monkeypatch.setattr(node, '_place_target', lambda t: 0)
+    monkeypatch.setattr(node, '_wait', lambda *a, **k: next(answers))
+    monkeypatch.setattr(node, '_await_settled', lambda what: (True, 0))
+    monkeypatch.setattr(node._motor_pub, 'publish', sent.append)
+    node._await_answer(np.array([0.1, 0.2, 0.0]))
+    assert [list(m.data) for m in sent] == [[0.5, 0.5, 0.5]]     # planar: mid-range
+    assert any('moved to mid-range: seen then' in n for n in node._notes), node._notes

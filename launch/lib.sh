@@ -196,20 +196,18 @@ sa_reap() {
 sa_wait_topics() {  # NAME TOPIC...
   local name="$1"; shift
   local i; i="$(sa_index "$name")" || sa_die "unknown process $name"
-  local rc=0
-  softarm wait-topics "$@" --timeout "$SA_TIMEOUT" --pid "${SA_PIDS[$i]}" --quiet \
-    2>>"$SA_RUN_DIR/wait-topics.log" || rc=$?
-  [ -n "$SA_INTERRUPTED" ] && return 130
-  if [ "$rc" = 1 ]; then
-    # Alive, yet its topics unseen: once in a long test run a DDS participant did not
-    # discover a live node here. Ask once more with a new participant before giving up.
-    sa_say "$name: not seen publishing $* within $SA_TIMEOUT s; $(tail -n 2 \
-      "$SA_RUN_DIR/wait-topics.log" | head -n 1 | sed 's/^wait-topics: //'); asking again"
+  local rc try
+  for try in 1 2; do
     rc=0
     softarm wait-topics "$@" --timeout "$SA_TIMEOUT" --pid "${SA_PIDS[$i]}" --quiet \
       2>>"$SA_RUN_DIR/wait-topics.log" || rc=$?
     [ -n "$SA_INTERRUPTED" ] && return 130
-  fi
+    [ "$rc" = 1 ] && [ "$try" = 1 ] || break
+    # Alive, yet its topics unseen: once in a long test run a DDS participant did not
+    # discover a live node here. Ask once more with a new participant before giving up.
+    sa_say "$name: not seen publishing $* within $SA_TIMEOUT s; $(tail -n 2 \
+      "$SA_RUN_DIR/wait-topics.log" | head -n 1 | sed 's/^wait-topics: //'); asking again"
+  done
   case "$rc" in
     0) sa_say "$name is up ($*)"; return 0 ;;
     3) sa_reap "$i" || true

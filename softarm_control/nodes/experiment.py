@@ -599,18 +599,19 @@ class ExperimentNode(Node):
         cams = self._cameras
         # The map answers the target it sees: wait for a frame showing the target where it
         # now is in every camera, then for a command issued after that frame.
-        seen = self._wait(lambda: all(self._target_px_ns.get(c, -1) >= placed_ns for c in cams),
-                          'seeing the placed target (camera/*/target_px)',
+
+        def shown() -> bool:
+            return all(self._target_px_ns.get(c, -1) >= placed_ns for c in cams)
+
+        seen = self._wait(shown, 'seeing the placed target (camera/*/target_px)',
                           sim_timeout_s=self.cfg.reach_timeout_s)
         if not seen and not self._by_cameras:
             # The arm, where the last reach left it, may hide the target from a camera (the
             # map answers only a target every camera sees): out of the way, and look again.
             self._motor_pub.publish(motor_to_msg(self._home_command()))
             self._await_settled('moving out of the cameras\' view')
-            seen = self._wait(
-                lambda: all(self._target_px_ns.get(c, -1) >= placed_ns for c in cams),
-                'seeing the placed target with the arm out of the way',
-                sim_timeout_s=self.cfg.reach_timeout_s)
+            seen = self._wait(shown, 'seeing the placed target with the arm out of the way',
+                              sim_timeout_s=self.cfg.reach_timeout_s)
             self._notes.append(f'target {target.tolist()} not seen by every camera with the '
                                'arm where it was; moved to mid-range: '
                                + ('seen then' if seen else 'still not seen'))

@@ -166,6 +166,17 @@ class PracticeLoop:
         """Forget the current task (disabled, babbling): the next target starts a new one."""
         self.session, self.phase, self.target, self.command = None, 'idle', None, None
 
+    def restart(self, target: np.ndarray | None, v_s: np.ndarray | None, now_ns: int) -> None:
+        """Forget the current task and begin one now on `target` (r) from `v_s`, the map's
+        answer to it, when both are given (the corrector switched on after the map answered
+        the target: the arm at V_s may hide the target from a camera, and then no frame
+        would bring another V_s); else as `reset`."""
+        self.reset()
+        if target is None or v_s is None:
+            return
+        self.target, self._moved_frames = np.asarray(target, dtype=np.float64), 0
+        self.on_motor_command(v_s, now_ns)
+
     # --- the clock ------------------------------------------------------------------------
 
     def tick(self, now_ns: int) -> np.ndarray | None:
@@ -378,13 +389,15 @@ class SimulatedGraph:
                          (rates.joint_state_hz, rates.camera_hz, rates.control_hz)]
 
     def practise(self, loop: PracticeLoop) -> PracticeOutcome:
-        """One task, the target where the arm's target is now: the loop is reset first (as
-        the experiment node's disable / enable of the corrector does), then runs until it
+        """One task, the target where the arm's target is now, as the experiment node runs
+        it: the map answers a frame of the target while the stage is off, then the loop
+        restarts on that view and answer (the corrector switched on); it runs until it
         reports the task's outcome; the arm is left where the practice ended."""
         arm = self.arm
-        loop.reset()
-        before = len(loop.outcomes)
         t = arm.time_ns
+        seen = self.observer.observe(arm, 'target')
+        loop.restart(seen, None if seen is None else self.reach(seen), t)
+        before = len(loop.outcomes)
         bound_ns = (loop.max_iterations + 2) * _ITERATION_BOUND_NS
         deadline = t + bound_ns
         due = [t, t, t]                 # joint_states, camera frame, tick

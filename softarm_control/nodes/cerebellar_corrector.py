@@ -17,7 +17,9 @@ Inputs
 Output: V_s + v_c (eq. 10) on `joint_command` (`planar`, `limb3d`) or as `pressure_command`
 (`softarm`: `softarm_msgs.convert.motor_to_pressures` with `stiffness_kpa`, `max_kpa`).
 Disabled (service `cerebellar_corrector/enable`, std_srvs/SetBool), babbling, or without a
-workspace extent, every V_s is passed through unchanged.
+workspace extent, every V_s is passed through unchanged. Switched on, it begins at once the
+task of the target the map answered last, from that answer (`PracticeLoop.restart`); a
+target that moves begins a new task on the next V_s.
 
 Practice is `softarm_control.learning.practice.PracticeLoop`, the class every in-process
 experiment runs. Its reports go to `cerebellar_corrector/practice` (diagnostic_msgs/
@@ -74,6 +76,11 @@ class CerebellarCorrectorNode(Node):
             obj: {} for obj in names.OBJECTS}
         self._joint_names: list[str] | None = None
         self._v_s: np.ndarray | None = None
+        # The map's newest answer with the target view it answered, (r, V_s): switched on,
+        # the corrector begins that task at once (the arm at V_s may hide the target from a
+        # camera, and then no frame would bring another V_s).
+        self._view: np.ndarray | None = None
+        self._answer: tuple[np.ndarray, np.ndarray] | None = None
         self._loop: PracticeLoop | None = None
         self._cb = self._initial_cerebellum()
 
@@ -199,6 +206,8 @@ class CerebellarCorrectorNode(Node):
             self._warnings.ignoring(names.pixel_point(cam, obj), exc)
             return
         r = self._visual(obj)
+        if obj == 'target' and r is not None:
+            self._view = r
         loop = self._loop
         if r is None or loop is None or not self._active():
             return
@@ -245,6 +254,8 @@ class CerebellarCorrectorNode(Node):
             self._warnings.ignoring(names.MOTOR_COMMAND, exc)
             return
         self._v_s = v_s
+        if not self._babbling and self._view is not None:
+            self._answer = (self._view, v_s)
         if not self._active():
             self._send(v_s)             # pass-through, unchanged
             return
@@ -252,23 +263,26 @@ class CerebellarCorrectorNode(Node):
         if loop is None:
             self._send(v_s)
             return
+        if loop.target is None and self._view is not None:
+            loop.on_target(self._view, self._now_ns())   # the view this V_s answers
         loop.on_motor_command(v_s, self._now_ns())
-        if loop.target is None:
-            r = self._visual('target')
-            if r is not None:
-                loop.on_target(r, self._now_ns())
         if loop.session is None:
             self._send(v_s)             # no target seen: nothing to practise
 
     def _on_babbling(self, msg: Bool) -> None:
         self._babbling = bool(msg.data)
-        if self._babbling and self._loop is not None:
-            self._loop.reset()
+        if self._babbling:
+            self._answer = None          # babbling commands answer no target
+            if self._loop is not None:
+                self._loop.reset()
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response):
         self._enabled = bool(request.data)
-        if not self._enabled and self._loop is not None:
-            self._loop.reset()
+        if not self._enabled:
+            if self._loop is not None:
+                self._loop.reset()
+        elif self._active() and self._answer is not None and self._ensure_loop() is not None:
+            self._loop.restart(*self._answer, self._now_ns())
         response.success = True
         response.message = 'enabled' if self._enabled else 'disabled: passing V_s through'
         self.get_logger().info(response.message)

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
+from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
 from helpers.ros_graph import next_domain_id
@@ -90,10 +91,15 @@ class NodePath:
     def max_iterations(self, n: int) -> None:
         self.loop.max_iterations = n
 
-    def reset(self) -> None:
-        """As the experiment node does before each task: the stage off, then on."""
-        for on in (False, True):
-            assert self.node._on_enable(SetBool.Request(data=on), SetBool.Response()).success
+    def restart(self, target, v_s, t) -> None:
+        """As the experiment node does before each task: the stage off, the map answering a
+        frame of the target (the node passes the answer through), then the stage on."""
+        self.t = t
+        assert self.node._on_enable(SetBool.Request(data=False), SetBool.Response()).success
+        if target is not None:
+            self.on_target(target, t)
+            self.on_motor_command(v_s, t)
+        assert self.node._on_enable(SetBool.Request(data=True), SetBool.Response()).success
 
     def on_joint_states(self, position, velocity, t) -> None:
         self.t = t
@@ -155,15 +161,21 @@ def _practise_all(graph: SimulatedGraph, loop, arm, targets) -> list:
     return outcomes
 
 
-def test_node_and_in_process_practice_are_one_class_with_identical_outcomes(setup, tmp_path):
-    smap, extent, targets = setup
-    # One parameter file for both: the arm's, with the workspace extent and shorter runs.
+def _params(extent: float, tmp_path):
+    """One parameter file for both paths: the arm's, with the workspace extent and shorter
+    runs."""
     tree = yaml.safe_load(arm_config('planar').read_text())
     params = tree['cerebellar_corrector']['ros__parameters']
     params.update(workspace_extent_px=float(extent), max_iterations=30)
     params['cerebellum']['seed'] = 4
     path = tmp_path / 'planar.yaml'
     path.write_text(yaml.safe_dump(tree))
+    return path
+
+
+def test_node_and_in_process_practice_are_one_class_with_identical_outcomes(setup, tmp_path):
+    smap, extent, targets = setup
+    path = _params(extent, tmp_path)
     ccfg = load_corrector_config('planar', path)
     rates = cerebellar_experiment.graph_rates('planar', ccfg, path)
 
@@ -212,3 +224,81 @@ def test_node_and_in_process_practice_are_one_class_with_identical_outcomes(setu
     np.testing.assert_array_equal(arm.joint_angles(), node_arm.joint_angles())
     # the node's reports are the loop's events
     assert node_events == events
+
+
+class _TargetSeenOnce:
+    """The observer, but the target is seen in one frame per task only: the arm, once at
+    the map's answer V_s, hides it from the camera for the rest of the task."""
+
+    def __init__(self, observer) -> None:
+        self.observer, self.looks = observer, 0
+
+    def observe(self, arm, obj):
+        if obj == 'target':
+            self.looks += 1
+            if self.looks > 1:
+                return None
+        return self.observer.observe(arm, obj)
+
+
+def test_node_switched_on_begins_the_answered_task_though_no_target_frame_follows(setup,
+                                                                                    tmp_path):
+    """The SoftArm graph test hung here: the map answered the target, the arm went to V_s and
+    hid the target from a camera, and the corrector, switched on, waited for a V_s that no
+    frame would bring. Switched on, it begins the answered task at once and practises it to
+    an outcome on the hand's frames alone."""
+    smap, extent, targets = setup
+    path = _params(extent, tmp_path)
+    arm = make_arm('planar', ARM)
+    rates = cerebellar_experiment.graph_rates('planar', load_corrector_config('planar', path),
+                                              path)
+    rclpy.init(args=['--ros-args', '--params-file', str(path)], domain_id=next_domain_id())
+    try:
+        node = cerebellar_corrector.CerebellarCorrectorNode()
+        try:
+            port = NodePath(node, arm)
+            port.on_joint_states(arm.joint_angles(), arm.joint_velocities(), 0)
+            port.on_motor_command(np.full(arm.n_motors, 0.5), 0)
+            observer = _TargetSeenOnce(ProjectedObserver(pixel_noise_px=0.1, seed=7))
+            graph = SimulatedGraph(arm, observer, smap.reach, rates)
+            for target in targets[:2]:
+                arm.place_target(target)
+                observer.looks = 0
+                out = graph.practise(port)      # raises when no outcome comes in bound
+                assert observer.looks > 1       # frames came, none showing the target
+                assert out.iterations >= 0 and np.isfinite(out.final_delta)
+            events = [convert.practice_from_msg(m) for m in port.reports.msgs]
+            assert [e.kind for e in events].count('started') == 2
+            assert [e.kind for e in events].count('outcome') == 2
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown()
+
+
+def test_babbling_commands_begin_no_task_when_switched_on(setup, tmp_path):
+    """What the map sends while babbling answers no target: switched on afterwards, the node
+    waits for the map's answer to a target."""
+    smap, extent, targets = setup
+    path = _params(extent, tmp_path)
+    arm = make_arm('planar', ARM)
+    rclpy.init(args=['--ros-args', '--params-file', str(path)], domain_id=next_domain_id())
+    try:
+        node = cerebellar_corrector.CerebellarCorrectorNode()
+        try:
+            port = NodePath(node, arm)
+            port.on_joint_states(arm.joint_angles(), arm.joint_velocities(), 0)
+            port.on_target(np.full(2, 0.5), 0)
+            node._on_babbling(Bool(data=True))
+            port.on_motor_command(np.full(arm.n_motors, 0.4), 1)
+            node._on_babbling(Bool(data=False))
+            assert node._on_enable(SetBool.Request(data=True), SetBool.Response()).success
+            assert node._loop is None or node._loop.session is None
+            assert not port.reports.msgs
+            port.on_target(np.full(2, 0.5), 2)
+            port.on_motor_command(np.full(arm.n_motors, 0.6), 2)     # the map's answer
+            assert node._loop.session is not None
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown()

@@ -73,13 +73,15 @@ def training_throughput(neurons: list[int], steps: int, repeats: int, seed: int,
         lattice = square_lattice(n)
         cfg = _map_config(lattice, steps, seed)
         data = np.concatenate([r, cfg.theta_weight * theta], axis=1)
-        ours, theirs = [], []                       # (cpu s, wall s) per repeat
+        ours, full, theirs = [], [], []             # (cpu s, wall s) per repeat
         for _ in range(max(1, repeats)):
             t, smap = bench_sofm.time_ours(cfg, r, theta, u)
             ours.append(cpu_and_wall(t))
+            full.append(cpu_and_wall(bench_sofm.time_ours(cfg, r, theta, u, truncate=False)[0]))
             t, som = bench_sofm.time_minisom(cfg, data)
             theirs.append(cpu_and_wall(t))
         (o_cpu, o_wall), (m_cpu, m_wall) = np.min(ours, axis=0), np.min(theirs, axis=0)
+        f_cpu = float(np.min(full, axis=0)[0])
         qe_ours = bench_sofm.quantization_error(smap.weights, data)
         qe_theirs = bench_sofm.quantization_error(som.get_weights().reshape(-1, data.shape[1]),
                                                   data)
@@ -87,6 +89,8 @@ def training_throughput(neurons: list[int], steps: int, repeats: int, seed: int,
                      'ours_updates_per_s': len(r) / o_cpu,
                      'minisom_updates_per_s': len(r) / m_cpu,
                      'speedup': m_cpu / o_cpu, 'speedup_wall': m_wall / o_wall,
+                     'ours_untruncated_updates_per_s': len(r) / f_cpu,
+                     'speedup_untruncated': m_cpu / f_cpu,
                      'ours_us_per_update': 1e6 * o_cpu / len(r),
                      'minisom_us_per_update': 1e6 * m_cpu / len(r),
                      'qe_ours': qe_ours, 'qe_minisom': qe_theirs})

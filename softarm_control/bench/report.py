@@ -220,14 +220,20 @@ def compute_tables(results: dict[str, Any]) -> str:
     if c.get('throughput'):
         parts.append('### Map training throughput, ours vs MiniSom (same data, same run)\n\n' +
                      md_table(['neurons', 'ours updates/CPU s', 'minisom updates/CPU s',
-                               'ratio (CPU)', 'ratio (wall)', 'QE ours', 'QE minisom'],
+                               'ratio (CPU)', 'ratio (wall)', 'ratio, ours untruncated (CPU)',
+                               'QE ours', 'QE minisom'],
                               [[r['neurons'], r['ours_updates_per_s'],
                                 r['minisom_updates_per_s'], f"{r['speedup']:.2f}x",
                                 _fmt(r.get('speedup_wall'), '.2f') + 'x',
+                                _fmt(r.get('speedup_untruncated'), '.2f') + 'x',
                                 r['qe_ours'], r['qe_minisom']] for r in c['throughput']]) +
                      '\n\nRatio > 1: ours is faster. Same babbling data (planar), lattice, '
                      'update order, Gaussian neighbourhood and exponential schedules '
-                     '(`bench_sofm`); ours also learns V (eq. 4) in every update. QE: '
+                     '(`bench_sofm`); ours also learns V (eq. 4) in every update. Our update '
+                     'touches only the lattice window where h > 1e-20 (about 9.6 sigma; '
+                     'beyond it the update is below a double\'s rounding, so the window\'s '
+                     'result equals the full update), MiniSom every neuron: that saving grows '
+                     'with the lattice, and the untruncated column times our full update. QE: '
                      'quantization error of the trained weights (they learned alike).')
     if c.get('winner'):
         parts.append('### Winner search per query\n\n' +

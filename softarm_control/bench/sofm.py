@@ -9,6 +9,13 @@ MiniSom as its decay callables). MiniSom learns only the input weights; our map 
 (eq. 4) in every update, so it does more work per update. Each size is timed `repeats` times,
 alternating the two, and the best time of each is reported (the machine is shared and noisy).
 The quantization error of both trained maps is printed as a check that they learned alike.
+
+Our update touches only the lattice window where the neighbourhood h > 1e-20
+(`SensoryMotorMap.H_CUTOFF_SIGMAS`, about 9.6 sigma). Beyond it a neuron would move by less
+than 1e-20 of |u - w|, far below a double's rounding of weights of order one (the inputs are
+normalized), so the result equals the full update (test_sofm compares the two), while MiniSom
+updates every neuron. That saving grows with the lattice, so `time_ours(..., truncate=False)`
+also times our full update, and the untruncated ratio is reported beside the truncated one.
 Times are CPU time of this process (`time.process_time`, all threads), which other jobs on a
 shared machine disturb far less than wall time; the wall-time ratio is printed as well.
 """
@@ -59,9 +66,17 @@ def _clocks() -> np.ndarray:
     return np.array([time.process_time(), time.perf_counter()])
 
 
-def time_ours(cfg: MapConfig, r, theta, u) -> tuple[np.ndarray, SensoryMotorMap]:
-    """((cpu s, wall s), trained map)."""
+#: a window radius in sigmas no lattice reaches: every neuron is updated
+FULL_UPDATE_SIGMAS = 1e9
+
+
+def time_ours(cfg: MapConfig, r, theta, u, truncate: bool = True,
+              ) -> tuple[np.ndarray, SensoryMotorMap]:
+    """((cpu s, wall s), trained map); truncate=False: every neuron updated in every step,
+    as MiniSom does."""
     smap = SensoryMotorMap(cfg, MapDims('planar', r.shape[1], theta.shape[1], u.shape[1]))
+    if not truncate:
+        smap.H_CUTOFF_SIGMAS = FULL_UPDATE_SIGMAS
     start = _clocks()
     for i in range(len(r)):
         smap.train_step(r[i], theta[i], u[i])

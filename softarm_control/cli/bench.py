@@ -488,4 +488,11 @@ def run(args: argparse.Namespace) -> int:
         print(f'softarm bench: error: {exc}', file=sys.stderr)
         return 2
     print(br.report_markdown(results, []).split('## Plots')[0])
+    # A section that ran but could not measure (the graph did not start) fails the command:
+    # its report says "not measured", and a benchmark run that lost a section is not a pass.
+    lost = [f"{key} ({results['compute'][key].get('reason')})" for key in ('latency', 'graph')
+            if key in results['compute'] and not results['compute'][key].get('available')]
+    if lost:
+        print('softarm bench: error: not measured: ' + '; '.join(lost), file=sys.stderr)
+        return 1
     return 0

@@ -39,6 +39,7 @@ def test_quick_writes_report_json_and_plots(tmp_path: Path) -> None:
     assert not (out.parent / 'latest.md').exists()      # only the default location updates it
 
     res = json.loads((out / 'results.json').read_text())
+    assert res['sections_done'] == res['sections_planned']
     for key in ('machine', 'sizes', 'accuracy', 'learning_curves', 'compute', 'scaling',
                 'wall_s'):
         assert key in res, key
@@ -56,11 +57,11 @@ def test_quick_writes_report_json_and_plots(tmp_path: Path) -> None:
     compute = res['compute']
     for key in ('throughput', 'winner', 'input_dim', 'detector', 'cameras', 'latency'):
         assert compute[key], key
-    assert {'ours_updates_per_s', 'minisom_updates_per_s', 'speedup'} <= set(compute['throughput'][0])
-    lat = compute['latency']
-    assert lat['available'] is True or lat['reason']
+    assert {'ours_updates_per_s', 'minisom_updates_per_s', 'speedup',
+            'ours_untruncated_updates_per_s', 'speedup_untruncated'} <= set(compute['throughput'][0])
+    for section in ('latency', 'graph'):               # a section that could not run fails
+        assert compute[section]['available'] is True, (section, compute[section].get('reason'))
     graph = compute['graph']                            # the full graph babbling
-    assert graph['available'] is True, graph.get('reason')
     assert graph['steps'] >= res['sizes']['graph_steps'] and graph['steps_per_s'] > 0
     assert graph['inprocess']['steps_per_s'] > 0 and graph['ratio'] > 0
     assert {'step', 'physics', 'render', 'detection', 'map update',

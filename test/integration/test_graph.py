@@ -66,10 +66,12 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
     with GraphProbe(domain) as probe:
         demo.wait_for_line(r'phase babble', timeout=120)
         probe.wait_for_messages(_flowing_topics(arm), timeout=60)
-        demo.wait_for_line(r'phase practice', timeout=240)
+        # Bounds, not timings: generous for a loaded 2-core machine (the softarm's 3 practised
+        # targets took 160 s of 240 for two of them under a load of 9).
+        demo.wait_for_line(r'phase practice', timeout=480)
         probe.wait_for_messages({names.CEREBELLAR_PRACTICE: (DiagnosticStatus, qos.EVENTS)},
                                 timeout=60)
-    code = demo.wait(timeout=240)
+    code = demo.wait(timeout=600)
     assert code == 0, demo.text
     pids = demo.pids()
     assert set(pids) >= {'softarm_sim', 'target_detector', 'sofm_controller',

@@ -54,6 +54,13 @@ def test_quick_writes_report_json_and_plots(tmp_path: Path) -> None:
                     assert isinstance(row[key], float), (arm, vision, name, key)
             curve = res['learning_curves'][f'{arm}/{vision}']
             assert len(curve['steps']) == len(curve['basic_mean_pct']) >= 2
+    # A regression band on the quick planar run (fixed seeds, so it moves only with the code:
+    # basic 4.92 %, llm+1 3.45 % at 38f281c; an untrained map is 35-40 %): wide for platform
+    # differences, tight enough to catch a learner that stopped learning.
+    planar = res['accuracy']['planar/projected']['rows']
+    assert planar['basic']['mean_pct'] <= 7.0, planar['basic']
+    assert planar['llm+1']['mean_pct'] <= 5.0, planar['llm+1']
+    assert planar['llm+1']['mean_pct'] < planar['basic']['mean_pct']
     compute = res['compute']
     for key in ('throughput', 'winner', 'input_dim', 'detector', 'cameras', 'latency'):
         assert compute[key], key

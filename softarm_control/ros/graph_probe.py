@@ -83,13 +83,21 @@ class GraphProbe:
     # --- messages ----------------------------------------------------------------------------
 
     def collect(self, topic: str, msg_type: type, duration: float,
-                qos: QosSpec = STATE) -> list[tuple[float, Any]]:
-        """Every message on `topic` for `duration` s, as (monotonic receive time, msg)."""
+                qos: QosSpec = STATE, count: int | None = None) -> list[tuple[float, Any]]:
+        """Every message on `topic` for `duration` s, as (monotonic receive time, msg); with
+        `count`, until `count` messages came (`duration` is then the bound): a count that
+        does not depend on how fast a loaded machine delivers them."""
         got: list[tuple[float, Any]] = []
-        sub = self.node.create_subscription(
-            msg_type, topic, lambda m: got.append((time.monotonic(), m)), qos_profile(qos))
+        enough = threading.Event()
+
+        def on_msg(msg: Any) -> None:
+            got.append((time.monotonic(), msg))
+            if count is not None and len(got) >= count:
+                enough.set()
+
+        sub = self.node.create_subscription(msg_type, topic, on_msg, qos_profile(qos))
         try:
-            time.sleep(duration)
+            enough.wait(duration)
         finally:
             self.node.destroy_subscription(sub)
         return got

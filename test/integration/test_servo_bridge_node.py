@@ -180,11 +180,13 @@ def test_bridge_survives_hang_up_and_stall_and_vents_on_shutdown(ros_graph, tmp_
 
 def test_corrupted_frames_are_counted_and_dropped(ros_graph, tmp_path):
     emu, _ = start_pair(ros_graph, tmp_path, '--corrupt-rate', '0.2', '--seed', '3')
-    msgs = ros_graph.probe.collect(names.JOINT_STATES, JointState, 2.0)
+    # 120 joint_states (1.2 s of the drive's 100 Hz less the corrupted share), however slowly
+    # a loaded machine delivers them: a count, not a rate (102 came in 2 s under load 9).
+    msgs = ros_graph.probe.collect(names.JOINT_STATES, JointState, 30.0, count=120)
     positions = np.array([m.position for _, m in msgs])
     # A corrupted frame that got through would move a joint by 4 or 8 revolutions.
     assert np.abs(positions).max() < math.pi, 'a corrupted encoder frame was published'
-    assert len(msgs) >= 0.6 * 2.0 * 100
+    assert len(msgs) >= 120, f'{len(msgs)} joint_states in 30 s'
     ros_graph.stop('emulator')                 # final counters of both ends, then compare
     stats = json.loads((tmp_path / 'stats.json').read_text())
     values = diag_values(ros_graph, lambda v: v['state'] != 'active')

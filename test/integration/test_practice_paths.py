@@ -12,6 +12,8 @@ reached, replayed, every observed delta, the final command) and identical practi
 a power of two, so pixels -> normalized r in the node is exact and the comparison can be.
 """
 
+import contextlib
+
 import numpy as np
 import pytest
 import rclpy
@@ -161,6 +163,20 @@ def _practise_all(graph: SimulatedGraph, loop, arm, targets) -> list:
     return outcomes
 
 
+@contextlib.contextmanager
+def _corrector(path):
+    """The corrector node built from `path` in this process (never spun), with its port."""
+    rclpy.init(args=['--ros-args', '--params-file', str(path)], domain_id=next_domain_id())
+    try:
+        node = cerebellar_corrector.CerebellarCorrectorNode()
+        try:
+            yield node
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown()
+
+
 def _params(extent: float, tmp_path):
     """One parameter file for both paths: the arm's, with the workspace extent and shorter
     runs."""
@@ -191,24 +207,17 @@ def test_node_and_in_process_practice_are_one_class_with_identical_outcomes(setu
 
     # the node's path: the node object, its callbacks and tick, on identical inputs
     node_arm = make_arm('planar', ARM)
-    rclpy.init(args=['--ros-args', '--params-file', str(path)], domain_id=next_domain_id())
-    try:
-        node = cerebellar_corrector.CerebellarCorrectorNode()
-        try:
-            port = NodePath(node, node_arm)
-            # the node builds its loop on its first V_s (calibration and encoders known)
-            port.on_joint_states(node_arm.joint_angles(), node_arm.joint_velocities(), 0)
-            port.on_motor_command(np.full(node_arm.n_motors, 0.5), 0)
-            assert type(node._loop) is PracticeLoop
-            port.commands.msgs.clear()
-            port._sent = 0
-            graph = SimulatedGraph(node_arm, ProjectedObserver(pixel_noise_px=0.1, seed=7), smap.reach, rates)
-            by_node = _practise_all(graph, port, node_arm, targets)
-            node_events = [convert.practice_from_msg(m) for m in port.reports.msgs]
-        finally:
-            node.destroy_node()
-    finally:
-        rclpy.shutdown()
+    with _corrector(path) as node:
+        port = NodePath(node, node_arm)
+        # the node builds its loop on its first V_s (calibration and encoders known)
+        port.on_joint_states(node_arm.joint_angles(), node_arm.joint_velocities(), 0)
+        port.on_motor_command(np.full(node_arm.n_motors, 0.5), 0)
+        assert type(node._loop) is PracticeLoop
+        port.commands.msgs.clear()
+        port._sent = 0
+        graph = SimulatedGraph(node_arm, ProjectedObserver(pixel_noise_px=0.1, seed=7), smap.reach, rates)
+        by_node = _practise_all(graph, port, node_arm, targets)
+        node_events = [convert.practice_from_msg(m) for m in port.reports.msgs]
 
     # one class: the node module, the experiment and the driver use the same object
     assert cerebellar_corrector.PracticeLoop is practice.PracticeLoop
@@ -252,28 +261,21 @@ def test_node_switched_on_begins_the_answered_task_though_no_target_frame_follow
     arm = make_arm('planar', ARM)
     rates = cerebellar_experiment.graph_rates('planar', load_corrector_config('planar', path),
                                               path)
-    rclpy.init(args=['--ros-args', '--params-file', str(path)], domain_id=next_domain_id())
-    try:
-        node = cerebellar_corrector.CerebellarCorrectorNode()
-        try:
-            port = NodePath(node, arm)
-            port.on_joint_states(arm.joint_angles(), arm.joint_velocities(), 0)
-            port.on_motor_command(np.full(arm.n_motors, 0.5), 0)
-            observer = _TargetSeenOnce(ProjectedObserver(pixel_noise_px=0.1, seed=7))
-            graph = SimulatedGraph(arm, observer, smap.reach, rates)
-            for target in targets[:2]:
-                arm.place_target(target)
-                observer.looks = 0
-                out = graph.practise(port)      # raises when no outcome comes in bound
-                assert observer.looks > 1       # frames came, none showing the target
-                assert out.iterations >= 0 and np.isfinite(out.final_delta)
-            events = [convert.practice_from_msg(m) for m in port.reports.msgs]
-            assert [e.kind for e in events].count('started') == 2
-            assert [e.kind for e in events].count('outcome') == 2
-        finally:
-            node.destroy_node()
-    finally:
-        rclpy.shutdown()
+    with _corrector(path) as node:
+        port = NodePath(node, arm)
+        port.on_joint_states(arm.joint_angles(), arm.joint_velocities(), 0)
+        port.on_motor_command(np.full(arm.n_motors, 0.5), 0)
+        observer = _TargetSeenOnce(ProjectedObserver(pixel_noise_px=0.1, seed=7))
+        graph = SimulatedGraph(arm, observer, smap.reach, rates)
+        for target in targets[:2]:
+            arm.place_target(target)
+            observer.looks = 0
+            out = graph.practise(port)      # raises when no outcome comes in bound
+            assert observer.looks > 1       # frames came, none showing the target
+            assert out.iterations >= 0 and np.isfinite(out.final_delta)
+        events = [convert.practice_from_msg(m) for m in port.reports.msgs]
+        assert [e.kind for e in events].count('started') == 2
+        assert [e.kind for e in events].count('outcome') == 2
 
 
 def test_babbling_commands_begin_no_task_when_switched_on(setup, tmp_path):
@@ -282,23 +284,16 @@ def test_babbling_commands_begin_no_task_when_switched_on(setup, tmp_path):
     smap, extent, targets = setup
     path = _params(extent, tmp_path)
     arm = make_arm('planar', ARM)
-    rclpy.init(args=['--ros-args', '--params-file', str(path)], domain_id=next_domain_id())
-    try:
-        node = cerebellar_corrector.CerebellarCorrectorNode()
-        try:
-            port = NodePath(node, arm)
-            port.on_joint_states(arm.joint_angles(), arm.joint_velocities(), 0)
-            port.on_target(np.full(2, 0.5), 0)
-            node._on_babbling(Bool(data=True))
-            port.on_motor_command(np.full(arm.n_motors, 0.4), 1)
-            node._on_babbling(Bool(data=False))
-            assert node._on_enable(SetBool.Request(data=True), SetBool.Response()).success
-            assert node._loop is None or node._loop.session is None
-            assert not port.reports.msgs
-            port.on_target(np.full(2, 0.5), 2)
-            port.on_motor_command(np.full(arm.n_motors, 0.6), 2)     # the map's answer
-            assert node._loop.session is not None
-        finally:
-            node.destroy_node()
-    finally:
-        rclpy.shutdown()
+    with _corrector(path) as node:
+        port = NodePath(node, arm)
+        port.on_joint_states(arm.joint_angles(), arm.joint_velocities(), 0)
+        port.on_target(np.full(2, 0.5), 0)
+        node._on_babbling(Bool(data=True))
+        port.on_motor_command(np.full(arm.n_motors, 0.4), 1)
+        node._on_babbling(Bool(data=False))
+        assert node._on_enable(SetBool.Request(data=True), SetBool.Response()).success
+        assert node._loop is None or node._loop.session is None
+        assert not port.reports.msgs
+        port.on_target(np.full(2, 0.5), 2)
+        port.on_motor_command(np.full(arm.n_motors, 0.6), 2)     # the map's answer
+        assert node._loop.session is not None

@@ -66,6 +66,7 @@ def test_video_file_calibration_and_pose(ros_graph, tmp_path):
     probe.node.create_subscription(PointStamped, names.pixel_point('left', 'hand'), px.append,
                                    qos_profile(qos.STATE))
     ros_graph.start('target_detector', '--ros-args', '--params-file', params, name='target_detector')
+    started_ns = time.time_ns()         # the camera stamps with the system clock
     ros_graph.start('camera', '--ros-args', '--params-file', params, name='camera')
     ros_graph.wait_for_topics([names.image_raw('left'), names.camera_info('left')], timeout=30)
     pose = probe.wait_for_message(names.camera_pose('left'), PoseStamped, timeout=10, qos=qos.LATCHED)
@@ -93,7 +94,10 @@ def test_video_file_calibration_and_pose(ros_graph, tmp_path):
     px_stamps = [convert.pixel_from_msg(msg)[1] for msg in px]
     # detections carry their frame's stamp (the probe, best effort, misses some frames)
     assert sum(s in image_stamps for s in px_stamps) >= 5, (px_stamps, image_stamps)
-    lo, hi = min(image_stamps) - 10**9, max(image_stamps) + 10**9   # no stale or made-up stamps
+    # No stale or made-up stamps: every one from a frame taken since the camera started.
+    # (Not the probe's first frame: under load the detector was discovered a second before
+    # the probe, and detected frames the probe never got.)
+    lo, hi = started_ns, time.time_ns()
     assert all(lo <= s <= hi for s in px_stamps), (px_stamps, lo, hi)
     for msg in px:
         uv, _ = convert.pixel_from_msg(msg)

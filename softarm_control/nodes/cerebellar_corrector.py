@@ -277,12 +277,13 @@ class CerebellarCorrectorNode(Node):
                 self._loop.reset()
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response):
-        self._enabled = bool(request.data)
+        was, self._enabled = self._enabled, bool(request.data)
         if not self._enabled:
             if self._loop is not None:
                 self._loop.reset()
-        elif self._active() and self._answer is not None and self._ensure_loop() is not None:
-            self._loop.restart(*self._answer, self._now_ns())
+        elif not was and self._active() and self._answer is not None \
+                and self._ensure_loop() is not None:
+            self._loop.restart(*self._answer, self._now_ns())   # a task in flight goes on
         response.success = True
         response.message = 'enabled' if self._enabled else 'disabled: passing V_s through'
         self.get_logger().info(response.message)

@@ -280,7 +280,7 @@ def test_node_switched_on_begins_the_answered_task_though_no_target_frame_follow
 
 def test_babbling_commands_begin_no_task_when_switched_on(setup, tmp_path):
     """What the map sends while babbling answers no target: switched on afterwards, the node
-    waits for the map's answer to a target."""
+    waits for the map's answer to a target; switched on again, it keeps that task."""
     smap, extent, targets = setup
     path = _params(extent, tmp_path)
     arm = make_arm('planar', ARM)
@@ -296,4 +296,8 @@ def test_babbling_commands_begin_no_task_when_switched_on(setup, tmp_path):
         assert not port.reports.msgs
         port.on_target(np.full(2, 0.5), 2)
         port.on_motor_command(np.full(arm.n_motors, 0.6), 2)     # the map's answer
-        assert node._loop.session is not None
+        session, tasks = node._loop.session, node._loop.tasks
+        assert session is not None
+        # switched on again while on: the task in flight goes on, not begun again
+        assert node._on_enable(SetBool.Request(data=True), SetBool.Response()).success
+        assert node._loop.session is session and node._loop.tasks == tasks

@@ -68,16 +68,22 @@ class GraphProbe:
                 out[topic] = types
         return out
 
-    def wait_for_topics(self, topics: Iterable[str], timeout: float = 30.0) -> None:
-        """Until every topic (relative names are taken as absolute) has a publisher."""
+    def wait_for_topics(self, topics: Iterable[str], timeout: float = 30.0,
+                        publisher: bool = True) -> list[str]:
+        """Until every topic (relative names are taken as absolute) has a publisher, or with
+        publisher=False is in the graph at all (a subscription alone counts); returns every
+        topic then listed."""
         wanted = {t if t.startswith('/') else '/' + t for t in topics}
         deadline = time.monotonic() + timeout
         while True:
-            missing = wanted - set(self.published_topics())
+            listed = list(self.published_topics()) if publisher else \
+                [t for t, _ in self.node.get_topic_names_and_types()]
+            missing = wanted - set(listed)
             if not missing:
-                return
+                return listed
             if time.monotonic() > deadline:
-                raise GraphTimeout(f'no publisher after {timeout:.0f} s for: {sorted(missing)}')
+                what = 'no publisher' if publisher else 'not in the graph'
+                raise GraphTimeout(f'{what} after {timeout:.0f} s for: {sorted(missing)}')
             time.sleep(0.1)
 
     # --- messages ----------------------------------------------------------------------------

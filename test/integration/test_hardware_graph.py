@@ -48,12 +48,7 @@ def test_hardware_sh_emulate_runs_the_whole_graph_without_a_simulator(tmp_path, 
         probe.wait_for_messages(topics, timeout=60)
         # The bridge's subscription to pressure_command has no publisher to come with: under
         # load its discovery lagged the data topics' (a fresh-clone failure), so wait for it.
-        deadline = time.monotonic() + 30
-        while True:
-            listed = [t for t, _ in probe.node.get_topic_names_and_types()]
-            if '/' + names.PRESSURE_COMMAND in listed or time.monotonic() > deadline:
-                break
-            time.sleep(0.1)
+        listed = probe.wait_for_topics([names.PRESSURE_COMMAND], timeout=30, publisher=False)
         seen = []
         probe.node.create_subscription(
             PointStamped, names.visual_point('hand'),

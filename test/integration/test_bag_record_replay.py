@@ -3,22 +3,29 @@
 A talker publishes contract topics with its send time in each header; the recorder writes
 them, the player republishes them to a probe. Checked: the bag has rosbag2's names and layout
 (fully qualified topics, one storage file), every message arrives, byte for byte, in order.
-A SIGKILLed recorder leaves a bag that is readable after the recovery step and lost at most
-about its last second. The replay schedule is tested on a fake clock
-(test/unit/bags/test_playback.py); the wall-clock timing of a real replay is a benchmark
-figure (`python -m softarm_control.bench.bags`), not asserted here.
+A SIGKILLed recorder leaves a bag that is readable after the recovery step and keeps
+everything that was made durable, which the recording is again and again while it goes on.
+Wall-clock timings are not asserted here: the replay schedule and the flush period are
+tested on fake clocks (test/unit/bags/test_playback.py, test_storage.py); the timing of a
+real replay is a benchmark figure (`python -m softarm_control.bench.bags`).
 """
 
 from __future__ import annotations
 
+import io
 import re
 import signal
+import sqlite3
+import struct
 import sys
 import textwrap
 import time
 from pathlib import Path
 
 import pytest
+from mcap.exceptions import McapError
+from mcap.records import Message
+from mcap.stream_reader import StreamReader
 from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
@@ -202,27 +209,72 @@ def test_record_then_replay_round_trip(ros_graph: RosGraph, tmp_path: Path, stor
             assert len(have) >= 0.8 * len(want), f'{topic} {what}: {len(have)} of {len(want)}'
 
 
+def _durable(bag: Path) -> int:
+    """How many messages of the recording going on in `bag` a crash now would keep: read
+    from its open file without disturbing the recorder (sqlite3: a read-only connection sees
+    the committed transactions; mcap: the complete records of a copy of the file so far)."""
+    (f,) = [f for f in (bag / '.open').glob('*/*') if f.suffix in ('.db3', '.mcap')] or [None]
+    if f is None:
+        return 0                        # not opened yet
+    if f.suffix == '.db3':
+        conn = sqlite3.connect(f'file:{f}?mode=ro', uri=True, timeout=10.0)
+        try:
+            return int(conn.execute('SELECT count(*) FROM messages').fetchone()[0])
+        except sqlite3.OperationalError:
+            return 0                    # no table committed yet
+        finally:
+            conn.close()
+    count = 0
+    with io.BytesIO(f.read_bytes()) as copy:
+        try:
+            for rec in StreamReader(copy, emit_chunks=False).records:
+                count += isinstance(rec, Message)
+        except (McapError, EOFError, ValueError, struct.error):
+            pass                        # the copy ends inside a record being written
+    return count
+
+
+def _wait_durable(bag: Path, at_least: int, graph: RosGraph, timeout: float = 30.0) -> int:
+    deadline = time.monotonic() + timeout
+    while (n := _durable(bag)) < at_least:
+        graph.assert_alive()
+        if time.monotonic() > deadline:
+            raise AssertionError(f'the recording holds {n} durable messages after {timeout} s, '
+                                 f'wanted {at_least}: it is not made durable while it goes on')
+        time.sleep(0.1)
+    return n
+
+
 @pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
-def test_sigkilled_recorder_loses_at_most_the_last_second(ros_graph: RosGraph, tmp_path: Path,
-                                                          storage: str):
+def test_sigkilled_recorder_keeps_what_was_made_durable(ros_graph: RosGraph, tmp_path: Path,
+                                                        storage: str):
+    """The recording is made durable again and again while it goes on (not only at the end),
+    and a SIGKILL takes nothing that was: the bag is recovered in order, with no gap. How much
+    a SIGKILL loses in wall time (the flush period plus what a busy recorder had not taken
+    from the middleware yet) depends on the machine's load, so it is printed, not asserted;
+    the flush period itself is tested on the storage layer (test/unit/bags/test_storage.py).
+    """
     bag = tmp_path / 'crash'
     _record(ros_graph, bag, storage, 0, forever=True)
-    time.sleep(2.6)
+    first = _wait_durable(bag, 50, ros_graph)
+    durable = _wait_durable(bag, first + 50, ros_graph)     # and again, while it goes on
     killed_at = time.monotonic_ns()
     ros_graph.stop('record', sig=signal.SIGKILL)
     ros_graph.stop('talker')
     with BagReader(bag, recover=True) as reader:   # what bag_replay and softarm train do
         assert reader.recovered
+        kept = sum(1 for _ in reader.messages())
         stamps = [stamp_to_ns(deserialize_message(m.data, JointState).header.stamp)
                   for m in reader.messages([names.JOINT_STATES])]
         positions = [deserialize_message(m.data, JointState).position[0]
                      for m in reader.messages([names.JOINT_STATES])]
     with AnyReader([bag], default_typestore=typestore()) as anyreader:
-        assert sum(1 for _ in anyreader.messages()) >= len(stamps)
+        assert sum(1 for _ in anyreader.messages()) == kept
+    assert kept >= durable, f'{kept} messages recovered, {durable} were durable before the kill'
     assert positions == [float(i) for i in range(len(positions))], 'no gap before the crash'
     lost_s = (killed_at - stamps[-1]) / 1e9
-    print(f'[{storage}] SIGKILL: {len(stamps)} joint_states kept, the last {lost_s:.3f} s lost')
-    assert lost_s <= 1.0, f'lost the last {lost_s:.2f} s'
+    print(f'[{storage}] SIGKILL: {kept} messages kept ({durable} seen durable before), '
+          f'the last {lost_s:.3f} s of joint_states lost')
 
 
 def test_records_only_the_topics_given(ros_graph: RosGraph, tmp_path: Path):

@@ -47,6 +47,15 @@ eq. 8's factor and in where a practice movement starts:
   hand can only move inside two opposite cones of directions (roughly rotations about the
   shoulder); a radial error (reach further or less far) needs joints moving in opposite
   directions, which only the bipolar reading provides in one movement.
+- `jacobian_best`: beyond the paper, which has no direction information (eq. 5-7 only scale
+  the step): the practice estimates the local Jacobian J = dp/du of the hand's point p in
+  the measuring space from its own movements (Broyden's rank-one update on every movement's
+  observed start and end, carried from task to task as the estimate to begin with) and
+  steps along J's damped least-squares inverse towards the target, capped at kappa per
+  joint, plus `explore` times the bipolar deviate of eq. 8 (scaled by the observed error as
+  adaptive kappa scales it): exploration that keeps the estimate from going blind in the
+  directions it has not seen. Until there is an estimate (the first movement ever) it is
+  `bipolar_best`. Practised from the best posture like `bipolar_best`.
 What is stored on success (eq. 9) is the cerebellar output that led to the accurate point:
 the correction `v = u_q - V_s` at the stopping point q (and, for the record, the neuron c and
 the e that produced it, scaled by how far along the movement q was). Replaying a stored task
@@ -84,6 +93,7 @@ class Variant(str, enum.Enum):
     SIGNED_ACCUMULATING = 'signed_accumulating'
     SIGNED_BEST = 'signed_best'
     BIPOLAR_BEST = 'bipolar_best'
+    JACOBIAN_BEST = 'jacobian_best'
 
     @property
     def signed(self) -> bool:
@@ -93,17 +103,23 @@ class Variant(str, enum.Enum):
     @property
     def bipolar(self) -> bool:
         """The projections act as 2 e - 1 in [-1, 1] (excite or inhibit a joint)."""
-        return self is Variant.BIPOLAR_BEST
+        return self in (Variant.BIPOLAR_BEST, Variant.JACOBIAN_BEST)
 
     @property
     def accumulating(self) -> bool:
         """Practice moves on from where the last movement ended (or the best one)."""
-        return self in (Variant.SIGNED_ACCUMULATING, Variant.SIGNED_BEST, Variant.BIPOLAR_BEST)
+        return self in (Variant.SIGNED_ACCUMULATING, Variant.SIGNED_BEST, Variant.BIPOLAR_BEST,
+                        Variant.JACOBIAN_BEST)
 
     @property
     def keeps_best(self) -> bool:
         """A movement that ended further from the target is undone (hill climbing)."""
-        return self in (Variant.SIGNED_BEST, Variant.BIPOLAR_BEST)
+        return self in (Variant.SIGNED_BEST, Variant.BIPOLAR_BEST, Variant.JACOBIAN_BEST)
+
+    @property
+    def directed(self) -> bool:
+        """The direction of a correction comes from an estimated Jacobian (beyond the paper)."""
+        return self is Variant.JACOBIAN_BEST
 
     @classmethod
     def parse(cls, name: str) -> Variant:
@@ -304,6 +320,9 @@ class CerebellumConfig:
     kappa_error_ref: float = 0.05      # adaptive: delta (fraction) at which kappa is unscaled
     kappa_scale_min: float = 0.05
     kappa_scale_max: float = 2.0
+    explore: float = 0.3               # jacobian_best: share of eq. 8's deviate added to the step
+    jacobian_damping: float = 0.01     # jacobian_best: lambda of the damped inverse, relative
+    #                                    to the mean squared singular value of J
     seed: int = 0
 
     def validate(self) -> None:
@@ -323,6 +342,10 @@ class CerebellumConfig:
         if not 0 < self.kappa_scale_min <= self.kappa_scale_max:
             raise ConfigError(f'kappa_scale_min/max: need 0 < {self.kappa_scale_min} <= '
                               f'{self.kappa_scale_max}')
+        if not (np.isfinite(self.explore) and self.explore >= 0):
+            raise ConfigError(f'explore: {self.explore} must be >= 0')
+        if not (np.isfinite(self.jacobian_damping) and self.jacobian_damping > 0):
+            raise ConfigError(f'jacobian_damping: {self.jacobian_damping} must be > 0')
 
 
 class Cerebellum:
@@ -359,6 +382,9 @@ class Cerebellum:
         # keyed in the same units as delta, so that the tolerance is a fraction like delta
         self.memory = TaskMemory(n_motors, tolerance=cfg.task_tolerance * self.unit)
         self.clip_count = 0  # commands V_s + v_c that left [0, 1] and were clipped
+        # jacobian_best: (d, m) estimate of dp/du in the measuring space, None until a
+        # movement was seen (carried over tasks: the last task's estimate is the best start)
+        self.jacobian: np.ndarray | None = None
 
     @property
     def unit(self) -> float:
@@ -395,6 +421,29 @@ class Cerebellum:
         factor = (2.0 * phi - 1.0) if self.variant.signed else phi
         projection = (2.0 * e - 1.0) if self.variant.bipolar else e
         return kappa * projection * factor
+
+    def directed_step(self, error: np.ndarray, kappa: np.ndarray) -> np.ndarray | None:
+        """(m,) the damped least-squares step J^T (J J^T + lambda I)^-1 error towards the
+        target (error: (d,) target - hand in the measuring space), scaled down as a whole so
+        that no joint moves more than its kappa; None without an estimate."""
+        J = self.jacobian
+        if J is None or not np.all(np.isfinite(error)):
+            return None
+        gram = J @ J.T
+        lam = self.cfg.jacobian_damping * max(float(np.trace(gram)) / len(gram), 1e-12)
+        step = J.T @ np.linalg.solve(gram + lam * np.eye(len(gram)), error)
+        over = float(np.max(np.abs(step) / kappa))
+        return step / over if over > 1.0 else step
+
+    def learn_jacobian(self, du: np.ndarray, dp: np.ndarray) -> None:
+        """Broyden's rank-one update of the estimate from one movement: command change du
+        (m,) moved the hand's point by dp (d,)."""
+        norm2 = float(du @ du)
+        if norm2 < 1e-12 or not np.all(np.isfinite(dp)):
+            return          # no movement, or the hand was not seen at one end
+        if self.jacobian is None or self.jacobian.shape[0] != len(dp):
+            self.jacobian = np.zeros((len(dp), len(du)))
+        self.jacobian += np.outer(dp - self.jacobian @ du, du) / norm2
 
     def neuron_for(self, gamma: float) -> int:
         return self.cset.nearest(normalized_angle(gamma))
@@ -449,6 +498,7 @@ class Practice:
         self.best_command = v_s.copy()
         self._move: Movement | None = None
         self._first_neuron: int | None = None
+        self._start_point: np.ndarray | None = None   # the hand's point at the movement's start
 
     @property
     def delta_hat(self) -> float:
@@ -462,14 +512,16 @@ class Practice:
             return self.v_s
         return self.best_command if variant.keeps_best else self.base
 
-    def next_goal(self, gamma: float, delta: float) -> Movement:
+    def next_goal(self, gamma: float, delta: float, hand: np.ndarray | None = None) -> Movement:
         """The next movement, from gamma (rad) and delta (fraction of the workspace) observed
-        with the arm at `start_command()`. A stored task replays V_s + its stored correction;
+        with the arm at `start_command()` (and the hand's r there, which `jacobian_best`
+        steps from and learns with). A stored task replays V_s + its stored correction;
         otherwise a new uniform deviate e (eq. 9) and eq. 8, 10."""
         cb = self.cb
         self.iterations += 1
         start = self.start_command().copy()
         self._note(delta, start)
+        self._start_point = self._point(hand)
         if self.stored is not None:
             goal = cb.clip_command(self.v_s + self.stored.correction)
             self._move = Movement(start, goal, self.stored.neuron, self.stored.e)
@@ -479,6 +531,13 @@ class Practice:
             self._first_neuron = neuron
         e = cb.rng.uniform(0.0, 1.0, cb.n_motors)
         v_c = cb.correction(neuron, e, cb.kappa_for(delta))
+        if cb.variant.directed:
+            step = None if self._start_point is None or self.key is None else \
+                cb.directed_step(self.key - self._start_point, cb.kappa)
+            if step is not None:
+                scale = np.clip(delta / cb.cfg.kappa_error_ref, cb.cfg.kappa_scale_min,
+                                cb.cfg.kappa_scale_max) if np.isfinite(delta) else 1.0
+                v_c = step + cb.cfg.explore * scale * cb.correction(neuron, e, cb.kappa)
         self._move = Movement(start, cb.clip_command(start + v_c), neuron, e)
         return self._move
 
@@ -488,15 +547,19 @@ class Practice:
         return self.cb.delta(self.target, hand) <= (1.0 - self.cb.cfg.stop_margin) * self.delta_hat
 
     def finish(self, reached: bool, fraction: float, command: np.ndarray,
-               delta: float | None = None) -> None:
+               delta: float | None = None, hand: np.ndarray | None = None) -> None:
         """End of one movement: `command` (m,) is where it stopped (the goal unless psi = 1),
         `fraction` in [0, 1] how far along the path, `delta` the error observed there once
-        settled (optional). On success the task is stored (eq. 9)."""
+        settled and `hand` the hand's r there (both optional). On success the task is stored
+        (eq. 9)."""
         if self._move is None:
             raise RuntimeError('finish() without next_goal()')
         move, self._move = self._move, None
         command = np.asarray(command, dtype=np.float64)
         self.base = command.copy()
+        end_point = self._point(hand)
+        if self.cb.variant.directed and self._start_point is not None and end_point is not None:
+            self.cb.learn_jacobian(command - move.start, end_point - self._start_point)
         if delta is not None:
             self._note(delta, command)
         if not reached:
@@ -511,6 +574,13 @@ class Practice:
             neuron=move.neuron if self._first_neuron is None else self._first_neuron,
             e=np.clip(move.e * float(np.clip(fraction, 0.0, 1.0)), 0.0, 1.0),
             correction=command - self.v_s))
+
+    def _point(self, hand: np.ndarray | None) -> np.ndarray | None:
+        """The hand's point in the measuring space (None if it cannot be had)."""
+        if hand is None:
+            return None
+        point = self.cb.scaled(hand)
+        return None if point is None else np.asarray(point, dtype=np.float64)
 
     def _note(self, delta: float, command: np.ndarray) -> None:
         if delta < self.best_delta:

@@ -300,7 +300,7 @@ class PracticeLoop:
         s = self.session
         assert s is not None and self.command is not None
         delta = self._delta(hand)
-        s.finish(ok, self._stop_fraction, self.command, delta)
+        s.finish(ok, self._stop_fraction, self.command, delta, hand)
         self._deltas.append(delta)
         self._report('iteration', now_ns, delta, ok)
         if ok:
@@ -331,7 +331,7 @@ class PracticeLoop:
         if hand is not None and self.wrist is not None and self.theta is not None \
                 and self.geometry is not None:
             gamma = self.geometry.gamma(self.target, self.wrist, hand, self.theta)
-        move = s.next_goal(gamma, delta)
+        move = s.next_goal(gamma, delta, hand)
         self._path = Interpolation(move.start, move.goal, now_ns,
                                    int(self.movement.duration_s * 1e9))
         self._enter('moving', now_ns, move.start.copy())

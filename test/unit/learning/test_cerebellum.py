@@ -285,3 +285,75 @@ def test_metric_space_delta_and_keys():
     m = unkeyed.next_goal(0.1, 0.05)
     unkeyed.finish(True, 1.0, m.goal)
     assert len(cb.memory) == 1      # not storable without a point
+
+
+# --- jacobian_best: direction from an estimated Jacobian (beyond the paper) ----------------------
+
+A_TRUE = np.array([[0.8, -0.3], [0.2, 0.6]])   # hand point p = A u on a linear toy arm
+
+
+def _practise_linear(variant: str, target: np.ndarray, v_s: np.ndarray, iterations: int,
+                     **kw) -> tuple[Cerebellum, list[float]]:
+    """Practise one task on p = A_TRUE u; the deltas after each movement."""
+    cb = make(variant, delta_hat=0.005, stop_margin=0.0, **kw)
+    pr = cb.begin(target, v_s)
+    deltas = []
+    for _ in range(iterations):
+        start = pr.start_command()
+        hand = A_TRUE @ start
+        move = pr.next_goal(0.3, cb.delta(target, hand), hand)
+        end = A_TRUE @ move.goal
+        delta = cb.delta(target, end)
+        reached = pr.check(end)
+        pr.finish(reached, 1.0, move.goal, delta, end)
+        deltas.append(delta)
+        if reached:
+            break
+    return cb, deltas
+
+
+def test_broyden_learns_a_linear_map_from_movements():
+    cb = make('jacobian_best')
+    rng = np.random.default_rng(0)
+    u = np.full(2, 0.5)
+    for _ in range(60):        # each rank-one update corrects J along one direction
+        du = rng.normal(scale=0.05, size=2)
+        cb.learn_jacobian(du, A_TRUE @ du)
+    np.testing.assert_allclose(cb.jacobian, A_TRUE, atol=1e-6)
+    # with the true Jacobian, one step within kappa lands on the target (damping aside)
+    error = A_TRUE @ np.array([0.02, -0.03])
+    step = cb.directed_step(error, cb.kappa)
+    np.testing.assert_allclose(A_TRUE @ step, error, rtol=0.05)
+    assert cb.directed_step(error, np.full(2, 0.001)).max() <= 0.001 + 1e-12   # capped
+    cb.learn_jacobian(np.zeros(2), np.ones(2))            # no movement: nothing learnt
+    cb.learn_jacobian(u, np.array([np.nan, 0.0]))         # hand unseen at one end: nothing
+    np.testing.assert_allclose(cb.jacobian, A_TRUE, atol=1e-6)
+
+
+def test_jacobian_practice_reaches_where_random_directions_take_longer():
+    """On a linear arm, a target 0.1 away: jacobian_best meets delta-hat within a few
+    movements; bipolar_best's random directions need many more (or never, in 30)."""
+    target, v_s = A_TRUE @ np.array([0.6, 0.55]), np.full(2, 0.5)
+    _, directed = _practise_linear('jacobian_best', target, v_s, 30)
+    _, random_ = _practise_linear('bipolar_best', target, v_s, 30)
+    assert directed[-1] <= 0.005 and len(directed) <= 8, directed
+    assert len(random_) > 2 * len(directed), (directed, random_)
+
+
+def test_jacobian_estimate_carries_over_to_the_next_task():
+    cb, first = _practise_linear('jacobian_best', A_TRUE @ np.array([0.6, 0.55]),
+                                 np.full(2, 0.5), 30)
+    assert cb.jacobian is not None
+    pr = cb.begin(A_TRUE @ np.array([0.45, 0.4]), np.full(2, 0.5))
+    hand = A_TRUE @ pr.start_command()
+    move = pr.next_goal(0.3, cb.delta(pr.target, hand), hand)
+    before = np.linalg.norm(pr.target - hand)
+    after = np.linalg.norm(pr.target - A_TRUE @ move.goal)
+    assert after < 0.5 * before          # the first movement of a new task is directed
+
+
+def test_jacobian_config_errors_name_the_key():
+    with pytest.raises(ConfigError, match='explore'):
+        CerebellumConfig(variant='jacobian_best', explore=-0.1).validate()
+    with pytest.raises(ConfigError, match='jacobian_damping'):
+        CerebellumConfig(variant='jacobian_best', jacobian_damping=0.0).validate()

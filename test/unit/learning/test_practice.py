@@ -276,11 +276,11 @@ class _Scripted:
     def start_command(self):
         return self.start
 
-    def next_goal(self, gamma, delta):
+    def next_goal(self, gamma, delta, hand=None):
         self.iterations += 1
         return Movement(self.start, self.goal, 0, np.zeros(3))
 
-    def finish(self, reached, fraction, command, delta):
+    def finish(self, reached, fraction, command, delta, hand=None):
         self.finished = (reached, fraction, command.copy())
 
 

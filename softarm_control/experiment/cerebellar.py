@@ -5,7 +5,9 @@ target: the map's movement, then practice (eq. 5-12) until delta <= delta-hat or
 `--max-iterations` movements; then continued practice of the same targets to
 `--final-delta-hat` (the paper's "final error ~0.3 %"), and one replay of every stored task
 (a stored task must be reached on its first try). Every variant in `--variant all` runs on
-the same map and the same targets, with the same cerebellar seed.
+the same map and the same targets, with the same cerebellar seed. `--ablation` adds, for
+each, the same run with one part of the rule taken out (phi_c fixed, so gamma plays no part;
+kappa the other way, fixed or adaptive; no task memory), to say what each part contributes.
 
 Practice is the `cerebellar_corrector` node's own `learning.practice.PracticeLoop`, driven by a
 `SimulatedGraph` on the simulated clock at the rates the node gets with the simulator
@@ -79,6 +81,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument('--kappa', type=str, default=None,
                    help='kappa, one value or comma-separated per joint (default: config)')
     g.add_argument('--cerebellar-seed', type=int, default=0, help='phi_j and e draws')
+    g.add_argument('--ablation', action='store_true',
+                   help='also run each variant with one part taken out: phi_c fixed (no '
+                        'gamma), kappa the other way (fixed <-> adaptive), no task memory')
 
 
 @dataclass
@@ -301,15 +306,17 @@ def run_stage(args: argparse.Namespace, ctx) -> dict[str, Any]:
 
     results: dict[str, dict[str, Any]] = {}
     curves: dict[str, np.ndarray] = {}
-    for variant in variants:
-        for adaptive in kappa_modes:
-            cfg = dataclasses.replace(base, variant=variant, adaptive_kappa=adaptive)
-            label = f'{variant}{"+adaptive" if adaptive else ""}'
-            run = run_variant(ctx.arm, ctx.observer, smap, geometry, targets, extent_m,
-                              extent_px, scale, cfg, ccfg, max_it, args.final_delta_hat,
-                              final_it, label, ctx.progress, hold, rates)
-            results[label] = _summary(run, max_it, args.final_delta_hat)
-            curves[label] = learning_curve(run.outcomes, max_it)
+    runs = [(f'{variant}{"+adaptive" if adaptive else ""}',
+             dataclasses.replace(base, variant=variant, adaptive_kappa=adaptive))
+            for variant in variants for adaptive in kappa_modes]
+    if getattr(args, 'ablation', False):
+        runs += ablations(runs)
+    for label, cfg in runs:
+        run = run_variant(ctx.arm, ctx.observer, smap, geometry, targets, extent_m,
+                          extent_px, scale, cfg, ccfg, max_it, args.final_delta_hat,
+                          final_it, label, ctx.progress, hold, rates)
+        results[label] = _summary(run, max_it, args.final_delta_hat)
+        curves[label] = learning_curve(run.outcomes, max_it)
     print(format_results(results, base.delta_hat))
     plot = getattr(args, 'plot', None)    # experiment_cli's --plot: the stage's PNG
     if plot is not None:
@@ -322,6 +329,19 @@ def run_stage(args: argparse.Namespace, ctx) -> dict[str, Any]:
             'delta_space': 'pixels' if metric is None else 'triangulated world',
             'steps': len(babbled.motors), 'map_neurons': smap.n_neurons,
             'results': results}
+
+
+def ablations(runs: list[tuple[str, CerebellumConfig]]) -> list[tuple[str, CerebellumConfig]]:
+    """Each (label, config) with one part of the rule taken out: phi_c fixed (eq. 5-7 off),
+    kappa the other way (fixed <-> adaptive), no task memory (eq. 9 off)."""
+    out = []
+    for label, cfg in runs:
+        other = 'fixed' if cfg.adaptive_kappa else 'adaptive'
+        out += [(f'{label} phi fixed', dataclasses.replace(cfg, fixed_phi=True)),
+                (f'{label} kappa {other}', dataclasses.replace(cfg, adaptive_kappa=not
+                                                                 cfg.adaptive_kappa)),
+                (f'{label} no memory', dataclasses.replace(cfg, memory=False))]
+    return out
 
 
 def learning_curve(outcomes: list[PracticeOutcome], max_iterations: int) -> np.ndarray:

@@ -323,6 +323,11 @@ class CerebellumConfig:
     explore: float = 0.3               # jacobian_best: share of eq. 8's deviate added to the step
     jacobian_damping: float = 0.01     # jacobian_best: lambda of the damped inverse, relative
     #                                    to the mean squared singular value of J
+    learn_min_delta: float = 0.5       # jacobian_best: learn from movements of the hand longer
+    #                                    than this fraction of delta-hat (shorter: noise)
+    # ablations (what each part of the paper's rule contributes; `--ablation`):
+    fixed_phi: bool = False            # phi_c = 1 whatever gamma: eq. 5-7 play no part
+    memory: bool = True                # False: no task is stored or replayed (eq. 9 off)
     seed: int = 0
 
     def validate(self) -> None:
@@ -417,7 +422,7 @@ class Cerebellum:
     def correction(self, neuron: int, e: np.ndarray, kappa: np.ndarray) -> np.ndarray:
         """v_c (eq. 8), shape (m,): kappa * e * phi_c (literal), kappa * e * (2 phi_c - 1)
         (signed*) or kappa * (2 e - 1) * phi_c (bipolar*)."""
-        phi = self.cset.phi[neuron]
+        phi = 1.0 if self.cfg.fixed_phi else self.cset.phi[neuron]
         factor = (2.0 * phi - 1.0) if self.variant.signed else phi
         projection = (2.0 * e - 1.0) if self.variant.bipolar else e
         return kappa * projection * factor
@@ -490,7 +495,8 @@ class Practice:
         self.v_s = v_s
         key = cb.scaled(target)
         self.key = None if key is None else np.asarray(key, dtype=np.float64)
-        self.stored = None if self.key is None else cb.memory.lookup(self.key)
+        self.stored = None if self.key is None or not cb.cfg.memory else \
+            cb.memory.lookup(self.key)
         self.iterations = 0
         self.reached = False
         self.base = v_s.copy()            # where the last movement ended
@@ -559,7 +565,11 @@ class Practice:
         self.base = command.copy()
         end_point = self._point(hand)
         if self.cb.variant.directed and self._start_point is not None and end_point is not None:
-            self.cb.learn_jacobian(command - move.start, end_point - self._start_point)
+            dp = end_point - self._start_point
+            # a movement shorter than half of delta-hat is mostly observation noise: learning
+            # from it would turn the estimate (continued practice to a small delta-hat)
+            if np.linalg.norm(dp) >= self.cb.cfg.learn_min_delta * self.delta_hat * self.cb.unit:
+                self.cb.learn_jacobian(command - move.start, dp)
         if delta is not None:
             self._note(delta, command)
         if not reached:
@@ -567,8 +577,8 @@ class Practice:
                 self.stored = None
             return
         self.reached = True
-        if self.key is None:
-            return          # the target has no point in the measuring space: not storable
+        if self.key is None or not self.cb.cfg.memory:
+            return          # no point in the measuring space (not storable), or no memory
         self.cb.memory.store(TaskEntry(
             target=self.key,
             neuron=move.neuron if self._first_neuron is None else self._first_neuron,

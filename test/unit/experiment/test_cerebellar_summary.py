@@ -45,3 +45,17 @@ def test_continued_success_is_ground_truth_against_its_own_threshold():
 def test_not_scored_is_failed():
     np.testing.assert_array_equal(ground_truth_success(np.array([np.nan, 1.0, 0.99]), 0.01),
                                   [False, True, True])
+
+
+def test_ablation_runs_take_out_one_part_each():
+    from softarm_control.experiment.cerebellar import ablations
+    from softarm_control.learning.cerebellum import CerebellumConfig
+    base = CerebellumConfig(variant='jacobian_best')
+    got = dict(ablations([('jacobian_best', base)]))
+    assert list(got) == ['jacobian_best phi fixed', 'jacobian_best kappa adaptive',
+                         'jacobian_best no memory']
+    assert got['jacobian_best phi fixed'].fixed_phi and not base.fixed_phi
+    assert got['jacobian_best kappa adaptive'].adaptive_kappa
+    assert not got['jacobian_best no memory'].memory
+    assert dict(ablations([('x', CerebellumConfig(adaptive_kappa=True))]))['x kappa fixed'] \
+        .adaptive_kappa is False

@@ -357,3 +357,33 @@ def test_jacobian_config_errors_name_the_key():
         CerebellumConfig(variant='jacobian_best', explore=-0.1).validate()
     with pytest.raises(ConfigError, match='jacobian_damping'):
         CerebellumConfig(variant='jacobian_best', jacobian_damping=0.0).validate()
+
+
+def test_ablations_take_out_gamma_and_the_memory():
+    """phi_c fixed: the correction no longer depends on gamma; no memory: nothing stored."""
+    v_s, target = np.full(2, 0.5), np.array([0.3, 0.3])
+    steps = set()
+    for gamma in (-2.5, 0.0, 2.5):
+        cb = make('bipolar_best', neurons=400, fixed_phi=True)
+        steps.add(tuple(np.round(cb.begin(target, v_s).next_goal(gamma, 0.05).goal, 12)))
+    assert len(steps) == 1              # the same e draw, the same step whatever gamma
+    with_gamma = {tuple(np.round(make('bipolar_best', neurons=400).begin(target, v_s)
+                                 .next_goal(g, 0.05).goal, 12)) for g in (-2.5, 0.0, 2.5)}
+    assert len(with_gamma) == 3
+    cb = make('signed_accumulating', memory=False)
+    pr = cb.begin(target, v_s)
+    m = pr.next_goal(1.0, 0.05)
+    pr.finish(True, 1.0, m.goal)
+    assert pr.reached and len(cb.memory) == 0 and cb.begin(target, v_s).stored is None
+
+
+def test_jacobian_learns_only_from_movements_longer_than_the_noise():
+    cb = make('jacobian_best', delta_hat=0.01, learn_min_delta=0.5)
+    pr = cb.begin(np.array([0.3, 0.3]), np.full(2, 0.5))
+    hand = np.array([0.4, 0.4])
+    move = pr.next_goal(0.3, 0.1, hand)
+    pr.finish(False, 1.0, move.goal, 0.1, hand + 0.003)   # |dp| 0.0042 < 0.5 delta-hat
+    assert cb.jacobian is None
+    move = pr.next_goal(0.3, 0.1, hand)
+    pr.finish(False, 1.0, move.goal, 0.1, hand + 0.01)
+    assert cb.jacobian is not None

@@ -177,6 +177,7 @@ class ExperimentNode(Node):
         # On the wall clock: a sim-time timer never fires once /clock stops, and the worker
         # waiting for its job would wait for ever.
         self.create_timer(0.01, self._run_jobs, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.finished = threading.Event()   # set when the experiment ended (runtime.run)
         self._worker = threading.Thread(target=self._main, name='experiment', daemon=True)
         self._worker.start()
 
@@ -782,8 +783,7 @@ class ExperimentNode(Node):
             self._write_so_far('failed: internal error (see the experiment log)')
             self.exit_code = 1
         finally:
-            if not self._stop.is_set():
-                rclpy.try_shutdown(context=self.context)
+            self.finished.set()         # `run` ends the spin loop and cleans up
 
     def _resume_point(self, targets: np.ndarray) -> BabbleResume | None:
         """Where the interrupted run in run_dir continues: the babbling steps in the map file

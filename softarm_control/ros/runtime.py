@@ -321,7 +321,9 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
     inside `publish`, which deadlocked. Here a signal only asks the spin loop to stop; then
     the node's `close()` stops its threads, and only then is the context shut down.
     A signal that comes while the node is still being built interrupts the build.
-    A node whose core stopped for good (`NodeHealth`) ends with EXIT_CORE_STOPPED. The last
+    A node whose own work ends sets its `finished` event (a threading.Event attribute, the
+    experiment's): the loop ends and the clean-up runs as after a signal. A node whose core
+    stopped for good (`NodeHealth`) ends with EXIT_CORE_STOPPED. The last
     line on stderr says how the node ended: `[name] stopped by SIGINT` (SIGTERM), `[name]
     error: core stopped for good: <reason>`, or `[name] error: <bad parameter>`.
     """
@@ -357,9 +359,13 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
                     else SingleThreadedExecutor())
         executor.add_node(node)
         watched = health(node)
+        # A node whose own work ends (the experiment) sets `finished`: the loop ends and the
+        # clean-up below runs here. Shutting the context down from the node's thread instead
+        # races this loop: the executor, waiting, found its handles destroyed (InvalidHandle).
+        finished = getattr(node, 'finished', None) or threading.Event()
         next_look = 0.0
         # Short waits so that the stop flag is seen within POLL_S of a signal.
-        while not stop.is_set() and rclpy.ok():
+        while not stop.is_set() and not finished.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=POLL_S)
             now = time.monotonic()
             if now < next_look:

@@ -30,6 +30,7 @@ from helpers.launch_script import Script, alive, script_env
 from helpers.ros_graph import next_domain_id
 from helpers.small_params import small_params
 from softarm_control.ros.graph_probe import GraphProbe
+from softarm_control.ros.runtime import qos_profile
 from softarm_msgs import names, qos
 
 pytestmark = pytest.mark.integration
@@ -64,14 +65,18 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
     demo.wait_for_line(r'started experiment', timeout=120)
     # Every topic flows while the experiment runs (babbling: commands, frames, detections).
     with GraphProbe(domain) as probe:
+        # The practice reports are subscribed to now, long before they come: subscribed at
+        # 'phase practice', discovery under load matched after a 30 s practice had ended.
+        practice_reports: list[DiagnosticStatus] = []
+        probe.node.create_subscription(DiagnosticStatus, names.CEREBELLAR_PRACTICE,
+                                       practice_reports.append, qos_profile(qos.EVENTS))
         demo.wait_for_line(r'phase babble', timeout=120)
         probe.wait_for_messages(_flowing_topics(arm), timeout=60)
         # Bounds, not timings: generous for a loaded 2-core machine (the softarm's 3 practised
         # targets took 160 s of 240 for two of them under a load of 9).
-        demo.wait_for_line(r'phase practice', timeout=480)
-        probe.wait_for_messages({names.CEREBELLAR_PRACTICE: (DiagnosticStatus, qos.EVENTS)},
-                                timeout=60)
-    code = demo.wait(timeout=600)
+        code = demo.wait(timeout=1080)
+        assert practice_reports, 'no practice report on the topic while the corrector practised'
+
     assert code == 0, demo.text
     pids = demo.pids()
     assert set(pids) >= {'softarm_sim', 'target_detector', 'sofm_controller',

@@ -132,3 +132,52 @@ def test_a_watch_that_reports_a_reason_stops_the_node_and_the_first_reason_stays
 def test_throttle_is_per_key():
     t = Throttle(60.0)
     assert [t.due('a'), t.due('a'), t.due('b'), t.due('a')] == [True, False, True, False]
+
+
+def test_run_ends_and_cleans_up_when_the_node_says_it_finished(monkeypatch, capsys):
+    """A node whose own work ends (the experiment's worker thread) sets `finished`; `run`
+    ends its loop and cleans up in its own thread (a context shut down from the worker's
+    thread raced the executor: InvalidHandle in spin_once, a failed demo)."""
+    import os
+    import signal
+    import threading
+
+    import rclpy
+    from rclpy.node import Node
+    from std_msgs.msg import Bool
+
+    from helpers.ros_graph import next_domain_id
+    from softarm_control.ros.runtime import run
+
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(next_domain_id()))
+    closed: list[bool] = []
+
+    class Finisher(Node):
+        def __init__(self) -> None:
+            super().__init__('finisher')
+            self.finished = threading.Event()
+            for i in range(10):     # handles an executor waits on while the work ends
+                self.create_subscription(Bool, f'x{i}', lambda _m: None, 10)
+            self._worker = threading.Thread(target=self._work)
+            self._worker.start()
+
+        def _work(self) -> None:
+            self.finished.wait(0.3)
+            self.finished.set()
+            # bound: a run() that ignored `finished` would spin for ever; SIGINT ends it
+            if not stopped.wait(20.0):
+                fallback.append(True)
+                os.kill(os.getpid(), signal.SIGINT)
+
+        def close(self) -> None:
+            stopped.set()
+            self._worker.join(timeout=5.0)
+            closed.append(rclpy.ok())     # still up: the clean-up runs in order
+
+    stopped = threading.Event()
+    fallback: list[bool] = []
+    assert run(Finisher, ['finisher']) == 0
+    assert not fallback, 'run() ended only on the SIGINT fallback'
+    assert closed == [True]
+    assert not rclpy.ok()
+    assert 'Traceback' not in capsys.readouterr().err

@@ -177,23 +177,29 @@ def _corrector(path):
         rclpy.shutdown()
 
 
-def _params(extent: float, tmp_path):
+def _params(extent: float, tmp_path, variant: str | None = None):
     """One parameter file for both paths: the arm's, with the workspace extent and shorter
-    runs."""
+    runs (and the variant, if given)."""
     tree = yaml.safe_load(arm_config('planar').read_text())
     params = tree['cerebellar_corrector']['ros__parameters']
     params.update(workspace_extent_px=float(extent), max_iterations=30)
     params['cerebellum']['seed'] = 4
+    if variant is not None:
+        params['cerebellum']['variant'] = variant
     path = tmp_path / 'planar.yaml'
     path.write_text(yaml.safe_dump(tree))
     return path
 
 
-def test_node_and_in_process_practice_are_one_class_with_identical_outcomes(setup, tmp_path):
+# the default reading, and the one that learns a Jacobian from the views it is given
+@pytest.mark.parametrize('variant', ['bipolar_best', 'jacobian_best'])
+def test_node_and_in_process_practice_are_one_class_with_identical_outcomes(setup, tmp_path,
+                                                                            variant):
     smap, extent, targets = setup
-    path = _params(extent, tmp_path)
+    path = _params(extent, tmp_path, variant)
     ccfg = load_corrector_config('planar', path)
     rates = cerebellar_experiment.graph_rates('planar', ccfg, path)
+    assert ccfg.cerebellum.variant == variant
 
     # the in-process experiment's path
     arm = make_arm('planar', ARM)

@@ -510,6 +510,14 @@ class Practice:
     def delta_hat(self) -> float:
         return self.cb.cfg.delta_hat
 
+    def retarget(self, target: np.ndarray) -> None:
+        """The same task's target, better known (the mean of more frames): psi, the directed
+        step and what is stored on success use it from now on."""
+        self.target = np.asarray(target, dtype=np.float64)
+        key = self.cb.scaled(self.target)
+        if key is not None:
+            self.key = np.asarray(key, dtype=np.float64)
+
     def start_command(self) -> np.ndarray:
         """(m,) where the next movement starts: V_s (restarting variants and a stored task),
         the last end point (accumulating) or the best one so far (`signed_best`)."""

@@ -26,6 +26,7 @@ map's V_s answering each target frame), and applies the loop's commands to the a
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -76,9 +77,16 @@ class RestDetector:
 
 
 #: a target frame farther than the task tolerance starts a new task only when this many come
-#: in a row: a moved target stays moved, a noisy frame does not (with 0.5 px of noise and a
-#: 1.4 px tolerance, single frames beyond it come every few seconds)
-TARGET_MOVED_FRAMES = 3
+#: in a row and their mean is beyond it too: a moved target stays moved, noisy frames do not
+#: (with 0.5 px of noise and a 1.4 px tolerance, single frames beyond it come every few
+#: seconds; a stereo target's triangulated depth has a noise of about half the tolerance,
+#: 4.4 mm against 8.4 mm on the SoftArm, and three frames in a row beyond it came every few
+#: seconds and threw the practice away: 1468 tasks begun for 10 targets; five such frames in a
+#: row come about once in a million frames)
+TARGET_MOVED_FRAMES = 5
+#: the task's target is the mean of its latest frames within the tolerance (psi is judged
+#: against it, not against the one noisy frame the task began with)
+TARGET_MEAN_FRAMES = 20
 
 _AT_REST = ('settle_map', 'to_start', 'confirm', 'settle_end', 'to_best')
 _JUDGED = ('settle_map', 'confirm', 'settle_end')    # rests whose psi = 1 ends the task
@@ -109,7 +117,8 @@ class PracticeLoop:
         self.outcomes: list[PracticeOutcome] = []   # one per finished task
         self.tasks = 0                              # tasks begun (the events' task number)
         self._slow_since: int | None = None
-        self._moved_frames = 0                      # target frames beyond the tolerance
+        self._moved: list[np.ndarray] = []          # target frames beyond the tolerance
+        self._target_frames: deque[np.ndarray] = deque(maxlen=TARGET_MEAN_FRAMES)
         self._path: Interpolation | None = None
         self._since = 0
         self._rested_ns: int | None = None          # when the current rest began
@@ -132,19 +141,37 @@ class PracticeLoop:
 
     def on_target(self, r: np.ndarray, now_ns: int) -> None:
         """A target farther than the task tolerance from the current one in
-        `TARGET_MOVED_FRAMES` frames in a row is a new task, started by the next V_s."""
+        `TARGET_MOVED_FRAMES` frames in a row, and by their mean, is a new task, started by
+        the next V_s; a frame within it refines the task's target (the mean of the latest
+        `TARGET_MEAN_FRAMES`)."""
         r = np.asarray(r, dtype=np.float64)
+        tolerance = self.cb.cfg.task_tolerance
         if self.target is not None:
-            if self.cb.delta(self.target, r) <= self.cb.cfg.task_tolerance:
-                self._moved_frames = 0
+            if self.cb.delta(self.target, r) <= tolerance:
+                self._moved.clear()
+                self._target_frames.append(r)
+                self._set_target(np.mean(self._target_frames, axis=0))
                 return
-            self._moved_frames += 1
-            if self._moved_frames < TARGET_MOVED_FRAMES:
+            self._moved.append(r)
+            if len(self._moved) < TARGET_MOVED_FRAMES:
                 return
-        self._moved_frames = 0
+            moved = np.mean(self._moved, axis=0)
+            self._moved.clear()
+            if self.cb.delta(self.target, moved) <= tolerance:
+                return          # noise: the frames scatter about the target, not away from it
+            r = moved
+        self._moved.clear()
+        self._target_frames.clear()
+        self._target_frames.append(r)
         self.target = r
         self.session = None
         self.phase = 'idle'
+
+    def _set_target(self, r: np.ndarray) -> None:
+        """The current task's target, refined (the practice judges psi against it)."""
+        self.target = r
+        if self.session is not None:
+            self.session.retarget(r)
 
     def on_hand(self, r: np.ndarray, stamp_ns: int) -> None:
         """The hand seen in a frame taken at `stamp_ns` (the image stamp, on the loop's clock)."""
@@ -174,7 +201,10 @@ class PracticeLoop:
         self.reset()
         if target is None or v_s is None:
             return
-        self.target, self._moved_frames = np.asarray(target, dtype=np.float64), 0
+        self.target = np.asarray(target, dtype=np.float64)
+        self._moved.clear()
+        self._target_frames.clear()
+        self._target_frames.append(self.target)
         self.on_motor_command(v_s, now_ns)
 
     # --- the clock ------------------------------------------------------------------------

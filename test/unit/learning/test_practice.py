@@ -138,6 +138,32 @@ def test_only_a_target_that_stays_moved_is_a_new_task():
     np.testing.assert_array_equal(loop.target, far)
 
 
+def test_noisy_target_frames_refine_the_task_and_never_restart_it():
+    """Target frames scattered about the target by noise like the SoftArm's triangulated
+    depth (about half the task tolerance along one axis) keep one task for half an hour of
+    frames, and its target tends to their mean; frames that moved away start a new one."""
+    cb = _fake_cb()
+    loop = PracticeLoop(cb, None, MovementConfig(), 10, rest=RestDetector())
+    v_s = np.full(3, 0.5)
+    true = np.array([0.4, 0.6])
+    rng = np.random.default_rng(0)
+    noise = np.array([0.52, 0.2]) * cb.cfg.task_tolerance     # 4.4 mm and 1.6 mm of 8.4 mm
+    frames = true + rng.normal(size=(20_000, 2)) * noise      # 33 min at 10 Hz
+    beyond = np.mean([cb.delta(frames[0], f) > cb.cfg.task_tolerance for f in frames])
+    assert beyond > 0.05                         # single frames beyond it are common
+    for k, f in enumerate(frames):
+        loop.on_target(f, k)
+        loop.on_motor_command(v_s, k)
+    assert loop.tasks == 1
+    assert cb.delta(true, loop.target) < 0.5 * noise.max()           # a mean, not one frame
+    np.testing.assert_array_equal(loop.session.target, loop.target)  # psi is judged on it
+    moved = true + 0.05
+    for k in range(TARGET_MOVED_FRAMES):
+        loop.on_target(moved + rng.normal(size=2) * noise, 30_000 + k)
+    loop.on_motor_command(v_s, 30_010)
+    assert loop.tasks == 2 and cb.delta(moved, loop.target) < cb.cfg.task_tolerance
+
+
 def test_the_map_alone_within_delta_hat_takes_no_iteration():
     cb = _fake_cb()
     events: list[PracticeEvent] = []
@@ -282,6 +308,9 @@ class _Scripted:
 
     def finish(self, reached, fraction, command, delta, hand=None):
         self.finished = (reached, fraction, command.copy())
+
+    def retarget(self, target):
+        pass
 
 
 # --- on the simulated planar arm, through the in-process driver ---------------------------

@@ -415,9 +415,13 @@ class Cerebellum:
         """(m,) kappa^i, scaled by the error when `adaptive_kappa` (module docstring)."""
         if not self.cfg.adaptive_kappa:
             return self.kappa
-        scale = np.clip(delta / self.cfg.kappa_error_ref, self.cfg.kappa_scale_min,
-                        self.cfg.kappa_scale_max)
-        return self.kappa * scale
+        return self.kappa * self.error_scale(delta)
+
+    def error_scale(self, delta: float) -> float:
+        """delta / kappa_error_ref, clipped to [kappa_scale_min, kappa_scale_max]: how adaptive
+        kappa (and jacobian_best's exploration) scale with the observed error."""
+        return float(np.clip(delta / self.cfg.kappa_error_ref, self.cfg.kappa_scale_min,
+                             self.cfg.kappa_scale_max))
 
     def correction(self, neuron: int, e: np.ndarray, kappa: np.ndarray) -> np.ndarray:
         """v_c (eq. 8), shape (m,): kappa * e * phi_c (literal), kappa * e * (2 phi_c - 1)
@@ -493,8 +497,7 @@ class Practice:
         self.cb = cb
         self.target = target
         self.v_s = v_s
-        key = cb.scaled(target)
-        self.key = None if key is None else np.asarray(key, dtype=np.float64)
+        self.key = self._point(target)
         self.stored = None if self.key is None or not cb.cfg.memory else \
             cb.memory.lookup(self.key)
         self.iterations = 0
@@ -514,9 +517,9 @@ class Practice:
         """The same task's target, better known (the mean of more frames): psi, the directed
         step and what is stored on success use it from now on."""
         self.target = np.asarray(target, dtype=np.float64)
-        key = self.cb.scaled(self.target)
+        key = self._point(self.target)
         if key is not None:
-            self.key = np.asarray(key, dtype=np.float64)
+            self.key = key
 
     def start_command(self) -> np.ndarray:
         """(m,) where the next movement starts: V_s (restarting variants and a stored task),
@@ -549,8 +552,7 @@ class Practice:
             step = None if self._start_point is None or self.key is None else \
                 cb.directed_step(self.key - self._start_point, cb.kappa)
             if step is not None:
-                scale = np.clip(delta / cb.cfg.kappa_error_ref, cb.cfg.kappa_scale_min,
-                                cb.cfg.kappa_scale_max) if np.isfinite(delta) else 1.0
+                scale = cb.error_scale(delta) if np.isfinite(delta) else 1.0
                 v_c = step + cb.cfg.explore * scale * cb.correction(neuron, e, cb.kappa)
         self._move = Movement(start, cb.clip_command(start + v_c), neuron, e)
         return self._move
@@ -593,11 +595,12 @@ class Practice:
             e=np.clip(move.e * float(np.clip(fraction, 0.0, 1.0)), 0.0, 1.0),
             correction=command - self.v_s))
 
-    def _point(self, hand: np.ndarray | None) -> np.ndarray | None:
-        """The hand's point in the measuring space (None if it cannot be had)."""
-        if hand is None:
+    def _point(self, r: np.ndarray | None) -> np.ndarray | None:
+        """The point of r (a target's or the hand's) in the measuring space (None if it
+        cannot be had)."""
+        if r is None:
             return None
-        point = self.cb.scaled(hand)
+        point = self.cb.scaled(r)
         return None if point is None else np.asarray(point, dtype=np.float64)
 
     def _note(self, delta: float, command: np.ndarray) -> None:

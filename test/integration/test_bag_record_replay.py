@@ -12,26 +12,22 @@ real replay is a benchmark figure (`python -m softarm_control.bench.bags`).
 
 from __future__ import annotations
 
-import io
 import re
+import shutil
 import signal
 import sqlite3
-import struct
 import sys
 import textwrap
 import time
 from pathlib import Path
 
 import pytest
-from mcap.exceptions import McapError
-from mcap.records import Message
-from mcap.stream_reader import StreamReader
 from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 
 from helpers.ros_graph import RosGraph
-from softarm_control.bags.storage import BagReader, message_class, typestore
+from softarm_control.bags.storage import BagReader, message_class, reindex, typestore
 from softarm_control.ros.runtime import qos_profile
 from softarm_msgs import names
 from softarm_msgs.convert import stamp_to_ns
@@ -209,13 +205,15 @@ def test_record_then_replay_round_trip(ros_graph: RosGraph, tmp_path: Path, stor
             assert len(have) >= 0.8 * len(want), f'{topic} {what}: {len(have)} of {len(want)}'
 
 
-def _durable(bag: Path) -> int:
-    """How many messages of the recording going on in `bag` a crash now would keep: read
-    from its open file without disturbing the recorder (sqlite3: a read-only connection sees
-    the committed transactions; mcap: the complete records of a copy of the file so far)."""
-    (f,) = [f for f in (bag / '.open').glob('*/*') if f.suffix in ('.db3', '.mcap')] or [None]
-    if f is None:
+def _durable(bag: Path, scratch: Path) -> int:
+    """How many messages of the recording going on in `bag` a crash now would keep, without
+    disturbing the recorder. sqlite3: a read-only connection sees the committed transactions
+    (a copy taken during a commit could be torn). mcap: the project's own recovery
+    (`reindex`) of a copy of the recording so far, its recorder's pid left out."""
+    files = [f for f in (bag / '.open').glob('*/*') if f.suffix in ('.db3', '.mcap')]
+    if not files:
         return 0                        # not opened yet
+    (f,) = files
     if f.suffix == '.db3':
         conn = sqlite3.connect(f'file:{f}?mode=ro', uri=True, timeout=10.0)
         try:
@@ -224,19 +222,14 @@ def _durable(bag: Path) -> int:
             return 0                    # no table committed yet
         finally:
             conn.close()
-    count = 0
-    with io.BytesIO(f.read_bytes()) as copy:
-        try:
-            for rec in StreamReader(copy, emit_chunks=False).records:
-                count += isinstance(rec, Message)
-        except (McapError, EOFError, ValueError, struct.error):
-            pass                        # the copy ends inside a record being written
-    return count
+    shutil.rmtree(scratch, ignore_errors=True)
+    shutil.copytree(bag, scratch, ignore=shutil.ignore_patterns('*.pid'))
+    return reindex(scratch)
 
 
 def _wait_durable(bag: Path, at_least: int, graph: RosGraph, timeout: float = 30.0) -> int:
     deadline = time.monotonic() + timeout
-    while (n := _durable(bag)) < at_least:
+    while (n := _durable(bag, bag.with_name(bag.name + '_copy'))) < at_least:
         graph.assert_alive()
         if time.monotonic() > deadline:
             raise AssertionError(f'the recording holds {n} durable messages after {timeout} s, '

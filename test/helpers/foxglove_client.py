@@ -4,6 +4,12 @@ Speaks the protocol as a Foxglove app does: subprotocol `foxglove.sdk.v1` (or th
 `foxglove.websocket.v1`), reads `serverInfo` and `advertise`, sends `subscribe`, and decodes
 binary `messageData` frames (opcode 1: subscription id u32, log time u64, payload) with the
 schema the server advertised: protobuf (a FileDescriptorSet, base64) or JSON.
+
+The reader thread only stores the raw payloads; they are decoded in the thread that asks for
+them (`wait_for`), so protobuf (upb) objects are only ever made and read in one thread. Decoding
+in the reader thread while the test thread worked on earlier results segfaulted the test process
+once (a fresh-clone run, `MessageToDict` in the reader thread). The descriptor pools are kept
+for the client's life, since the message classes come from them.
 """
 
 from __future__ import annotations
@@ -27,9 +33,11 @@ MESSAGE_DATA = 1
 class FoxgloveClient:
     def __init__(self, url: str, timeout: float = 10.0) -> None:
         self.channels: dict[str, dict] = {}       # topic -> advertised channel
-        self.messages: dict[str, list[tuple[int, Any]]] = {}   # topic -> [(log time, decoded)]
+        self._raw: dict[str, list[bytes]] = {}     # topic -> payloads, in arrival order
+        self._decoded: dict[str, list[Any]] = {}   # topic -> decoded payloads (a prefix of _raw)
         self._subscriptions: dict[int, str] = {}
         self._decoders: dict[str, Any] = {}
+        self._pools: list[Any] = []                # alive as long as the classes made from them
         self._lock = threading.Lock()
         self._ws = None
         self._connected = threading.Event()
@@ -66,13 +74,11 @@ class FoxgloveClient:
                 pass
 
     def _on_data(self, frame: bytes) -> None:
-        sub_id, log_time = struct.unpack_from('<IQ', frame, 1)
+        sub_id, _log_time = struct.unpack_from('<IQ', frame, 1)
         with self._lock:
             topic = self._subscriptions.get(sub_id)
-        if topic is not None:
-            decoded = self._decode(topic, frame[13:])
-            with self._lock:
-                self.messages.setdefault(topic, []).append((log_time, decoded))
+            if topic is not None:
+                self._raw.setdefault(topic, []).append(bytes(frame[13:]))
 
     def _on_text(self, msg: dict) -> None:
         if msg.get('op') == 'advertise':
@@ -86,7 +92,8 @@ class FoxgloveClient:
                         del self.channels[topic]
 
     def _decode(self, topic: str, payload: bytes) -> Any:
-        ch = self.channels[topic]
+        with self._lock:
+            ch = self.channels[topic]
         if ch['encoding'] == 'json':
             return json.loads(payload)
         if topic not in self._decoders:
@@ -94,6 +101,7 @@ class FoxgloveClient:
             pool = descriptor_pool.DescriptorPool()
             for f in files.file:
                 pool.Add(f)
+            self._pools.append(pool)
             self._decoders[topic] = message_factory.GetMessageClass(
                 pool.FindMessageTypeByName(ch['schemaName']))
         msg = self._decoders[topic].FromString(payload)
@@ -125,13 +133,20 @@ class FoxgloveClient:
         """The first `count` decoded messages on `topic` (satisfying `condition`, if given)."""
         deadline = time.monotonic() + timeout
         while True:
-            with self._lock:
-                got = [m for _, m in self.messages.get(topic, []) if condition is None or condition(m)]
+            got = [m for m in self._decode_new(topic) if condition is None or condition(m)]
             if len(got) >= count:
                 return got[:count]
             if time.monotonic() > deadline:
                 raise AssertionError(f'{len(got)} of {count} messages on {topic} within {timeout} s')
             time.sleep(0.05)
+
+    def _decode_new(self, topic: str) -> list[Any]:
+        """Every message on `topic` so far, decoded here (in the caller's thread)."""
+        with self._lock:
+            raw = list(self._raw.get(topic, []))
+        decoded = self._decoded.setdefault(topic, [])
+        decoded.extend(self._decode(topic, payload) for payload in raw[len(decoded):])
+        return decoded
 
     def close(self) -> None:
         if self._ws is not None:

@@ -137,6 +137,10 @@ sa_begin() {
   trap 'SA_INTERRUPTED=TERM' TERM
   trap 'sa_exit_cleanup' EXIT
   sa_pick_domain
+  # shared memory that crashed or killed nodes left in RAM (softarm_control.ros.shared_memory)
+  local stale
+  if stale="$(softarm shm-clean --quiet 2>&1)"; then [ -z "$stale" ] || sa_say "$stale"
+  else sa_say "warning: softarm shm-clean failed: $stale"; fi
   sa_say "logs in $SA_RUN_DIR"
 }
 

@@ -15,6 +15,7 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 from helpers.launch_script import Script  # noqa: E402
 from helpers.ros_graph import RosGraph, release_domains  # noqa: E402
 from softarm_control.ros.runtime import use_large_frame_transport  # noqa: E402
+from softarm_control.ros.shared_memory import remove_stale  # noqa: E402
 
 # The test process (its probe) and every process it starts carry full-size camera frames.
 use_large_frame_transport()
@@ -35,7 +36,11 @@ def _domains_given_back():
 
 @pytest.fixture
 def ros_graph(tmp_path: Path):
-    """A RosGraph for one test; every process it started is stopped at teardown."""
+    """A RosGraph for one test; every process it started is stopped at teardown.
+
+    Like the launch scripts, it first removes the shared memory that processes killed by
+    earlier tests left behind (softarm_control.ros.shared_memory)."""
+    remove_stale()
     graph = RosGraph(tmp_path / 'logs')
     try:
         yield graph

@@ -2,4 +2,4 @@
 
 # The public modules (their own __all__ name what each offers).
 __all__ = ['bag_reindex', 'bench', 'calibrate', 'detect', 'emulate_drive',
-           'experiment', 'main', 'render', 'train', 'wait_topics']
+           'experiment', 'main', 'render', 'shm_clean', 'train', 'wait_topics']

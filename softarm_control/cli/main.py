@@ -25,6 +25,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     'calibrate': ('softarm_control.cli.calibrate',
                   "cameras' intrinsics and poses from images of a printed chessboard"),
     'wait-topics': ('softarm_control.cli.wait_topics', 'wait until topics have publishers'),
+    'shm-clean': ('softarm_control.cli.shm_clean',
+                  'remove Fast DDS shared-memory files left by processes that died'),
 }
 
 

@@ -141,7 +141,8 @@ def test_twenty_killed_subscribers_leave_the_simulator_publishing(ros_graph: Ros
     sim = ros_graph.start('softarm_sim', '--ros-args', '--params-file', str(arm_config('planar')),
                           '--params-file', str(params), name='softarm_sim')
     ros_graph.wait_for_topics([names.JOINT_STATES, names.image_raw('overhead')], timeout=30)
-    for k in range(20):
+    # SOFTARM_KILLED_SUBSCRIBERS=200: the same check with more (config/fastdds.xml's segment)
+    for k in range(int(os.environ.get('SOFTARM_KILLED_SUBSCRIBERS', '20'))):
         name = f'listener{k}'
         ros_graph.start(sys.executable, '-c', SUBSCRIBER, name=name)
         deadline = time.monotonic() + 30

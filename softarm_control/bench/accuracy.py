@@ -33,7 +33,12 @@ import numpy as np
 from softarm_control.cli import experiment as experiment_cli
 from softarm_control.cli.experiment import Context
 from softarm_control.experiment import cerebellar as cerebellar_experiment
-from softarm_control.experiment.scoring import ErrorSummary, score_reaches, workspace_extent
+from softarm_control.experiment.scoring import (
+    ErrorSummary,
+    error_pct,
+    score_reaches,
+    workspace_extent,
+)
 from softarm_control.learning.babbling import babble
 from softarm_control.learning.reaching import reach_with_map
 from softarm_control.learning.sofm import MapDims, SensoryMotorMap
@@ -143,9 +148,43 @@ def score_map(ctx: Context, smap: SensoryMotorMap, targets: np.ndarray, extent_m
     """(n,) ground-truth errors in % of the workspace for reaches with `smap`."""
     ctx.arm.reset()
     scores = score_reaches(ctx.arm, ctx.observer, targets, extent_m,
-                           lambda r: reach_with_map(ctx.arm, smap, ctx.observer, r, corrections),
+                           lambda r: reach_with_map(ctx.arm, smap, ctx.observer, r, corrections,
+                                                    ctx.config.correction_tolerance,
+                                                    ctx.config.correction_keep_best),
                            progress=progress, label=label)
     return scores.errors_pct
+
+
+def correction_curve(ctx: Context, smap: SensoryMotorMap, targets: np.ndarray, extent_m: float,
+                     k_max: int, progress: bool) -> dict[str, Any]:
+    """Ground-truth error after K = 0 .. k_max visually guided corrections, per K.
+
+    One reach with K = k_max, tolerance 0 and no keep_best per target: its first K + 1
+    commands are those a reach with K corrections sends (the chain does not depend on K),
+    so the truth after each movement is the error for that K (up to the pixel noise of the
+    views and where the previous reach left the arm). A reach that ends early (hand out of
+    view) keeps its last position for the larger K, as the reach with that K would.
+    """
+    ctx.arm.reset()
+    hands: list[list[np.ndarray]] = []
+
+    def reach(r: np.ndarray) -> None:
+        seen: list[np.ndarray] = []
+        reach_with_map(ctx.arm, smap, ctx.observer, r, k_max,
+                       at_rest=lambda: seen.append(ctx.arm.marker_positions()['hand']))
+        hands.append(seen + [seen[-1]] * (k_max + 1 - len(seen)))
+
+    scores = score_reaches(ctx.arm, ctx.observer, targets, extent_m, reach, progress=progress,
+                           label=f'{ctx.arm.name} K = 0..{k_max}')
+    per_k = np.full((len(targets), k_max + 1), np.nan)   # unseen targets stay NaN
+    seen_targets = np.isfinite(scores.hands[:, 0])
+    if hands:
+        per_k[seen_targets] = error_pct(np.asarray(hands),
+                                        scores.targets[seen_targets][:, None, :], extent_m)
+    rows = [ErrorSummary.of(per_k[:, k]) for k in range(k_max + 1)]
+    return {'k': list(range(k_max + 1)), 'mean_pct': [r.mean_error_pct for r in rows],
+            'median_pct': [r.median_error_pct for r in rows],
+            'p95_pct': [r.p95_error_pct for r in rows], 'targets': len(targets)}
 
 
 @dataclass

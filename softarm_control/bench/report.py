@@ -214,6 +214,26 @@ def curve_table(results: dict[str, Any]) -> str:
     return md_table(header, rows) + '\n\nMean reach error (% of workspace) after n babbling steps.'
 
 
+def corrections_table(results: dict[str, Any]) -> str:
+    entries = [(key, e['correction_curve']) for key, e in _by_arm(results.get('accuracy', {}))
+               if 'correction_curve' in e]
+    if not entries:
+        return ''
+    ks = sorted({k for _, c in entries for k in c['k']})
+    rows = []
+    for key, c in entries:
+        arm, vision = key.split('/')
+        for stat in ('mean', 'p95'):
+            by_k = dict(zip(c['k'], c[f'{stat}_pct']))
+            rows.append([arm, vision, stat] + [by_k.get(k) for k in ks])
+    return ('## Visually guided corrections\n\n'
+            + md_table(['arm', 'vision', '%'] + [f'K={k}' for k in ks], rows)
+            + '\n\nGround-truth reach error (% of workspace) with local linear maps after K '
+              'visually guided corrections (the correction chain alone: no tolerance, no '
+              'return to the best command; the accuracy table\'s llm+K rows are the reach as '
+              'configured).')
+
+
 def compute_tables(results: dict[str, Any]) -> str:
     c = results.get('compute', {})
     parts = []
@@ -375,6 +395,7 @@ def report_markdown(results: dict[str, Any], plots: list[str]) -> str:
              '## Literature', literature_table(),
              '## Continued practice (the paper\'s final-error figure)', continued_table(results),
              '## Learning curves', curve_table(results),
+             corrections_table(results),
              '## Compute (side by side in one run; ratios are what to compare)',
              compute_tables(results),
              '## Scaling', scaling_table(results),

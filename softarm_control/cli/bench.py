@@ -56,6 +56,7 @@ class VisionSizes:
     final_delta_hat: dict[str, float]   # continued practice (0 = skip)
     final_iterations: int
     all_variants: bool             # False: the config's variant and the best projected one
+    curve_corrections: int = 10    # the error after K = 0 .. this many corrections (0 = skip)
 
 
 @dataclass
@@ -122,12 +123,12 @@ def quick_sizes(seed: int = 1) -> Sizes:
             record_steps=per_arm(300, 300, 150), accuracy_steps=300, curve_steps=[50, 150, 300],
             targets=8, curve_targets=4, corrections=1, cerebellar_targets=per_arm(3, 2, 2),
             max_iterations=per_arm(5, 3, 3), final_delta_hat=per_arm(0.003, 0.0, 0.0),
-            final_iterations=3, all_variants=True),
+            final_iterations=3, all_variants=True, curve_corrections=2),
         rendered=VisionSizes(
             record_steps=per_arm(50, 40, 40), accuracy_steps=50, curve_steps=[20, 40, 50],
             targets=3, curve_targets=2, corrections=1, cerebellar_targets=per_arm(1, 1, 1),
             max_iterations=per_arm(2, 2, 2), final_delta_hat=per_arm(0.0, 0.0, 0.0),
-            final_iterations=0, all_variants=False),
+            final_iterations=0, all_variants=False, curve_corrections=1),
         neurons=[100, 400, 1024], throughput_steps=200, repeats=1, winner_queries=200,
         input_dims=[4, 8, 16], input_dim_neurons=100, input_dim_steps=100, detector_frames=2,
         detector_repeat=1, render_seconds=0.3, camera_counts=[1, 2], camera_observations=2,
@@ -223,6 +224,11 @@ def run_accuracy(arm: str, vision: str, vs: VisionSizes, seed: int, best_variant
         log(f'{arm}/{vision}: reaching {vs.targets} targets, {name}')
         e = ba.score_map(ctx, m, targets[:vs.targets], extent_m, k, f'{arm} {name}', progress)
         rows[name] = ba.error_row(e, extent_m, delta_hat)
+    corrections = None
+    if vs.curve_corrections:
+        log(f'{arm}/{vision}: error after K = 0..{vs.curve_corrections} corrections')
+        corrections = ba.correction_curve(ctx, smap, targets[:vs.targets], extent_m,
+                                          vs.curve_corrections, progress)
     if vs.all_variants:
         variants = list(VARIANT_NAMES)
     else:
@@ -242,7 +248,10 @@ def run_accuracy(arm: str, vision: str, vs: VisionSizes, seed: int, best_variant
              'neurons': smap.n_neurons, 'lattice': list(smap.shape),
              'workspace_extent_m': extent_m, 'workspace_extent_px': extent_px,
              'babble_s': babble_s, 'babble_ms_per_step': 1e3 * babble_s / record_steps,
-             'cerebellar_s': time.monotonic() - t1, 'rows': rows}
+             'cerebellar_s': time.monotonic() - t1, 'rows': rows,
+             'keep_best': ctx.config.correction_keep_best}
+    if corrections is not None:
+        entry['correction_curve'] = corrections
     return entry, curve
 
 

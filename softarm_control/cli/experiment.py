@@ -74,7 +74,8 @@ def stage_basic(args: argparse.Namespace, ctx: Context) -> dict[str, Any]:
     extent = workspace_extent(babbled.hand_positions)
     scores = score_reaches(
         ctx.arm, ctx.observer, targets, extent,
-        lambda r: reach_with_map(ctx.arm, smap, ctx.observer, r, args.corrections),
+        lambda r: reach_with_map(ctx.arm, smap, ctx.observer, r, args.corrections,
+                                 ctx.config.correction_tolerance, ctx.config.correction_keep_best),
         progress=ctx.progress, label=f'reaching {ctx.arm.name}')
     result = {**scores.summary.as_dict(), **_babble_fields(babbled, extent, smap),
               'unseen_targets': scores.unseen_targets}
@@ -140,6 +141,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='basic: V of the winner; llm: plus local Jacobians')
     parser.add_argument('--corrections', type=int, default=0,
                         help='visually guided fine movements after the coarse one (llm only)')
+    parser.add_argument('--keep-best', action=argparse.BooleanOptionalAction, default=None,
+                        help='view the K-th correction too and go back to the command seen '
+                             'closest to the target (default: correction_keep_best of the '
+                             'config)')
     parser.add_argument('--vision', choices=VISION_MODES, default='projected')
     parser.add_argument('--pixel-noise', type=float, default=0.5,
                         help='std of pixel noise of the projected vision, px')
@@ -171,7 +176,10 @@ def _overridden_config(args: argparse.Namespace) -> SofmControllerConfig:
         changes['theta_weight'] = args.theta_weight
     map_cfg = dataclasses.replace(cfg.map, **changes)
     map_cfg.validate()
-    return dataclasses.replace(cfg, map=map_cfg)
+    cfg = dataclasses.replace(cfg, map=map_cfg)
+    if args.keep_best is not None:
+        cfg = dataclasses.replace(cfg, correction_keep_best=args.keep_best)
+    return cfg
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -223,7 +231,9 @@ def run(args: argparse.Namespace) -> int:
         print(f'softarm experiment: error: {exc}', file=sys.stderr)
         return 2
     result = {'arm': args.arm, 'stage': args.stage, 'map': args.map,
-              'corrections': args.corrections, 'vision': args.vision, 'seed': args.seed,
+              'corrections': args.corrections,
+              'keep_best': ctx.config.correction_keep_best, 'vision': args.vision,
+              'seed': args.seed,
               **result, 'wall_s': time.monotonic() - start,
               'map_config': dataclasses.asdict(ctx.config.map)}
     print(format_table(result))

@@ -10,6 +10,7 @@ hand pixels of the arm at rest (its settle detection or the simulator's camera t
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,16 +31,19 @@ class ReachTrace:
 class CorrectedReach:
     """One reach: `command` is what to send; after the arm has come to rest there, `observe`
     takes the hand's r and says whether another (corrected) command follows. Once `done`,
-    `command` is the reach's last command (the K-th correction is sent without a view after it).
+    `command` is the reach's last command.
 
     corrections K = 0 is the map's answer alone (with the local linear term when the map has
     Jacobians). A correction is made while fewer than K were made, the hand is in view and
     the observed error |r_target - r_hand| (Euclidean, in r's normalized pixel units) is above
-    `tolerance`.
+    `tolerance`. The K-th correction is sent without a view after it, unless `keep_best`:
+    then it is viewed too, and when an earlier command was seen closer to the target (a
+    correction that diverged, or a blind one), the reach ends by going back to the best one
+    seen (one more movement, not viewed). The trace then holds that last command as well.
     """
 
     def __init__(self, smap: SensoryMotorMap, r_target: np.ndarray, theta: np.ndarray | None,
-                 corrections: int = 0, tolerance: float = 0.0) -> None:
+                 corrections: int = 0, tolerance: float = 0.0, keep_best: bool = False) -> None:
         if corrections < 0:
             raise ValueError(f'corrections: {corrections} must be >= 0')
         if tolerance < 0:
@@ -50,33 +54,56 @@ class CorrectedReach:
         self.r_target = np.asarray(r_target, dtype=np.float64)
         self.corrections = corrections
         self.tolerance = tolerance
+        self.keep_best = keep_best
         posture = theta if smap.config.reach_posture_weight > 0 else None
         self.command = smap.reach(self.r_target, posture)
         self.trace = ReachTrace(motors=[self.command])
+        self.returned_to: int | None = None   # keep_best: index of the command returned to
         self.done = corrections == 0
 
     @property
     def made(self) -> int:
-        """Corrections sent so far."""
-        return len(self.trace.motors) - 1
+        """Corrections sent so far (a keep_best return to an earlier command is none)."""
+        return len(self.trace.motors) - 1 - (self.returned_to is not None)
 
     def observed_error(self) -> float:
-        """|r_target - r_hand| of the last view (inf: none yet, or the hand was out of view)."""
-        last = self.trace.observed[-1] if self.trace.observed else None
-        return float('inf') if last is None else float(np.linalg.norm(self.r_target - last))
+        """|r_target - r_hand| of the view of the command in effect: the last view, or the
+        best one's after a keep_best return (inf: none yet, or the hand was out of view)."""
+        i = -1 if self.returned_to is None else self.returned_to
+        seen = self.trace.observed[i] if self.trace.observed else None
+        return float('inf') if seen is None else float(np.linalg.norm(self.r_target - seen))
 
     def observe(self, r_hand: np.ndarray | None, theta: np.ndarray) -> bool:
         """The hand at rest after `command` (None: out of view). True: a corrected `command`
-        is to be sent next; False: the reach is done (K made, within tolerance, or blind)."""
+        is to be sent next (the reach is `done` when it is the last: no view after it);
+        False: the reach is done (K made, within tolerance, or blind)."""
         if self.done:
             raise RuntimeError('the reach is done: nothing to observe for')
         self.trace.observed.append(None if r_hand is None else np.asarray(r_hand, np.float64))
-        if r_hand is None or self.observed_error() <= self.tolerance:
-            self.done = True          # close enough, or blind: nothing to correct with
+        error = self.observed_error()
+        if error <= self.tolerance:
+            self.done = True          # close enough
             return False
+        if r_hand is None or self.made >= self.corrections:   # blind, or the K-th viewed
+            self.done = True
+            return self._back_to_best(error)
         self.command = self.smap.correct(self.command, self.r_target, r_hand, theta)
         self.trace.motors.append(self.command)
-        self.done = self.made >= self.corrections   # the last correction needs no view
+        # the last correction needs no view, unless it is to be compared with the others
+        self.done = not self.keep_best and self.made >= self.corrections
+        return True
+
+    def _back_to_best(self, error: float) -> bool:
+        """keep_best: send the command seen closest to the target if it beats the last one."""
+        if not self.keep_best:
+            return False
+        errors = [np.inf if o is None else float(np.linalg.norm(self.r_target - o))
+                  for o in self.trace.observed]
+        best = int(np.argmin(errors))
+        if not errors[best] < error:
+            return False
+        self.command, self.returned_to = self.trace.motors[best], best
+        self.trace.motors.append(self.command)
         return True
 
 
@@ -87,12 +114,19 @@ def move(arm: Arm, u: np.ndarray) -> None:
 
 
 def reach_with_map(arm: Arm, smap: SensoryMotorMap, observer: Observer, r_target: np.ndarray,
-                   corrections: int = 0, tolerance: float = 0.0) -> ReachTrace:
+                   corrections: int = 0, tolerance: float = 0.0, keep_best: bool = False,
+                   at_rest: Callable[[], None] | None = None) -> ReachTrace:
     """Move `arm` to the visual target r_target (n_r,) with `CorrectedReach`; returns what
-    was commanded and seen."""
-    reach = CorrectedReach(smap, r_target, arm.joint_angles(), corrections, tolerance)
+    was commanded and seen. `at_rest` is called after every movement (the bench reads the
+    ground truth there)."""
+    reach = CorrectedReach(smap, r_target, arm.joint_angles(), corrections, tolerance,
+                           keep_best)
     move(arm, reach.command)
+    if at_rest is not None:
+        at_rest()
     while not reach.done:
         if reach.observe(observer.observe(arm, 'hand'), arm.joint_angles()):
             move(arm, reach.command)
+            if at_rest is not None:
+                at_rest()
     return reach.trace

@@ -25,7 +25,9 @@ Modes (service `sofm_controller/set_babble`, std_srvs/SetBool: true = babble, fa
   current one) starts a `learning.reaching.CorrectedReach`: V_s plus the local linear term,
   then after the arm is at rest (the babbling's settle detection, or the camera trigger) the
   hand's pixels give a visually guided correction, up to `corrections` of them or until the
-  observed error is within `correction_tolerance`; then one report on `sofm_controller/reach`
+  observed error is within `correction_tolerance` (with `correction_keep_best`, the K-th is
+  viewed too and the reach goes back to the command seen closest to the target when a
+  correction made it worse); then one report on `sofm_controller/reach`
   (diagnostic_msgs/DiagnosticStatus, `convert.reach_to_msg`). Target frames of the same
   target are answered with the reach's current command.
 
@@ -354,7 +356,7 @@ class SofmControllerNode(Node):
     def _start_reach(self, smap: SensoryMotorMap, r_target: np.ndarray) -> None:
         try:
             reach = CorrectedReach(smap, r_target, self._theta, self.cfg.corrections,
-                                   self.cfg.correction_tolerance)
+                                   self.cfg.correction_tolerance, self.cfg.correction_keep_best)
         except ValueError as exc:        # a map without local linear maps
             self._warnings.warn('corrected', f'no corrected reach: {exc}; answering V_s')
             self._publish(smap.reach(r_target, None, linear=False))
@@ -373,7 +375,8 @@ class SofmControllerNode(Node):
             return
         if not reach.observe(r_hand, theta):
             self._report_reach()
-        elif reach.done:                 # the last correction: sent, not viewed
+        elif reach.done:                 # the last command (a correction, or back to the best
+            # one seen): sent, not viewed
             self._publish(reach.command)
             self._report_reach()
         else:

@@ -49,6 +49,9 @@ class SofmControllerConfig:
     corrected: bool = False
     corrections: int = 3
     correction_tolerance: float = 0.0
+    # the last correction is viewed too, and the reach goes back to the command seen closest
+    # to the target when a correction made it worse (learning.reaching.CorrectedReach)
+    correction_keep_best: bool = True
     target_tolerance: float = 0.005
 
     def validate(self) -> None:

@@ -54,6 +54,9 @@ def test_quick_writes_report_json_and_plots(tmp_path: Path) -> None:
                     assert isinstance(row[key], float), (arm, vision, name, key)
             curve = res['learning_curves'][f'{arm}/{vision}']
             assert len(curve['steps']) == len(curve['basic_mean_pct']) >= 2
+            k = res['sizes'][vision]['curve_corrections']
+            corrections = res['accuracy'][f'{arm}/{vision}']['correction_curve']
+            assert corrections['k'] == list(range(k + 1)) == list(range(len(corrections['mean_pct'])))
     # A regression band on the quick planar run (fixed seeds, so it moves only with the code:
     # basic 4.92 %, llm+1 3.45 % at 38f281c; an untrained map is 35-40 %): wide for platform
     # differences, tight enough to catch a learner that stopped learning.
@@ -82,3 +85,4 @@ def test_quick_writes_report_json_and_plots(tmp_path: Path) -> None:
     report = (out / 'report.md').read_text()
     assert '| arm | vision | method |' in report and 'Machine:' in report
     assert '### Babbling through the node graph against in-process' in report
+    assert '## Visually guided corrections' in report and '| K=0 |' in report

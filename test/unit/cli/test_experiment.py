@@ -28,6 +28,7 @@ def test_small_planar_run_writes_json_and_map(tmp_path, capsys):
                 'steps', 'neurons', 'wall_s'):
         assert key in result, key
     assert result['steps'] == 150 and result['neurons'] == 36 and result['scored_targets'] == 10
+    assert result['keep_best'] is True                 # the config's correction_keep_best
     assert 0 < result['mean_error_pct'] < 100
     assert 'mean_error_pct' in capsys.readouterr().out
     smap = SensoryMotorMap.load(map_file, arm='planar')
@@ -44,6 +45,12 @@ def test_bad_options_give_one_line_errors(argv, message, capsys):
     assert experiment_cli.run(parse('--quiet', *argv)) == 2
     err = capsys.readouterr().err
     assert message in err and 'Traceback' not in err
+
+
+def test_keep_best_follows_the_config_unless_overridden():
+    assert experiment_cli.make_context(parse()).config.correction_keep_best is True
+    ctx = experiment_cli.make_context(parse('--no-keep-best'))
+    assert ctx.config.correction_keep_best is False
 
 
 def test_stages_table_is_extensible():

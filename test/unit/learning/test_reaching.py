@@ -68,3 +68,38 @@ def test_linear_term_and_bad_arguments(trained):
         with pytest.raises(ValueError, match=match):
             CorrectedReach(trained, r, None, **kwargs)
 
+
+
+def test_keep_best_views_the_last_correction_and_returns_to_the_best_command(trained):
+    r = _target(14)
+    theta = np.zeros(3)
+    reach = CorrectedReach(trained, r, theta, corrections=2, keep_best=True)
+    first = reach.command
+    assert reach.observe(r + 0.01, theta) is True and not reach.done      # correction 1
+    assert reach.observe(r + 0.03, theta) is True and not reach.done      # correction 2: viewed
+    assert reach.made == 2
+    assert reach.observe(r + 0.05, theta) is True and reach.done          # worse: go back
+    np.testing.assert_array_equal(reach.command, first)                   # the best view's
+    assert reach.made == 2 and len(reach.trace.motors) == 4 and reach.returned_to == 0
+    assert reach.observed_error() == pytest.approx(np.linalg.norm([0.01, 0.01]))
+    with pytest.raises(RuntimeError, match='done'):
+        reach.observe(r, theta)
+
+
+def test_keep_best_keeps_a_last_command_that_is_best_and_returns_when_blind(trained):
+    r = _target(15)
+    theta = np.zeros(3)
+    better = CorrectedReach(trained, r, theta, corrections=1, keep_best=True)
+    assert better.observe(r + 0.03, theta) is True
+    last = better.command
+    assert better.observe(r + 0.01, theta) is False and better.done       # the last is best
+    np.testing.assert_array_equal(better.command, last)
+    assert better.returned_to is None and len(better.trace.motors) == 2
+    blind = CorrectedReach(trained, r, theta, corrections=3, keep_best=True)
+    first = blind.command
+    assert blind.observe(r + 0.02, theta) is True
+    assert blind.observe(None, theta) is True and blind.done              # lost: go back
+    np.testing.assert_array_equal(blind.command, first)
+    plain = CorrectedReach(trained, r, theta, corrections=3)
+    assert plain.observe(r + 0.02, theta) is True
+    assert plain.observe(None, theta) is False and plain.done            # without: stays

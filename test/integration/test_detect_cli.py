@@ -103,9 +103,12 @@ def test_detect_on_the_bag_equals_the_node_on_replayed_frames(ros_graph: RosGrap
     ros_graph.start('target_detector', '--ros-args', '--params-file', str(arm_config('planar')),
                     name='detector')
     ros_graph.probe.wait_for_subscribers(names.image_raw(CAM), timeout=30)
+    # The player waits until it sees the detector's subscription, then a little more: the
+    # detector's side of the match can lag on a loaded machine, and a best-effort frame sent
+    # before it is lost (a fresh-clone run lost the first of the four frames that way).
     ros_graph.start('bag_replay', str(bad_bags.FIXTURE), '--rate', '20', '--topics',
                     names.image_raw(CAM), names.camera_info(CAM), names.camera_pose(CAM),
-                    '--wait-for-subscribers', '10', name='replay')
+                    '--wait-for-subscribers', '10', '--delay', '1.5', name='replay')
     assert ros_graph.procs['replay'].wait(timeout=60) == 0, ros_graph.logs()
     deadline = time.monotonic() + 10
     while len(got) < len(offline) and time.monotonic() < deadline:

@@ -37,7 +37,9 @@ sofm_controller:
   ros__parameters:
     cameras: [left, right]     # order of r (2 normalized pixel coordinates per camera)
     map:                       # softarm_control.learning.sofm.MapConfig
-      lattice: [20, 20]
+      lattice: [14, 14, 12]    # a 3-D lattice for the 3-D workspace: the best basic map of
+                               # those measured on tuning seeds 20 and 21 (bench/results/
+                               # lattice-2026-12-20/results.md)
       llm: true                # local Jacobians: the corrected reach (V_s alone is unchanged)
       theta_weight: 0.3        # Theta (rad) -> units of normalized pixels in U
 cerebellar_corrector:

@@ -148,9 +148,7 @@ def score_map(ctx: Context, smap: SensoryMotorMap, targets: np.ndarray, extent_m
     """(n,) ground-truth errors in % of the workspace for reaches with `smap`."""
     ctx.arm.reset()
     scores = score_reaches(ctx.arm, ctx.observer, targets, extent_m,
-                           lambda r: reach_with_map(ctx.arm, smap, ctx.observer, r, corrections,
-                                                    ctx.config.correction_tolerance,
-                                                    ctx.config.correction_keep_best),
+                           experiment_cli.configured_reach(ctx, smap, corrections),
                            progress=progress, label=label)
     return scores.errors_pct
 

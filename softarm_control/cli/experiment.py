@@ -54,6 +54,15 @@ class Context:
     progress: bool
 
 
+def configured_reach(ctx: Context, smap: SensoryMotorMap,
+                     corrections: int) -> Callable[[np.ndarray], object]:
+    """reach(r_target) with `smap` and K corrections, with the tolerance and keep_best of the
+    controller config, as the node reaches (for `score_reaches`)."""
+    cfg = ctx.config
+    return lambda r: reach_with_map(ctx.arm, smap, ctx.observer, r, corrections,
+                                    cfg.correction_tolerance, cfg.correction_keep_best)
+
+
 def train_map(args: argparse.Namespace, ctx: Context) -> tuple[SensoryMotorMap, BabbleResult]:
     """Babble `args.steps` movements on ctx.arm into a fresh map."""
     map_cfg = dataclasses.replace(ctx.config.map, steps=args.steps)
@@ -74,8 +83,7 @@ def stage_basic(args: argparse.Namespace, ctx: Context) -> dict[str, Any]:
     extent = workspace_extent(babbled.hand_positions)
     scores = score_reaches(
         ctx.arm, ctx.observer, targets, extent,
-        lambda r: reach_with_map(ctx.arm, smap, ctx.observer, r, args.corrections,
-                                 ctx.config.correction_tolerance, ctx.config.correction_keep_best),
+        configured_reach(ctx, smap, args.corrections),
         progress=ctx.progress, label=f'reaching {ctx.arm.name}')
     result = {**scores.summary.as_dict(), **_babble_fields(babbled, extent, smap),
               'unseen_targets': scores.unseen_targets}

@@ -69,8 +69,13 @@ class CorrectedReach:
     def observed_error(self) -> float:
         """|r_target - r_hand| of the view of the command in effect: the last view, or the
         best one's after a keep_best return (inf: none yet, or the hand was out of view)."""
-        i = -1 if self.returned_to is None else self.returned_to
-        seen = self.trace.observed[i] if self.trace.observed else None
+        if not self.trace.observed:
+            return float('inf')
+        return self._error(self.trace.observed[-1 if self.returned_to is None
+                                               else self.returned_to])
+
+    def _error(self, seen: np.ndarray | None) -> float:
+        """|r_target - r_hand| of one view (inf: the hand was out of view)."""
         return float('inf') if seen is None else float(np.linalg.norm(self.r_target - seen))
 
     def observe(self, r_hand: np.ndarray | None, theta: np.ndarray) -> bool:
@@ -97,8 +102,7 @@ class CorrectedReach:
         """keep_best: send the command seen closest to the target if it beats the last one."""
         if not self.keep_best:
             return False
-        errors = [np.inf if o is None else float(np.linalg.norm(self.r_target - o))
-                  for o in self.trace.observed]
+        errors = [self._error(seen) for seen in self.trace.observed]
         best = int(np.argmin(errors))
         if not errors[best] < error:
             return False
@@ -121,12 +125,9 @@ def reach_with_map(arm: Arm, smap: SensoryMotorMap, observer: Observer, r_target
     ground truth there)."""
     reach = CorrectedReach(smap, r_target, arm.joint_angles(), corrections, tolerance,
                            keep_best)
-    move(arm, reach.command)
-    if at_rest is not None:
-        at_rest()
-    while not reach.done:
-        if reach.observe(observer.observe(arm, 'hand'), arm.joint_angles()):
-            move(arm, reach.command)
-            if at_rest is not None:
-                at_rest()
-    return reach.trace
+    while True:
+        move(arm, reach.command)
+        if at_rest is not None:
+            at_rest()
+        if reach.done or not reach.observe(observer.observe(arm, 'hand'), arm.joint_angles()):
+            return reach.trace

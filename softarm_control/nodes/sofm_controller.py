@@ -375,8 +375,7 @@ class SofmControllerNode(Node):
             return
         if not reach.observe(r_hand, theta):
             self._report_reach()
-        elif reach.done:                 # the last command (a correction, or back to the best
-            # one seen): sent, not viewed
+        elif reach.done:                 # the last command (correction or best): not viewed
             self._publish(reach.command)
             self._report_reach()
         else:

@@ -69,7 +69,6 @@ def test_linear_term_and_bad_arguments(trained):
             CorrectedReach(trained, r, None, **kwargs)
 
 
-
 def test_keep_best_views_the_last_correction_and_returns_to_the_best_command(trained):
     r = _target(14)
     theta = np.zeros(3)

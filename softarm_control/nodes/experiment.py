@@ -174,9 +174,12 @@ class ExperimentNode(Node):
         self._notes: list[str] = []
         self._results: ExperimentResults | None = None   # so far (see _checkpoint)
         self._jobs: list[tuple[Callable[[], object], list, threading.Event]] = []
-        # On the wall clock: a sim-time timer never fires once /clock stops, and the worker
-        # waiting for its job would wait for ever.
-        self.create_timer(0.01, self._run_jobs, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # The worker wakes the executor for its jobs through a guard condition (a 100 Hz poll
+        # kept an idle node busy). A slow wall-clock timer stays as a net (a sim-time timer
+        # never fires once /clock stops, and the waiting worker would wait for ever).
+        self._jobs_ready = self.create_guard_condition(self._run_jobs)
+        self._jobs_net = self.create_timer(0.5, self._run_jobs,
+                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.finished = threading.Event()   # set when the experiment ended (runtime.run)
         self._worker = threading.Thread(target=self._main, name='experiment', daemon=True)
         self._worker.start()
@@ -339,6 +342,7 @@ class ExperimentNode(Node):
         box: list[object] = []
         with self._cv:
             self._jobs.append((fn, box, done))
+        self._jobs_ready.trigger()
         deadline = time.monotonic() + self.cfg.stall_timeout_s
         while not done.wait(0.05):
             if self._stop.is_set() or not rclpy.ok(context=self.context):

@@ -1,6 +1,7 @@
-"""The experiment node follows the corrector's practice reports of the task it started.
+"""The experiment node in-process (no graph: its worker thread is off).
 
-The node is built in-process (no graph: its worker thread is off); the reports arrive through
+- A job of the worker runs in the executor's thread, woken by a guard condition.
+- It follows the corrector's practice reports of the task it started. The reports arrive through
 its subscription callback, as DDS hands them over. The case: a report of a task the corrector
 began before the stage was switched off for this target arrives late, after the node began
 listening. That task ends without an outcome (switching off drops it); the node must follow
@@ -34,6 +35,26 @@ def node(monkeypatch):
         n.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+def test_a_job_runs_in_the_executor_thread_woken_by_its_guard_condition(node):
+    """The worker's job wakes the executor at once (no 100 Hz poll): with the slow net timer
+    off, the guard condition alone runs it, in the executor's thread."""
+    import threading
+
+    from rclpy.executors import SingleThreadedExecutor
+    node._jobs_net.cancel()
+    node.cfg.stall_timeout_s = 10.0          # a job that never runs fails the test, bounded
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        assert node._in_executor(threading.get_ident) == spinner.ident
+        assert node._in_executor(lambda: 7) == 7      # and again: the guard re-arms
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        spinner.join(timeout=2.0)
 
 
 def _event(kind: str, task: int, iteration: int = 0, reached: bool = False) -> PracticeEvent:

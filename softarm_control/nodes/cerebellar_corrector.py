@@ -40,6 +40,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped, PoseStamped
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -107,10 +108,16 @@ class CerebellarCorrectorNode(Node):
                                          state_qos)
         self.create_service(SetBool, names.CEREBELLAR_ENABLE, self._on_enable)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.create_timer(1.0 / cfg.control_rate_hz, self._on_tick)
+        # On the node's clock (sim time): points q of a movement. A sim-time timer fires at
+        # every control period of simulated time, so at 10x real time 1000 times a wall second:
+        # it runs only while a task is practised, the only time a tick acts.
+        self._tick_timer = self.create_timer(1.0 / cfg.control_rate_hz, self._on_tick)
         self._last_msg: Float64MultiArray | None = None
         if cfg.hold_rate_hz > 0:
-            self.create_timer(1.0 / cfg.hold_rate_hz, self._on_hold)
+            # On the wall clock: a drive's watchdog counts wall time, whatever the sim's pace.
+            self.create_timer(1.0 / cfg.hold_rate_hz, self._on_hold,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._update_tick_timer()
         self.get_logger().info(
             f'{cfg.arm}: {"enabled" if self._enabled else "disabled"}, variant '
             f'{cfg.cerebellum.variant}, delta-hat {cfg.cerebellum.delta_hat:.2%}, output {topic}')
@@ -140,18 +147,19 @@ class CerebellarCorrectorNode(Node):
         if self._v_s is None or not self._cameras.ready():
             return None
         scale = np.array([s for size in self._cameras.sizes() for s in size], dtype=np.float64)
-        geometry = self._geometry()
         world = len(cfg.cameras) >= 2 and cfg.workspace_extent_m > 0
+        extent = cfg.workspace_extent_m if world else cfg.workspace_extent_px
+        if self._cb is None and extent <= 0:
+            # before the geometry: it loads the arm's model, on every V_s while this lasts
+            self.get_logger().error('no workspace extent (workspace_extent_px = 0 and no '
+                                    'task memory in memory_file): passing V_s through',
+                                    throttle_duration_sec=10.0)
+            return None
+        geometry = self._geometry()
         if world and geometry is None:
             return None     # delta is measured between triangulated points: wait for them
         metric = geometry.world_point if world else None
-        extent = cfg.workspace_extent_m if world else cfg.workspace_extent_px
         if self._cb is None:
-            if extent <= 0:
-                self.get_logger().error('no workspace extent (workspace_extent_px = 0 and no '
-                                        'task memory in memory_file): passing V_s through',
-                                        throttle_duration_sec=10.0)
-                return None
             self._cb = Cerebellum(cfg.cerebellum, self._v_s.size, extent,
                                   n_views=len(cfg.cameras), scale=scale, metric=metric)
         else:
@@ -212,7 +220,8 @@ class CerebellarCorrectorNode(Node):
         if r is None or loop is None or not self._active():
             return
         if obj == 'target':
-            loop.on_target(r, self._now_ns())
+            loop.on_target(r, self._now_ns())     # a moved target begins a new task
+            self._update_tick_timer()
         elif obj == 'hand':
             # The image stamp, not the time of receipt: the loop takes a view "at rest" only
             # from a frame of the arm at rest, never from an older frame still in flight.
@@ -268,6 +277,7 @@ class CerebellarCorrectorNode(Node):
         loop.on_motor_command(v_s, self._now_ns())
         if loop.session is None:
             self._send(v_s)             # no target seen: nothing to practise
+        self._update_tick_timer()
 
     def _on_babbling(self, msg: Bool) -> None:
         self._babbling = bool(msg.data)
@@ -275,6 +285,7 @@ class CerebellarCorrectorNode(Node):
             self._answer = None          # babbling commands answer no target
             if self._loop is not None:
                 self._loop.reset()
+        self._update_tick_timer()
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response):
         was, self._enabled = self._enabled, bool(request.data)
@@ -284,6 +295,7 @@ class CerebellarCorrectorNode(Node):
         elif not was and self._active() and self._answer is not None \
                 and self._ensure_loop() is not None:
             self._loop.restart(*self._answer, self._now_ns())   # a task in flight goes on
+        self._update_tick_timer()
         response.success = True
         response.message = 'enabled' if self._enabled else 'disabled: passing V_s through'
         self.get_logger().info(response.message)
@@ -315,6 +327,7 @@ class CerebellarCorrectorNode(Node):
             self._cb.extent = extent      # a loaded memory keeps its tasks, on the new scale
         # Rebuilt on the next V_s with the new reference (a session in flight starts over).
         self._loop = None
+        self._update_tick_timer()
         self.get_logger().info(
             'workspace extent ' + ', '.join(f'{k} = {v:g}' for k, v in changes.items())
             + f': delta-hat reference now {extent:g} {"m" if world else "px"}')
@@ -323,9 +336,25 @@ class CerebellarCorrectorNode(Node):
     def _active(self) -> bool:
         return self._enabled and not self._babbling
 
+    def _practising(self) -> bool:
+        """A task is practised: the only time a tick acts (else `_on_tick` does nothing; a
+        finished task holds its command until the next begins)."""
+        loop = self._loop
+        return self._active() and loop is not None and loop.session is not None \
+            and loop.phase != 'done'
+
+    def _update_tick_timer(self) -> None:
+        """Ticks only while practising; called wherever a task may begin or end."""
+        if self._practising():
+            if self._tick_timer.is_canceled():
+                self._tick_timer.reset()
+        elif not self._tick_timer.is_canceled():
+            self._tick_timer.cancel()
+
     def _on_tick(self) -> None:
         loop = self._loop
         if loop is None or not self._active() or loop.session is None:
+            self._update_tick_timer()
             return
         before = len(loop.outcomes)
         command = loop.tick(self._now_ns())
@@ -334,6 +363,7 @@ class CerebellarCorrectorNode(Node):
             self._send(command)     # while practising every tick; once when a task ends
         if finished and loop.outcomes[-1].reached:
             self._persist()
+        self._update_tick_timer()
 
     def _persist(self) -> None:
         path = self.cfg.memory_file

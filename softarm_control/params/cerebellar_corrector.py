@@ -41,8 +41,9 @@ class CerebellarCorrectorConfig:
     #                                   must equal the arm's (softarm_sim pneumatics, drive)
     max_kpa: float = 500.0           # softarm: valve limit
     control_rate_hz: float = 100.0   # points q per second while a movement runs
-    hold_rate_hz: float = 20.0       # repeat the last command this often between movements,
-    #                                   so a drive's watchdog (200 ms) sees a live controller;
+    hold_rate_hz: float = 20.0       # repeat the last command this often per wall second
+    #                                   between movements, so a drive's watchdog (200 ms of
+    #                                   wall time) sees a live controller at any sim pace;
     #                                   0 = publish only when the command changes
 
     def validate(self) -> None:

@@ -1,0 +1,73 @@
+"""The corrector's timers (node built in-process, no graph).
+
+- The control tick runs on the node's clock only while a task is practised: a sim-time timer
+  fires every control period of simulated time (1000 times a wall second at 10x real time),
+  and otherwise (no task, a task done, babbling, disabled) a tick does nothing.
+- The hold (the last command repeated for a drive's watchdog) runs on the wall clock.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import pytest
+import rclpy
+from rclpy.clock import ClockType
+from std_msgs.msg import Bool
+from std_srvs.srv import SetBool
+
+from helpers.ros_graph import next_domain_id
+from softarm_core.paths import arm_config
+
+
+@pytest.fixture
+def node():
+    from softarm_control.nodes.cerebellar_corrector import CerebellarCorrectorNode
+    # config/planar.yaml: enabled: true
+    rclpy.init(args=['node', '--ros-args', '--params-file', str(arm_config('planar'))],
+               domain_id=next_domain_id())
+    n = None
+    try:
+        n = CerebellarCorrectorNode()
+        yield n
+    finally:
+        if n is not None:
+            n.destroy_node()
+        rclpy.shutdown()
+
+
+def _enable(node, on: bool) -> None:
+    node._on_enable(SetBool.Request(data=on), SetBool.Response())
+
+
+def test_the_tick_runs_only_while_a_task_is_practised(node):
+    tick = node._tick_timer
+    assert tick.clock.clock_type == ClockType.ROS_TIME      # the node's (sim) time
+    assert tick.is_canceled()                               # no task yet
+    # a task in practice (what PracticeLoop holds while one runs)
+    node._loop = SimpleNamespace(session=object(), phase='moving', reset=lambda: None,
+                                 outcomes=[], tick=lambda now: None)
+    node._update_tick_timer()
+    assert not tick.is_canceled()
+    node._loop.phase = 'done'                               # finished: holds its command
+    node._on_tick()
+    assert tick.is_canceled()
+    node._loop.phase = 'settle_map'                         # the next task begun
+    node._update_tick_timer()
+    assert not tick.is_canceled()
+    node._on_babbling(Bool(data=True))
+    assert tick.is_canceled()
+    node._on_babbling(Bool(data=False))
+    assert not tick.is_canceled()
+    _enable(node, False)
+    assert tick.is_canceled()
+    _enable(node, True)
+    assert not tick.is_canceled()
+    node._loop.session = None                               # dropped
+    node._on_tick()
+    assert tick.is_canceled()
+
+
+def test_the_hold_runs_on_the_wall_clock(node):
+    holds = [t for t in node.timers if t is not node._tick_timer]
+    assert [t.clock.clock_type for t in holds] == [ClockType.STEADY_TIME]

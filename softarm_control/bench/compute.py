@@ -1,8 +1,8 @@
 """Compute costs for the benchmark report, measured side by side in one run.
 
-- Map training throughput, ours vs MiniSom on the same babbling data and schedules
-  (`bench_sofm.time_ours` / `time_minisom`, alternated, best of `repeats`), 100 to 10,000
-  neurons.
+- Map training throughput, ours vs MiniSom and SuSi on the same babbling data and schedules
+  (`bench_sofm.time_ours` / `time_minisom` / `time_susi`, alternated, best of `repeats`),
+  100 to 10,000 neurons.
 - Winner search per query against neurons (ours `SensoryMotorMap.winner`, MiniSom `winner`).
 - Input dimension: training and winner cost against n_u at a fixed lattice (synthetic inputs:
   the cost does not depend on the values).
@@ -64,7 +64,7 @@ def _map_config(lattice: list[int], steps: int, seed: int) -> MapConfig:
 
 def training_throughput(neurons: list[int], steps: int, repeats: int, seed: int,
                         progress: bool) -> list[dict[str, Any]]:
-    """Updates per CPU second of our map and of MiniSom per lattice size, same data,
+    """Updates per CPU second of our map, of MiniSom and of SuSi per lattice size, same data,
     alternated (best of `repeats`); the wall-clock ratio as well."""
     r, theta, u = bench_sofm.babbling_data(steps, seed)
     rows = []
@@ -73,15 +73,18 @@ def training_throughput(neurons: list[int], steps: int, repeats: int, seed: int,
         lattice = square_lattice(n)
         cfg = _map_config(lattice, steps, seed)
         data = np.concatenate([r, cfg.theta_weight * theta], axis=1)
-        ours, full, theirs = [], [], []             # (cpu s, wall s) per repeat
+        ours, full, theirs, susi = [], [], [], []   # (cpu s, wall s) per repeat
         for _ in range(max(1, repeats)):
             t, smap = bench_sofm.time_ours(cfg, r, theta, u)
             ours.append(cpu_and_wall(t))
             full.append(cpu_and_wall(bench_sofm.time_ours(cfg, r, theta, u, truncate=False)[0]))
             t, som = bench_sofm.time_minisom(cfg, data)
             theirs.append(cpu_and_wall(t))
+            t, w_susi = bench_sofm.time_susi(cfg, data)
+            susi.append(cpu_and_wall(t))
         (o_cpu, o_wall), (m_cpu, m_wall) = np.min(ours, axis=0), np.min(theirs, axis=0)
         f_cpu = float(np.min(full, axis=0)[0])
+        s_cpu = float(np.min(susi, axis=0)[0])
         qe_ours = bench_sofm.quantization_error(smap.weights, data)
         qe_theirs = bench_sofm.quantization_error(som.get_weights().reshape(-1, data.shape[1]),
                                                   data)
@@ -93,7 +96,10 @@ def training_throughput(neurons: list[int], steps: int, repeats: int, seed: int,
                      'speedup_untruncated': m_cpu / f_cpu,
                      'ours_us_per_update': 1e6 * o_cpu / len(r),
                      'minisom_us_per_update': 1e6 * m_cpu / len(r),
-                     'qe_ours': qe_ours, 'qe_minisom': qe_theirs})
+                     'qe_ours': qe_ours, 'qe_minisom': qe_theirs,
+                     'susi_updates_per_s': len(r) / s_cpu, 'speedup_susi': s_cpu / o_cpu,
+                     'speedup_susi_untruncated': s_cpu / f_cpu,
+                     'qe_susi': bench_sofm.quantization_error(w_susi, data)})
         bar.update(k + 1, f'{n} neurons')
     bar.close()
     return rows

@@ -76,6 +76,10 @@ def section(results: dict[str, Any], path: str) -> str:
                   f'data (CPU-time ratio, ours / MiniSom): {ratios}. Our update truncates the '
                   'neighbourhood to the window where it is above 1e-20 (exact to double '
                   'rounding); the report gives the details.']
+        if 'speedup_susi' in tp[0]:
+            lines[-1] += (' Against SuSi, the fastest online SOM library tried, in the same '
+                          'mode: ' + ', '.join(f"{r['speedup_susi']:.2f}x ({r['neurons']} "
+                                               'neurons)' for r in tp) + '.')
     lines += ['', END]
     return '\n'.join(lines)
 

@@ -255,6 +255,20 @@ def compute_tables(results: dict[str, Any]) -> str:
                      'result equals the full update), MiniSom every neuron: that saving grows '
                      'with the lattice, and the untruncated column times our full update. QE: '
                      'quantization error of the trained weights (they learned alike).')
+    if c.get('throughput') and 'susi_updates_per_s' in c['throughput'][0]:
+        parts.append('### Map training throughput, ours vs SuSi (same data, same run)\n\n' +
+                     md_table(['neurons', 'ours updates/CPU s', 'susi updates/CPU s',
+                               'ratio (CPU)', 'ratio, ours untruncated (CPU)', 'QE ours',
+                               'QE susi'],
+                              [[r['neurons'], r['ours_updates_per_s'], r['susi_updates_per_s'],
+                                f"{r['speedup_susi']:.2f}x",
+                                f"{r['speedup_susi_untruncated']:.2f}x", r['qe_ours'],
+                                r['qe_susi']] for r in c['throughput']]) +
+                     '\n\nSuSi (`susi`), the faster of the online SOM libraries tried '
+                     '(sklearn-som, SuSi), runs its own online step (`get_bmu`, '
+                     'pseudo-Gaussian neighbourhood, `modify_weight_matrix_online`) on the '
+                     'same samples in the same order with the same schedules, one sample per '
+                     'update, every neuron updated (`bench_sofm.time_susi`).')
     if c.get('winner'):
         parts.append('### Winner search per query\n\n' +
                      md_table(['neurons', 'ours CPU µs (U)', 'ours CPU µs (reach, r only)',

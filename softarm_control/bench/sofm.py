@@ -1,4 +1,4 @@
-"""Training throughput of the map vs MiniSom, side by side in one run.
+"""Training throughput of the map vs MiniSom and SuSi, side by side in one run.
 
     python -m softarm_control.bench.sofm [--steps 3000] [--repeats 3] [--sizes 10x10,20x20,40x40]
 
@@ -16,6 +16,8 @@ than 1e-20 of |u - w|, far below a double's rounding of weights of order one (th
 normalized), so the result equals the full update (test_sofm compares the two), while MiniSom
 updates every neuron. That saving grows with the lattice, so `time_ours(..., truncate=False)`
 also times our full update, and the untruncated ratio is reported beside the truncated one.
+SuSi, the faster of the two other online SOM libraries on the registries that were tried
+(sklearn-som, SuSi), is timed the same way in the same online mode (`time_susi`).
 Times are CPU time of this process (`time.process_time`, all threads), which other jobs on a
 shared machine disturb far less than wall time; the wall-time ratio is printed as well.
 """
@@ -98,6 +100,38 @@ def time_minisom(cfg: MapConfig, data: np.ndarray):
     return _clocks() - start, som
 
 
+def time_susi(cfg: MapConfig, data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """((cpu s, wall s), trained weights (neurons, dim)) of SuSi's online SOM.
+
+    SuSi (`susi.SOMClustering`, train_mode_unsupervised="online") draws a random sample in
+    every step and has its own schedules; here its own per-step primitives (`get_bmu`, its
+    pseudo-Gaussian `_get_nbh_distance_weight_matrix`, `modify_weight_matrix_online`, exactly
+    what its online loop calls) run on our data in our order with our eps / sigma schedules,
+    one sample per update, from a seeded uniform start (its "random" init, seeded). The
+    schedules are computed before the clock starts; SuSi updates every neuron.
+    """
+    import itertools
+
+    import susi
+    from susi.SOMUtils import modify_weight_matrix_online
+    if len(cfg.lattice) != 2:
+        raise ValueError('SuSi lattices are 2-D')
+    rows, cols = cfg.lattice
+    som = susi.SOMClustering(n_rows=rows, n_columns=cols, random_state=cfg.seed,
+                             nbh_dist_weight_mode='pseudo-gaussian')
+    som.node_list_ = np.array(list(itertools.product(range(rows), range(cols))), dtype=int)
+    weights = np.random.default_rng(cfg.seed).random((rows, cols, data.shape[1]))
+    t = np.arange(len(data))
+    eps, sigma = cfg.eps.at(t), cfg.sigma.at(t)
+    start = _clocks()
+    for i in range(len(data)):
+        bmu = som.get_bmu(data[i], weights)
+        h = som._get_nbh_distance_weight_matrix(sigma[i], bmu)
+        weights = modify_weight_matrix_online(weights, dist_weight_matrix=h,
+                                              true_vector=data[i], learning_rate=eps[i])
+    return _clocks() - start, weights.reshape(-1, data.shape[1])
+
+
 def quantization_error(weights: np.ndarray, data: np.ndarray) -> float:
     d = np.linalg.norm(data[:, None, :] - weights[None, :, :], axis=2)
     return float(d.min(axis=1).mean())
@@ -115,25 +149,31 @@ def main(argv: list[str] | None = None) -> int:
     print(f'recording {args.steps} planar babbling samples ...', file=sys.stderr)
     r, theta, u = babbling_data(args.steps, args.seed)
     print(f'{"neurons":>8} {"lattice":>8} {"ours upd/s":>11} {"minisom upd/s":>14} '
-          f'{"speed-up":>9} {"(wall)":>7} {"QE ours":>8} {"QE minisom":>11}')
+          f'{"speed-up":>9} {"(wall)":>7} {"susi upd/s":>11} {"speed-up":>9} '
+          f'{"QE ours":>8} {"QE minisom":>11} {"QE susi":>8}')
     for lattice in sizes:
         cfg = MapConfig(lattice=lattice, steps=args.steps, sigma_start=max(lattice) / 4.0,
                         sigma_end=0.3, theta_weight=0.3, seed=args.seed)
         data = np.concatenate([r, cfg.theta_weight * theta], axis=1)
-        ours, theirs = [], []
+        ours, theirs, susis = [], [], []
         for _ in range(args.repeats):
             t_ours, smap = time_ours(cfg, r, theta, u)
             t_theirs, som = time_minisom(cfg, data)
+            t_susi, w_susi = time_susi(cfg, data)
             ours.append(t_ours)
             theirs.append(t_theirs)
+            susis.append(t_susi)
         n = len(r)
         best_ours, best_theirs = np.min(ours, axis=0), np.min(theirs, axis=0)  # (cpu, wall)
+        best_susi = np.min(susis, axis=0)
         qe_ours = quantization_error(smap.weights, data)
         qe_theirs = quantization_error(som.get_weights().reshape(-1, data.shape[1]), data)
         print(f'{np.prod(lattice):>8} {"x".join(map(str, lattice)):>8} '
               f'{n / best_ours[0]:>11.0f} {n / best_theirs[0]:>14.0f} '
               f'{best_theirs[0] / best_ours[0]:>8.2f}x {best_theirs[1] / best_ours[1]:>6.2f}x '
-              f'{qe_ours:>8.4f} {qe_theirs:>11.4f}', flush=True)
+              f'{n / best_susi[0]:>11.0f} {best_susi[0] / best_ours[0]:>8.2f}x '
+              f'{qe_ours:>8.4f} {qe_theirs:>11.4f} {quantization_error(w_susi, data):>8.4f}',
+              flush=True)
     return 0
 
 

@@ -68,7 +68,8 @@ def test_quick_writes_report_json_and_plots(tmp_path: Path) -> None:
     for key in ('throughput', 'winner', 'input_dim', 'detector', 'cameras', 'latency'):
         assert compute[key], key
     assert {'ours_updates_per_s', 'minisom_updates_per_s', 'speedup',
-            'ours_untruncated_updates_per_s', 'speedup_untruncated'} <= set(compute['throughput'][0])
+            'ours_untruncated_updates_per_s', 'speedup_untruncated', 'susi_updates_per_s',
+            'speedup_susi', 'speedup_susi_untruncated', 'qe_susi'} <= set(compute['throughput'][0])
     for section in ('latency', 'graph'):               # a section that could not run fails
         assert compute[section]['available'] is True, (section, compute[section].get('reason'))
     graph = compute['graph']                            # the full graph babbling
@@ -86,3 +87,4 @@ def test_quick_writes_report_json_and_plots(tmp_path: Path) -> None:
     assert '| arm | vision | method |' in report and 'Machine:' in report
     assert '### Babbling through the node graph against in-process' in report
     assert '## Visually guided corrections' in report and '| K=0 |' in report
+    assert '### Map training throughput, ours vs SuSi' in report

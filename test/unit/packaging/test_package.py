@@ -19,7 +19,7 @@ ROSDEP_KEYS = {
     'ruamel': 'python3-ruamel.yaml', 'mujoco': 'python3-mujoco-pip',
     'rosbags': 'python3-rosbags-pip', 'mcap': 'python3-mcap-pip',
     'minisom': 'python3-minisom-pip', 'foxglove': 'python3-foxglove-sdk-pip',
-    'psutil': 'python3-psutil',
+    'psutil': 'python3-psutil', 'susi': 'python3-susi-pip',
 }
 ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'sensor_msgs',
                 'geometry_msgs', 'std_srvs', 'rosgraph_msgs', 'diagnostic_msgs',

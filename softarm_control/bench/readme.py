@@ -77,9 +77,9 @@ def section(results: dict[str, Any], path: str) -> str:
                   'neighbourhood to the window where it is above 1e-20 (exact to double '
                   'rounding); the report gives the details.']
         if 'speedup_susi' in tp[0]:
-            lines[-1] += (' Against SuSi, the fastest online SOM library tried, in the same '
-                          'mode: ' + ', '.join(f"{r['speedup_susi']:.2f}x ({r['neurons']} "
-                                               'neurons)' for r in tp) + '.')
+            susi = ', '.join(f"{r['speedup_susi']:.2f}x ({r['neurons']} neurons)" for r in tp)
+            lines[-1] += (' Against SuSi, the faster of the two other online SOM libraries '
+                          f'tried (sklearn-som, SuSi), in the same mode: {susi}.')
     lines += ['', END]
     return '\n'.join(lines)
 

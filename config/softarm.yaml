@@ -65,6 +65,7 @@ cerebellar_corrector:
     max_kpa: 500.0             # valve limit (= softarm_sim's)
     control_rate_hz: 100.0     # points q per second of a movement
     hold_rate_hz: 20.0         # last command repeated between movements (drive watchdog)
+    skip_settle_frames: true   # camera/skip_settle before each rest: no frames while settling
     cerebellum:                # softarm_control.learning.cerebellum.CerebellumConfig
       variant: bipolar_best    # literal | signed | signed_accumulating | signed_best | bipolar_best
       neurons: 100             # D

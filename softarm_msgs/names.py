@@ -19,6 +19,11 @@ ROBOT_DESCRIPTION = 'robot_description'
 # command has moved the arm and it has come to rest (or settle_timeout_s after that
 # command). Send it before the command. A real camera node ignores it.
 CAMERA_TRIGGER = 'camera/trigger'
+# std_msgs/Empty: the simulated cameras skip the settle after the next command: no frames
+# until the arm is at rest (or settle_timeout_s after that command), then frames at the
+# camera rate again, the first of the state at rest. Send it before the command; the
+# corrector does for the practice's rests. A real camera node ignores it.
+CAMERA_SKIP_SETTLE = 'camera/skip_settle'
 # std_msgs/Empty, reliable: any message vents the arm at once and latches the emergency stop
 # (servo_bridge refuses commands until its reset service is called).
 EMERGENCY_STOP = 'emergency_stop'

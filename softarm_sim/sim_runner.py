@@ -33,6 +33,14 @@ states go out only with the captures and at most `trigger_state_rate_hz` per wal
 no commanded capture is pending (the consumer deciding, a command in flight) it runs in
 real time.
 
+Settle skips (`skip_settle`, for a consumer that uses no frame of a settling arm, as the
+practice's rests do): from the next command until the arm is at rest by the same criterion
+(without requiring motion: a small correction may never reach the settle velocity) or
+`settle_timeout_s` after it, no periodic frames; then periodic frames again, the first of the
+state at rest. Lock-step, the physics runs through the settle as fast as it can, and frames
+pace it again from the rest on, so it never runs on far past the rest its consumer waits for.
+The criterion is `softarm_core.settle.SettleWait`, which the in-process stand-in runs too.
+
 Commands, target placement and resets go through `with_arm`, which runs a function on the
 arm under the lock the physics thread steps under. Stamps stay monotonic across resets.
 Nothing here ever waits for a consumer of the states or frames (only for the render
@@ -52,6 +60,7 @@ from typing import TypeVar
 import numpy as np
 
 from softarm_core.arm_api import CameraModel
+from softarm_core.settle import SettleWait
 from softarm_sim.arms import MujocoArm
 from softarm_sim.cameras import SceneRenderer, Snapshot
 
@@ -79,6 +88,8 @@ class RunnerStats:
     frames_dropped: int = 0    # snapshots replaced before the render thread took them
     captures: int = 0          # requested captures rendered
     capture_timeouts: int = 0  # of those, taken at settle_timeout_s, not at rest
+    settle_skips: int = 0      # settle skips requested (no frames while the arm settled)
+    settle_timeouts: int = 0   # of those, ended at settle_timeout_s, not at rest
     physics_s: float = 0.0     # wall time spent stepping the physics
     render_s: float = 0.0      # wall time spent rendering
     lag_resets: int = 0        # times the pacer gave up catching up (more than 0.5 s behind)
@@ -93,35 +104,6 @@ class RunnerStats:
 
     def ms_per_camera_frame(self, n_cameras: int) -> float:
         return 1e3 * self.render_s / max(1, self.frames * n_cameras)
-
-
-#: A capture request that no command follows gives up after this much simulated time.
-_NO_COMMAND_NS = 10_000_000_000
-
-
-@dataclass
-class _Capture:
-    """A pending capture: the settle criterion of `MujocoArm.settle`, one sample per state."""
-
-    requested_ns: int = 0              # when it was requested (simulated time)
-    commanded_ns: int | None = None    # when the command after the request came
-    moved: bool = False
-    still_since_ns: int | None = None
-
-    def ready(self, stamp_ns: int, still: bool, hold_ns: int, timeout_ns: int) -> bool | None:
-        """True: at rest; None: timed out; False: not yet. A request that no command follows
-        (it crossed the command on the wire, or the consumer stopped) times out too, so a
-        pending capture never holds the cameras for good."""
-        if self.commanded_ns is None:     # generous: a consumer may command late, on sim time
-            return None if stamp_ns - self.requested_ns >= max(timeout_ns, _NO_COMMAND_NS) \
-                else False
-        if not still:
-            self.moved, self.still_since_ns = True, None
-        elif self.still_since_ns is None and self.moved:
-            self.still_since_ns = stamp_ns
-        if self.still_since_ns is not None and stamp_ns - self.still_since_ns >= hold_ns:
-            return True
-        return None if stamp_ns - self.commanded_ns >= timeout_ns else False
 
 
 class SimRunner:
@@ -153,9 +135,10 @@ class SimRunner:
         self.stats = RunnerStats()
         self._lock = threading.Lock()
         self._offset_ns = 0
-        self._capture: _Capture | None = None
+        self._capture: SettleWait | None = None
         self.trigger_hold_s = trigger_hold_s
         self._last_request_wall = -math.inf
+        self._resume = False      # the pending wait is a settle skip (not a capture)
         self._stop = threading.Event()
         self._snapshots: queue.Queue[tuple[Snapshot, threading.Event | None]] = \
             queue.Queue(maxsize=1)
@@ -179,8 +162,8 @@ class SimRunner:
         rest after the first command since its request."""
         with self._lock:
             result = fn(self.arm)
-            if self._capture is not None and self._capture.commanded_ns is None:
-                self._capture.commanded_ns = self.stamp_ns
+            if self._capture is not None:
+                self._capture.commanded(self.stamp_ns)
             return result
 
     def reset(self, seed: int | None = None) -> None:
@@ -194,8 +177,23 @@ class SimRunner:
         if not self.publish_cameras:
             return False
         with self._lock:
-            self._capture = _Capture(requested_ns=self.stamp_ns)
+            self._capture = SettleWait(requested_ns=self.stamp_ns)
             self._last_request_wall = time.monotonic()
+            self._resume = False
+        return True
+
+    def skip_settle(self) -> bool:
+        """No periodic frames from the next command until the arm is at rest (or
+        settle_timeout_s after that command); then periodic frames again, the first of the
+        state at rest. Lock-step, the physics runs through the settle as fast as it can. For
+        a consumer that has no use for the frames of a settling arm (the practice's rests).
+        False if cameras are off; replaces a pending capture."""
+        if not self.publish_cameras:
+            return False
+        with self._lock:
+            self._capture = SettleWait(requested_ns=self.stamp_ns, require_motion=False)
+            self._resume = True
+            self.stats.settle_skips += 1
         return True
 
     def start(self) -> None:
@@ -253,8 +251,12 @@ class SimRunner:
                     ready = capture.ready(stamp, arm.is_still(), hold_ns, timeout_ns)
                     if ready is not False:
                         self._capture, captured = None, True
-                        stats.captures += 1
-                        stats.capture_timeouts += ready is None
+                        if self._resume:   # periodic frames from here, this one the first
+                            next_frame_ns = stamp + self.camera_period_ns
+                            stats.settle_timeouts += ready is None
+                        else:
+                            stats.captures += 1
+                            stats.capture_timeouts += ready is None
                 triggered = capture is not None or \
                     t0 - self._last_request_wall < self.trigger_hold_s
                 if captured or (self.publish_cameras and stamp >= next_frame_ns

@@ -186,9 +186,10 @@ def graph_rates(arm: str, ccfg: CerebellarCorrectorConfig,
                 path: str | Path | None = None) -> GraphRates:
     """The rates the corrector node runs at with the simulator, from config/<arm>.yaml (or
     `path`): softarm_sim's joint_state_rate_hz and camera_rate_hz, the corrector's
-    control_rate_hz."""
+    control_rate_hz and skip_settle_frames."""
     sim = load_arm_node_config(SimConfig, arm, SIM_NODE, path)
-    return GraphRates(sim.joint_state_rate_hz, sim.camera_rate_hz, ccfg.control_rate_hz)
+    return GraphRates(sim.joint_state_rate_hz, sim.camera_rate_hz, ccfg.control_rate_hz,
+                      ccfg.skip_settle_frames)
 
 
 def run_variant(arm: Arm, observer: Observer, smap: SensoryMotorMap, geometry: WristGeometry,

@@ -37,6 +37,7 @@ from softarm_control.learning.movement import Interpolation, MovementConfig
 from softarm_control.learning.wrist_geometry import WristGeometry
 from softarm_control.vision.observation import Observer
 from softarm_core.arm_api import Arm
+from softarm_core.settle import SettleWait
 from softarm_msgs.practice import PracticeEvent
 
 __all__ = ['GraphRates', 'PracticeLoop', 'PracticeOutcome', 'RestDetector', 'SimulatedGraph']
@@ -129,6 +130,7 @@ class PracticeLoop:
         self._paused_at = 0
         self._deltas: list[float] = []
         self._initial_delta = float('inf')
+        self._rest_begun = False                    # see take_rest_request
 
     # --- inputs ---------------------------------------------------------------------------
 
@@ -192,6 +194,7 @@ class PracticeLoop:
     def reset(self) -> None:
         """Forget the current task (disabled, babbling): the next target starts a new one."""
         self.session, self.phase, self.target, self.command = None, 'idle', None, None
+        self._rest_begun = False
 
     def restart(self, target: np.ndarray | None, v_s: np.ndarray | None, now_ns: int) -> None:
         """Forget the current task and begin one now on `target` (r) from `v_s`, the map's
@@ -234,8 +237,17 @@ class PracticeLoop:
         self._since = now_ns
         self._slow_since = None   # rest is measured from here
         self._rested_ns, self._frames, self._looks = None, [], 0
+        self._rest_begun = self._rest_begun or phase in _AT_REST
         if command is not None:
             self.command = command
+
+    def take_rest_request(self) -> bool:
+        """True once after the loop entered a rest: no frame of the arm settling after the
+        next command is used (a view at rest takes only frames stamped after the rest), so
+        the node asks the simulator to skip them (`camera/skip_settle`) before it sends that
+        command, and `SimulatedGraph` skips them in-process."""
+        begun, self._rest_begun = self._rest_begun, False
+        return begun
 
     def _fresh_hand(self, after_ns: int) -> np.ndarray | None:
         """The newest hand frame taken after `after_ns` and not used yet."""
@@ -389,11 +401,14 @@ class PracticeLoop:
 @dataclass
 class GraphRates:
     """What the corrector node receives per simulated second: config/<arm>.yaml's
-    `softarm_sim` joint_state_rate_hz and camera_rate_hz, the corrector's control_rate_hz."""
+    `softarm_sim` joint_state_rate_hz and camera_rate_hz, the corrector's control_rate_hz;
+    `skip_settle`: the corrector's skip_settle_frames (no frames while the arm settles into
+    a rest, `camera/skip_settle`)."""
 
     joint_state_hz: float = 250.0
     camera_hz: float = 10.0
     control_hz: float = 100.0
+    skip_settle: bool = True
 
     def validate(self) -> None:
         for key in ('joint_state_hz', 'camera_hz', 'control_hz'):
@@ -409,7 +424,12 @@ class SimulatedGraph:
     one visible (a marker out of view sends nothing, as the detector does), and the map's
     answer V_s = reach(r_target) to every target frame; at `control_hz` the loop's tick,
     whose command goes to the arm (`apply_motor`: joint goals, or the softarm's muscle
-    shares at its stiffness, as `pressure_command` carries them)."""
+    shares at its stiffness, as `pressure_command` carries them). With `skip_settle`, a rest
+    the loop begins skips the frames as the simulator does (`softarm_sim.sim_runner`): none
+    from its command until the arm is at rest (`softarm_core.settle.SettleWait` on the arm's
+    `is_still`, checked at every joint state), then a frame of that state and the camera
+    rate again; the arm is then a simulated one (`softarm_sim.arms.MujocoArm`: its
+    `is_still` and its config's settle hold and timeout)."""
 
     def __init__(self, arm: Arm, observer: Observer, reach: Callable[[np.ndarray], np.ndarray],
                  rates: GraphRates) -> None:
@@ -423,7 +443,7 @@ class SimulatedGraph:
         it: the map answers a frame of the target while the stage is off, then the loop
         restarts on that view and answer (the corrector switched on); it runs until it
         reports the task's outcome; the arm is left where the practice ended."""
-        arm = self.arm
+        arm, settle_skipped = self.arm, self.rates.skip_settle
         t = arm.time_ns
         seen = self.observer.observe(arm, 'target')
         loop.restart(seen, None if seen is None else self.reach(seen), t)
@@ -432,6 +452,10 @@ class SimulatedGraph:
         deadline = t + bound_ns
         due = [t, t, t]                 # joint_states, camera frame, tick
         step_ns = int(getattr(arm, 'timestep_ns', 0) or 1_000_000)
+        settle: SettleWait | None = None  # frames skipped until the arm is at rest
+        # the simulator's criterion: the arm model's settle hold and timeout
+        hold_ns = int(arm.config.settle_hold_s * 1e9) if settle_skipped else 0
+        timeout_ns = int(arm.config.settle_timeout_s * 1e9) if settle_skipped else 0
         while len(loop.outcomes) == before:
             if t > deadline:
                 raise RuntimeError(f'no practice outcome after {bound_ns / 1e9:.0f} s of '
@@ -441,13 +465,21 @@ class SimulatedGraph:
             if t >= due[0]:
                 loop.on_joint_states(arm.joint_angles(), arm.joint_velocities(), t)
                 due[0] += self._periods[0]
+                if settle is not None and \
+                        settle.ready(t, arm.is_still(), hold_ns, timeout_ns) is not False:
+                    settle, due[1] = None, t        # at rest: its frame, then the rate
             if t >= due[1]:
-                self._frame(loop, t)
+                if settle is None:
+                    self._frame(loop, t)
                 due[1] += self._periods[1]
             if t >= due[2]:
                 command = loop.tick(t)
+                if loop.take_rest_request() and settle_skipped:
+                    settle = SettleWait(requested_ns=t, require_motion=False)
                 if command is not None:
                     arm.apply_motor(command)
+                    if settle is not None:
+                        settle.commanded(t)
                 due[2] += self._periods[2]
             arm.step(max(1, int(round((min(due) - t) / step_ns))))
             t = arm.time_ns

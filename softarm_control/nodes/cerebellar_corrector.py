@@ -16,6 +16,10 @@ Inputs
 
 Output: V_s + v_c (eq. 10) on `joint_command` (`planar`, `limb3d`) or as `pressure_command`
 (`softarm`: `softarm_msgs.convert.motor_to_pressures` with `stiffness_kpa`, `max_kpa`).
+Before the command of each rest of the practice (`skip_settle_frames`), `camera/skip_settle`
+(std_msgs/Empty): the simulator renders no frame while the arm settles, as none of them is
+used (a view at rest takes frames stamped after the rest), and its physics runs through the
+settle; a real camera node ignores it.
 Disabled (service `cerebellar_corrector/enable`, std_srvs/SetBool), babbling, or without a
 workspace extent, every V_s is passed through unchanged. Switched on, it begins at once the
 task of the target the map answered last, from that answer (`PracticeLoop.restart`); a
@@ -44,7 +48,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64MultiArray
+from std_msgs.msg import Bool, Empty, Float64MultiArray
 from std_srvs.srv import SetBool
 
 from softarm_control.learning.cerebellum import Cerebellum
@@ -93,6 +97,7 @@ class CerebellarCorrectorNode(Node):
         self._pub = health(self).publisher(Float64MultiArray, topic, command_qos)
         self._practice_pub = health(self).publisher(DiagnosticStatus, names.CEREBELLAR_PRACTICE,
                                                    qos_profile(qos.EVENTS))
+        self._skip_pub = health(self).publisher(Empty, names.CAMERA_SKIP_SETTLE, command_qos)
         self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor,
                                  command_qos)
         self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state_qos)
@@ -358,6 +363,8 @@ class CerebellarCorrectorNode(Node):
             return
         before = len(loop.outcomes)
         command = loop.tick(self._now_ns())
+        if loop.take_rest_request() and self.cfg.skip_settle_frames:
+            self._skip_pub.publish(Empty())     # before the command the rest waits after
         finished = len(loop.outcomes) != before
         if command is not None and (loop.phase != 'done' or finished):
             self._send(command)     # while practising every tick; once when a task ends

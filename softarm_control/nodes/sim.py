@@ -18,7 +18,9 @@ and never reach the physics.
 physics waits for each frame's render and publish: frames are never behind), with
 joint_states, sim/* and clock at most `joint_state_rate_hz` per wall second (and with
 every frame). `camera/trigger` (std_msgs/Empty) asks for a capture: the frames of the state at
-rest after the next command, published with that state (see `softarm_sim.sim_runner`).
+rest after the next command, published with that state; `camera/skip_settle` (std_msgs/Empty)
+for no frames while the arm settles after the next command, the first again of the state at
+rest (see `softarm_sim.sim_runner`).
 """
 
 from __future__ import annotations
@@ -86,6 +88,8 @@ class SimNode(Node):
         if cfg.publish_cameras:
             self.create_subscription(Empty, names.CAMERA_TRIGGER, self._on_trigger,
                                      qos_profile(qos.COMMAND))
+            self.create_subscription(Empty, names.CAMERA_SKIP_SETTLE, self._on_skip_settle,
+                                     qos_profile(qos.COMMAND))
         self.create_service(Trigger, names.SIM_RESET, self._on_reset)
         self.create_service(Trigger, names.SIM_RANDOM_TARGET, self._on_random_target)
 
@@ -141,6 +145,9 @@ class SimNode(Node):
 
     def _on_trigger(self, _msg: Empty) -> None:
         self.runner.request_capture()
+
+    def _on_skip_settle(self, _msg: Empty) -> None:
+        self.runner.skip_settle()
 
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.runner.reset()
@@ -207,6 +214,8 @@ class SimNode(Node):
             'frames_dropped': str(s.frames_dropped),
             'captures': str(s.captures),
             'capture_timeouts': str(s.capture_timeouts),
+            'settle_skips': str(s.settle_skips),
+            'settle_timeouts': str(s.settle_timeouts),
             'states_skipped': str(s.states_skipped),
             'physics_s': f'{s.physics_s:.3f}',
             'render_s': f'{s.render_s:.3f}',

@@ -45,6 +45,9 @@ class CerebellarCorrectorConfig:
     #                                   between movements, so a drive's watchdog (200 ms of
     #                                   wall time) sees a live controller at any sim pace;
     #                                   0 = publish only when the command changes
+    skip_settle_frames: bool = True  # before each rest's command, camera/skip_settle: the
+    #                                   simulator renders no frame while the arm settles
+    #                                   (none of them is used); a real camera ignores it
 
     def validate(self) -> None:
         check_cameras(self.cameras)

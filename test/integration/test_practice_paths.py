@@ -58,12 +58,14 @@ class _Capture:
 class NodePath:
     """The corrector node as `SimulatedGraph`'s loop: each input becomes the message the node
     gets and goes to the node's own callback; `tick` runs the node's control tick and
-    returns the last command the node published since the previous tick."""
+    returns the last command the node published since the previous tick; a
+    camera/skip_settle it published is the rest request `SimulatedGraph` skips frames for."""
 
     def __init__(self, node: cerebellar_corrector.CerebellarCorrectorNode, arm) -> None:
         self.node, self.arm, self.t = node, arm, 0
-        self.commands, self.reports = _Capture(), _Capture()
-        node._pub, node._practice_pub = self.commands, self.reports
+        self.commands, self.reports, self.skips = _Capture(), _Capture(), _Capture()
+        node._pub, node._practice_pub, node._skip_pub = self.commands, self.reports, self.skips
+        self._skipped = 0
         node._now_ns = lambda: self.t       # the node's clock is the simulated one
         self._sent = 0
         self._sizes = [(arm.camera(c).width, arm.camera(c).height) for c in arm.camera_names]
@@ -126,6 +128,11 @@ class NodePath:
 
     def on_wrist(self, r) -> None:
         self._pixels('wrist', r, self.t)
+
+    def take_rest_request(self) -> bool:
+        """Whether the node published camera/skip_settle since the last call."""
+        skipped, self._skipped = len(self.skips.msgs) != self._skipped, len(self.skips.msgs)
+        return skipped
 
     def tick(self, t):
         self.t = t

@@ -424,3 +424,38 @@ def test_memory_file_errors(planar, tmp_path):
         load_memory(bad, 'planar')
     with pytest.raises(MemoryFileError, match='no such'):
         load_memory(tmp_path / 'none.npz', 'planar')
+
+
+class _Watching:
+    """An observer that notes, for every frame, the loop's phase and whether the arm was
+    still (the settle criterion) when the frame was taken."""
+
+    def __init__(self, inner, loop: PracticeLoop) -> None:
+        self.inner, self.loop, self.frames = inner, loop, []
+
+    def observe(self, arm, obj):
+        if obj == 'hand':
+            self.frames.append((self.loop.phase, arm.is_still()))
+        return self.inner.observe(arm, obj)
+
+
+@pytest.mark.parametrize('skip', [True, False])
+def test_the_simulated_graph_skips_the_frames_of_an_arm_settling_into_a_rest(planar, skip):
+    """As the simulator does on camera/skip_settle: in a rest, no frame until the arm is
+    still; without the skip the same practice is shown the arm settling."""
+    _, observer, smap, _, _, targets, geometry, hold = planar
+    arm = make_arm('planar')
+    loop = PracticeLoop(_cerebellum(planar), geometry, MovementConfig(), 4, hold=hold)
+    watch = _Watching(observer, loop)
+    graph = SimulatedGraph(arm, watch, smap.reach, GraphRates(skip_settle=skip))
+    arm.place_target(targets[1])
+    move_to(arm, smap.reach(observer.observe(arm, 'target')))
+    out = graph.practise(loop)
+    assert out.iterations >= 1 and np.isfinite(out.final_delta)
+    in_rests = [still for phase, still in watch.frames
+                if phase in ('settle_map', 'to_start', 'confirm', 'settle_end', 'to_best')]
+    assert in_rests
+    if skip:
+        assert all(in_rests), f'{in_rests.count(False)} frames of a settling arm'
+    else:
+        assert not all(in_rests)

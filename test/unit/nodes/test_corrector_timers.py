@@ -46,7 +46,8 @@ def test_the_tick_runs_only_while_a_task_is_practised(node):
     assert tick.is_canceled()                               # no task yet
     # a task in practice (what PracticeLoop holds while one runs)
     node._loop = SimpleNamespace(session=object(), phase='moving', reset=lambda: None,
-                                 outcomes=[], tick=lambda now: None)
+                                 outcomes=[], tick=lambda now: None,
+                                 take_rest_request=lambda: False)
     node._update_tick_timer()
     assert not tick.is_canceled()
     node._loop.phase = 'done'                               # finished: holds its command

@@ -131,6 +131,79 @@ def test_a_request_no_command_follows_times_out_and_periodic_frames_come_back():
     assert len(frames) >= seen + 3, 'no periodic frames after the timed-out capture'
 
 
+def test_a_settle_skip_renders_nothing_until_the_arm_rests_then_frames_at_the_rate():
+    """The practice's rests: no frame of the settling arm; the first frame after the command
+    shows the arm at rest, where the command took it; the camera rate then resumes."""
+    states, frames = [], []
+    lock = threading.Lock()
+
+    def on_frames(stamp, images):
+        with lock:
+            frames.append(stamp)
+
+    arm = make_arm('planar')
+    runner = SimRunner(arm, speed_factor=0.0, state_rate_hz=250.0, camera_rate_hz=10.0,
+                       on_state=states.append, on_frames=on_frames)
+    runner.start()
+    try:
+        deadline = time.monotonic() + 20
+        while len(frames) < 2 and time.monotonic() < deadline:   # periodic frames first
+            time.sleep(0.01)
+        assert runner.skip_settle()
+        runner.command(lambda a: a.apply_motor(np.array([0.9, 0.2, 0.7])))
+        commanded = runner.stamp_ns
+        with lock:
+            before = len(frames)
+        while len(frames) < before + 4 and time.monotonic() < deadline:
+            time.sleep(0.01)
+    finally:
+        runner.stop()
+    assert runner.error is None, runner.error
+    assert runner.stats.settle_skips == 1 and runner.stats.settle_timeouts == 0
+    assert runner.stats.captures == 0
+    with lock:
+        after = [f for f in frames if f > commanded]
+    by_stamp = {s.stamp_ns: s for s in states}
+    first = by_stamp[after[0]]                 # its state was published
+    assert np.all(np.abs(first.velocity) < arm.config.settle_velocity)
+    assert first.position[0] > 0.5             # where the command took it, not home
+    # the settle took longer than a frame period: frames would have come during it
+    assert after[0] - commanded > 2 * runner.camera_period_ns
+    # then the camera rate again, from the frame at rest
+    gaps = np.diff(after[:4])
+    assert np.all(np.abs(gaps - runner.camera_period_ns) <= 4_000_000), gaps
+
+
+def test_a_settle_skip_after_a_command_that_does_not_move_the_arm_ends_at_the_hold():
+    """A practice correction may move the arm less than the settle velocity: the skip
+    ends after the settle hold, not at the settle timeout (no motion is required)."""
+    frames = []
+    arm = make_arm('planar')
+    runner = SimRunner(arm, speed_factor=0.0, camera_rate_hz=10.0,
+                       on_frames=lambda stamp, images: frames.append(stamp))
+    motor = np.array([0.6, 0.4, 0.5])
+    runner.start()
+    try:
+        deadline = time.monotonic() + 20
+        runner.skip_settle()
+        runner.command(lambda a: a.apply_motor(motor))
+        there = runner.stamp_ns
+        while not [f for f in frames if f > there] and time.monotonic() < deadline:
+            time.sleep(0.01)      # the frame at rest there
+        runner.skip_settle()
+        runner.command(lambda a: a.apply_motor(motor))   # the arm is there already
+        commanded = runner.stamp_ns
+        while not [f for f in frames if f > commanded] and time.monotonic() < deadline:
+            time.sleep(0.01)
+    finally:
+        runner.stop()
+    assert runner.error is None, runner.error
+    assert runner.stats.settle_skips == 2 and runner.stats.settle_timeouts == 0
+    first = min(f for f in frames if f > commanded)
+    hold_ns = int(arm.config.settle_hold_s * 1e9)
+    assert first - commanded < hold_ns + runner.camera_period_ns, (first - commanded)
+
+
 def test_commands_move_the_arm_and_reset_keeps_time_monotonic():
     states = []
     arm = make_arm('planar')

@@ -37,7 +37,8 @@ Settle skips (`skip_settle`, for a consumer that uses no frame of a settling arm
 practice's rests do): from the next command until the arm is at rest by the same criterion
 (without requiring motion: a small correction may never reach the settle velocity) or
 `settle_timeout_s` after it, no periodic frames; then periodic frames again, the first of the
-state at rest. Lock-step, the physics runs through the settle as fast as it can, and frames
+state at rest, handed to `on_state` after the state where that rest began (the consumer's own
+rest detection sees the whole hold). Lock-step, the physics runs through the settle as fast as it can, and frames
 pace it again from the rest on, so it never runs on far past the rest its consumer waits for.
 The criterion is `softarm_core.settle.SettleWait`, which the in-process stand-in runs too.
 
@@ -139,6 +140,8 @@ class SimRunner:
         self.trigger_hold_s = trigger_hold_s
         self._last_request_wall = -math.inf
         self._resume = False      # the pending wait is a settle skip (not a capture)
+        self._still_state: ArmState | None = None   # where the pending wait's rest began
+        self._emitted_ns = -1     # stamp of the newest state handed to on_state
         self._stop = threading.Event()
         self._snapshots: queue.Queue[tuple[Snapshot, threading.Event | None]] = \
             queue.Queue(maxsize=1)
@@ -246,14 +249,21 @@ class SimRunner:
                 arm.step(self.steps_per_state)
                 stats.physics_s += time.monotonic() - t0
                 stamp = self.stamp_ns
-                capture = self._capture
+                state = ArmState(stamp, arm.joint_angles(), arm.joint_velocities(),
+                                 arm.joint_efforts(), arm.marker_positions())
+                capture, rest_began = self._capture, None
                 if capture is not None:
                     ready = capture.ready(stamp, arm.is_still(), hold_ns, timeout_ns)
+                    if capture.still_since_ns == stamp:
+                        self._still_state = state
                     if ready is not False:
                         self._capture, captured = None, True
                         if self._resume:   # periodic frames from here, this one the first
                             next_frame_ns = stamp + self.camera_period_ns
                             stats.settle_timeouts += ready is None
+                            # the state the rest began at goes out with the rest's end:
+                            # the consumer's own rest detection sees the whole hold
+                            rest_began = self._still_state if ready else None
                         else:
                             stats.captures += 1
                             stats.capture_timeouts += ready is None
@@ -264,8 +274,6 @@ class SimRunner:
                     snapshot = Snapshot.of(arm.data, stamp)
                     if not captured:
                         next_frame_ns = max(next_frame_ns + self.camera_period_ns, stamp)
-                state = ArmState(stamp, arm.joint_angles(), arm.joint_velocities(),
-                                 arm.joint_efforts(), arm.marker_positions())
             n += 1
             now = time.monotonic()
             if self.lockstep:
@@ -274,6 +282,8 @@ class SimRunner:
                 due = now - last_state_wall >= period
             else:
                 due = n % self._every_nth_state == 0
+            if rest_began is not None and rest_began.stamp_ns > self._emitted_ns:
+                self._emit_state(rest_began)
             if due or snapshot is not None:
                 self._emit_state(state)
                 last_state_wall = now
@@ -303,6 +313,7 @@ class SimRunner:
 
     def _emit_state(self, state: ArmState) -> None:
         self.on_state(state)
+        self._emitted_ns = state.stamp_ns
         self.stats.states += 1
 
     def _offer(self, snapshot: Snapshot, done: threading.Event | None = None) -> None:

@@ -12,7 +12,8 @@ one task (a target; a new one when the target moves by more than the task tolera
     to_best     (variants that keep the best) given up: back to the best posture, observe
     done        hold the final command until the next task
 At rest: every joint slower than `RestDetector.velocity` for its hold time (or the settle
-timeout); psi at rest is checked on the mean of `movement.rest_frames` fresh hand frames. A
+timeout); the rest begins at the end of that hold, and psi at rest is checked on the mean of
+`movement.rest_frames` hand frames taken from then on. A
 success at rest (settle_map, confirm, settle_end) counts only when `movement.confirm_looks`
 such views in a row give psi = 1: the first view below delta-hat among many is the luckiest
 one, a second look on fresh frames is not. psi itself has the cerebellum's `stop_margin`.
@@ -75,6 +76,13 @@ class RestDetector:
         if now_ns - since_ns >= self.timeout_ns:
             return True
         return slow_since_ns is not None and now_ns - slow_since_ns >= self.hold_ns
+
+    def began(self, slow_since_ns: int | None, now_ns: int) -> int:
+        """When a rest found at `now_ns` began: the end of the hold after slow_since_ns (the
+        arm was slow from then on, whenever the loop looked), else now (the timeout)."""
+        if slow_since_ns is not None and now_ns - slow_since_ns >= self.hold_ns:
+            return slow_since_ns + self.hold_ns
+        return now_ns
 
 
 #: a target frame farther than the task tolerance starts a new task only when this many come
@@ -250,8 +258,8 @@ class PracticeLoop:
         return begun
 
     def _fresh_hand(self, after_ns: int) -> np.ndarray | None:
-        """The newest hand frame taken after `after_ns` and not used yet."""
-        if self.hand is None or self.hand[1] <= max(after_ns, self._checked_ns):
+        """The newest hand frame taken at or after `after_ns` and not used yet."""
+        if self.hand is None or self.hand[1] < after_ns or self.hand[1] <= self._checked_ns:
             return None
         self._checked_ns = self.hand[1]
         return self.hand[0]
@@ -263,7 +271,7 @@ class PracticeLoop:
         if self._rested_ns is None:
             if not self.rest.at_rest(self._since, self._slow_since, now_ns):
                 return False, None
-            self._rested_ns = now_ns
+            self._rested_ns = self.rest.began(self._slow_since, now_ns)
         hand = self._fresh_hand(self._rested_ns)
         if hand is not None:
             self._frames.append(hand)

@@ -87,6 +87,7 @@ class CerebellarCorrectorNode(Node):
         self._view: np.ndarray | None = None
         self._answer: tuple[np.ndarray, np.ndarray] | None = None
         self._loop: PracticeLoop | None = None
+        self._axis: WristAxisModel | None = None
         self._cb = self._initial_cerebellum()
 
         self._warnings = ThrottledWarnings(self.get_logger())
@@ -152,8 +153,7 @@ class CerebellarCorrectorNode(Node):
         if self._v_s is None or not self._cameras.ready():
             return None
         scale = np.array([s for size in self._cameras.sizes() for s in size], dtype=np.float64)
-        world = len(cfg.cameras) >= 2 and cfg.workspace_extent_m > 0
-        extent = cfg.workspace_extent_m if world else cfg.workspace_extent_px
+        world, extent = self._extent()
         if self._cb is None and extent <= 0:
             # before the geometry: it loads the arm's model, on every V_s while this lasts
             self.get_logger().error('no workspace extent (workspace_extent_px = 0 and no '
@@ -178,6 +178,14 @@ class CerebellarCorrectorNode(Node):
                                   self._on_practice, hold=hold)
         return self._loop
 
+    def _extent(self) -> tuple[bool, float]:
+        """(world, extent): delta between triangulated points against workspace_extent_m
+        (two or more cameras and that extent set), else in the images against
+        workspace_extent_px."""
+        cfg = self.cfg
+        world = len(cfg.cameras) >= 2 and cfg.workspace_extent_m > 0
+        return world, cfg.workspace_extent_m if world else cfg.workspace_extent_px
+
     def _on_practice(self, event: PracticeEvent) -> None:
         self.get_logger().info(event.describe())
         try:
@@ -192,14 +200,21 @@ class CerebellarCorrectorNode(Node):
             self.get_logger().warning('no calibration (camera_info + pose) or joint_states yet: '
                                       'gamma = 0 until they arrive', throttle_duration_sec=10.0)
             return None
-        from softarm_sim.arms import model_path
         cams = [CalibratedCamera(k=self._cameras.info[c].k, position=self._poses[c][0],
                                  rotation=self._poses[c][1]) for c in cfg.cameras]
-        try:
-            axis = WristAxisModel(model_path(cfg.arm), self._joint_names, cfg.wrist_joint)
-        except ValueError as exc:
-            raise ConfigError(f'wrist_joint: {exc}') from None
-        return WristGeometry(cams, self._cameras.sizes(), axis)
+        return WristGeometry(cams, self._cameras.sizes(), self._wrist_axis())
+
+    def _wrist_axis(self) -> WristAxisModel:
+        """The wrist's kinematic model, loaded from the arm's MJCF once (the joints' names
+        come once, with the first joint_states)."""
+        if self._axis is None:
+            from softarm_sim.arms import model_path
+            try:
+                self._axis = WristAxisModel(model_path(self.cfg.arm), self._joint_names,
+                                            self.cfg.wrist_joint)
+            except ValueError as exc:
+                raise ConfigError(f'wrist_joint: {exc}') from None
+        return self._axis
 
     # --- callbacks -----------------------------------------------------------------------
 
@@ -325,9 +340,7 @@ class CerebellarCorrectorNode(Node):
             return SetParametersResult(successful=True)
         for key, v in changes.items():
             setattr(self.cfg, key, v)
-        cfg = self.cfg
-        world = len(cfg.cameras) >= 2 and cfg.workspace_extent_m > 0
-        extent = cfg.workspace_extent_m if world else cfg.workspace_extent_px
+        world, extent = self._extent()
         if self._cb is not None and extent > 0:
             self._cb.extent = extent      # a loaded memory keeps its tasks, on the new scale
         # Rebuilt on the next V_s with the new reference (a session in flight starts over).

@@ -459,3 +459,23 @@ def test_the_simulated_graph_skips_the_frames_of_an_arm_settling_into_a_rest(pla
         assert all(in_rests), f'{in_rests.count(False)} frames of a settling arm'
     else:
         assert not all(in_rests)
+
+
+def test_a_rest_begins_at_the_end_of_its_hold_and_takes_the_frame_taken_then():
+    """Joint states come seldom while the simulator runs through a settle: the rest began
+    when the hold after the first slow state ended, not when the loop noticed, and a hand
+    frame taken at that instant is a frame at rest."""
+    rest = RestDetector(hold_ns=100 * MS, timeout_ns=3000 * MS)
+    assert rest.began(slow_since_ns=200 * MS, now_ns=700 * MS) == 300 * MS
+    assert rest.began(slow_since_ns=None, now_ns=3000 * MS) == 3000 * MS     # the timeout
+    cb = _fake_cb()
+    loop = PracticeLoop(cb, None, MovementConfig(rest_frames=1), 5, rest=rest)
+    v_s = np.full(3, 0.5)
+    loop.on_target(A @ v_s, 0)
+    loop.on_motor_command(v_s, 0)          # settle_map: the map's command, at rest from 0
+    loop.on_joint_states(np.zeros(3), np.zeros(3), 10 * MS)       # slow from here
+    loop.on_hand(A @ v_s, 110 * MS)         # the frame at the hold's end
+    loop.on_joint_states(np.zeros(3), np.zeros(3), 110 * MS)
+    loop.tick(110 * MS)
+    assert loop.phase == 'done' and loop.outcomes[-1].reached
+    assert loop.outcomes[-1].iterations == 0

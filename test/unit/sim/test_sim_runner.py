@@ -166,6 +166,12 @@ def test_a_settle_skip_renders_nothing_until_the_arm_rests_then_frames_at_the_ra
     by_stamp = {s.stamp_ns: s for s in states}
     first = by_stamp[after[0]]                 # its state was published
     assert np.all(np.abs(first.velocity) < arm.config.settle_velocity)
+    # and so was the state where that rest began, the hold before it: a consumer's own rest
+    # detection sees the whole hold, however few states went out while the physics ran
+    began = by_stamp[after[0] - int(arm.config.settle_hold_s * 1e9)]
+    assert np.all(np.abs(began.velocity) < arm.config.settle_velocity)
+    stamps = [s.stamp_ns for s in states]
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
     assert first.position[0] > 0.5             # where the command took it, not home
     # the settle took longer than a frame period: frames would have come during it
     assert after[0] - commanded > 2 * runner.camera_period_ns

@@ -220,7 +220,7 @@ class CameraNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run(CameraNode, args)
+    return run(CameraNode, args, name=NODE_NAME)
 
 
 if __name__ == '__main__':

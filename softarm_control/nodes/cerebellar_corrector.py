@@ -17,9 +17,9 @@ Inputs
 Output: V_s + v_c (eq. 10) on `joint_command` (`planar`, `limb3d`) or as `pressure_command`
 (`softarm`: `softarm_msgs.convert.motor_to_pressures` with `stiffness_kpa`, `max_kpa`).
 Before the command of each rest of the practice (`skip_settle_frames`), `camera/skip_settle`
-(std_msgs/Empty): the simulator renders no frame while the arm settles, as none of them is
-used (a view at rest takes frames stamped after the rest), and its physics runs through the
-settle; a real camera node ignores it.
+(std_msgs/Empty): the simulator in lock-step renders no frame while the arm settles, as none
+of them is used (a view at rest takes frames stamped from the rest on), and its physics runs
+through the settle; a real camera node ignores it.
 Disabled (service `cerebellar_corrector/enable`, std_srvs/SetBool), babbling, or without a
 workspace extent, every V_s is passed through unchanged. Switched on, it begins at once the
 task of the target the map answered last, from that answer (`PracticeLoop.restart`); a
@@ -419,7 +419,7 @@ class CerebellarCorrectorNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run(CerebellarCorrectorNode, args)
+    return run(CerebellarCorrectorNode, args, name=NODE_NAME)
 
 
 if __name__ == '__main__':

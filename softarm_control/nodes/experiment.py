@@ -927,7 +927,7 @@ def main(args: list[str] | None = None) -> int:
         holder.append(node)
         return node
 
-    code = run(make, args)
+    code = run(make, args, name=NODE_NAME)
     if code == 0 and holder:
         code = holder[0].exit_code
     return code

@@ -159,7 +159,7 @@ class ServoBridgeNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run(ServoBridgeNode, args)
+    return run(ServoBridgeNode, args, name=NODE_NAME)
 
 
 if __name__ == '__main__':

@@ -237,7 +237,7 @@ class SimNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    code = run(SimNode, args)
+    code = run(SimNode, args, name=NODE_NAME)
     # Everything is closed and rclpy is shut down by now. What is left is interpreter
     # finalization, where the C libraries' exit-time destructors (Mesa EGL after the render
     # thread's context, Fast DDS) segfaulted about one exit in three under a loaded test

@@ -475,7 +475,7 @@ class SofmControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run(SofmControllerNode, args)
+    return run(SofmControllerNode, args, name=NODE_NAME)
 
 
 if __name__ == '__main__':

@@ -202,7 +202,7 @@ class TargetDetectorNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run(TargetDetectorNode, args)
+    return run(TargetDetectorNode, args, name=NODE_NAME)
 
 
 if __name__ == '__main__':

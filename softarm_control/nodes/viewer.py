@@ -164,7 +164,7 @@ class ViewerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run(ViewerNode, args)
+    return run(ViewerNode, args, name=NODE_NAME)
 
 
 if __name__ == '__main__':

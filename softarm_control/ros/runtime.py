@@ -313,7 +313,7 @@ EXIT_WITH_PARENT = 'SOFTARM_EXIT_WITH_PARENT'
 
 
 def run(make_node: Callable[[], Node], args: list[str] | None = None,
-        threads: int = 1) -> int:
+        threads: int = 1, name: str | None = None) -> int:
     """Init rclpy, spin the node made by `make_node`, shut down cleanly. Returns an exit code.
 
     Ctrl-C and SIGTERM are handled here, not by rclpy: rclpy's handler shuts the context down
@@ -325,7 +325,9 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
     experiment's): the loop ends and the clean-up runs as after a signal. A node whose core
     stopped for good (`NodeHealth`) ends with EXIT_CORE_STOPPED. The last
     line on stderr says how the node ended: `[name] stopped by SIGINT` (SIGTERM), `[name]
-    error: core stopped for good: <reason>`, or `[name] error: <bad parameter>`.
+    error: core stopped for good: <reason>`, or `[name] error: <bad parameter>`; `name` is
+    the node's (remapped) name, or before it is built the default `name` given here (else
+    make_node's own name).
     """
     global _command_line
     use_large_frame_transport()
@@ -350,7 +352,7 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     code = 0
     last_line = ''
-    name = getattr(make_node, '__name__', 'node')
+    name = name or getattr(make_node, '__name__', 'node')
     try:
         node = make_node()
         name = node.get_name()   # now: a node that shut its context down cannot tell it later

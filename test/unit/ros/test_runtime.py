@@ -181,3 +181,30 @@ def test_run_ends_and_cleans_up_when_the_node_says_it_finished(monkeypatch, caps
     assert closed == [True]
     assert not rclpy.ok()
     assert 'Traceback' not in capsys.readouterr().err
+
+
+def test_a_signal_while_the_node_is_built_names_the_node_not_its_class(monkeypatch, capsys):
+    """A node whose constructor waits (the servo bridge waits for encoders, and already
+    publishes from its thread) can get a SIGINT before it is built: the last line names the
+    node by its default name, as it would once built, not by the Python class."""
+    import os
+    import signal
+
+    import rclpy
+    from rclpy.node import Node
+
+    from helpers.ros_graph import next_domain_id
+    from softarm_control.ros.runtime import run
+
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(next_domain_id()))
+
+    class SlowToBuild(Node):
+        def __init__(self) -> None:
+            super().__init__('slow_to_build')
+            os.kill(os.getpid(), signal.SIGINT)     # arrives during the build
+            raise AssertionError('the signal did not interrupt the build')
+
+    assert run(SlowToBuild, ['slow_to_build'], name='slow_to_build') == 0
+    assert not rclpy.ok()
+    err = capsys.readouterr().err
+    assert err.strip().splitlines()[-1] == '[slow_to_build] stopped by SIGINT', err

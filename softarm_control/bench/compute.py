@@ -57,9 +57,7 @@ def square_lattice(neurons: int) -> list[int]:
 
 
 def _map_config(lattice: list[int], steps: int, seed: int) -> MapConfig:
-    # the same settings as bench_sofm's table
-    return MapConfig(lattice=lattice, steps=steps, sigma_start=max(lattice) / 4.0,
-                     sigma_end=0.3, theta_weight=0.3, seed=seed)
+    return bench_sofm.map_config(lattice, steps, seed)   # the comparison's settings
 
 
 def training_throughput(neurons: list[int], steps: int, repeats: int, seed: int,
@@ -70,36 +68,7 @@ def training_throughput(neurons: list[int], steps: int, repeats: int, seed: int,
     rows = []
     bar = Progress(len(neurons), 'throughput ours vs minisom', enabled=progress)
     for k, n in enumerate(neurons):
-        lattice = square_lattice(n)
-        cfg = _map_config(lattice, steps, seed)
-        data = np.concatenate([r, cfg.theta_weight * theta], axis=1)
-        ours, full, theirs, susi = [], [], [], []   # (cpu s, wall s) per repeat
-        for _ in range(max(1, repeats)):
-            t, smap = bench_sofm.time_ours(cfg, r, theta, u)
-            ours.append(cpu_and_wall(t))
-            full.append(cpu_and_wall(bench_sofm.time_ours(cfg, r, theta, u, truncate=False)[0]))
-            t, som = bench_sofm.time_minisom(cfg, data)
-            theirs.append(cpu_and_wall(t))
-            t, w_susi = bench_sofm.time_susi(cfg, data)
-            susi.append(cpu_and_wall(t))
-        (o_cpu, o_wall), (m_cpu, m_wall) = np.min(ours, axis=0), np.min(theirs, axis=0)
-        f_cpu = float(np.min(full, axis=0)[0])
-        s_cpu = float(np.min(susi, axis=0)[0])
-        qe_ours = bench_sofm.quantization_error(smap.weights, data)
-        qe_theirs = bench_sofm.quantization_error(som.get_weights().reshape(-1, data.shape[1]),
-                                                  data)
-        rows.append({'neurons': int(np.prod(lattice)), 'lattice': lattice, 'updates': len(r),
-                     'ours_updates_per_s': len(r) / o_cpu,
-                     'minisom_updates_per_s': len(r) / m_cpu,
-                     'speedup': m_cpu / o_cpu, 'speedup_wall': m_wall / o_wall,
-                     'ours_untruncated_updates_per_s': len(r) / f_cpu,
-                     'speedup_untruncated': m_cpu / f_cpu,
-                     'ours_us_per_update': 1e6 * o_cpu / len(r),
-                     'minisom_us_per_update': 1e6 * m_cpu / len(r),
-                     'qe_ours': qe_ours, 'qe_minisom': qe_theirs,
-                     'susi_updates_per_s': len(r) / s_cpu, 'speedup_susi': s_cpu / o_cpu,
-                     'speedup_susi_untruncated': s_cpu / f_cpu,
-                     'qe_susi': bench_sofm.quantization_error(w_susi, data)})
+        rows.append(bench_sofm.compare(square_lattice(n), r, theta, u, repeats, seed))
         bar.update(k + 1, f'{n} neurons')
     bar.close()
     return rows

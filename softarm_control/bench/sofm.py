@@ -28,6 +28,7 @@ import argparse
 import sys
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -137,6 +138,46 @@ def quantization_error(weights: np.ndarray, data: np.ndarray) -> float:
     return float(d.min(axis=1).mean())
 
 
+def map_config(lattice: list[int], steps: int, seed: int) -> MapConfig:
+    """The comparison's map settings (the table's and the benchmark's)."""
+    return MapConfig(lattice=lattice, steps=steps, sigma_start=max(lattice) / 4.0,
+                     sigma_end=0.3, theta_weight=0.3, seed=seed)
+
+
+def compare(lattice: list[int], r: np.ndarray, theta: np.ndarray, u: np.ndarray,
+            repeats: int, seed: int) -> dict[str, Any]:
+    """One lattice: our map (with its truncated neighbourhood, and with every neuron
+    updated), MiniSom and SuSi trained on the same samples r (N, 2), theta (N, J), u (N, m)
+    in the same order, the timings alternated, best of `repeats` (CPU seconds; the wall
+    clock for the MiniSom ratio as well); updates per CPU second, speed-ups, quantization
+    errors."""
+    cfg = map_config(lattice, len(r), seed)
+    data = np.concatenate([r, cfg.theta_weight * theta], axis=1)
+    ours, full, theirs, susi = [], [], [], []       # (cpu s, wall s) per repeat
+    for _ in range(max(1, repeats)):
+        t, smap = time_ours(cfg, r, theta, u)
+        ours.append(t)
+        full.append(time_ours(cfg, r, theta, u, truncate=False)[0])
+        t, som = time_minisom(cfg, data)
+        theirs.append(t)
+        t, w_susi = time_susi(cfg, data)
+        susi.append(t)
+    (o_cpu, o_wall), (m_cpu, m_wall) = np.min(ours, axis=0), np.min(theirs, axis=0)
+    f_cpu, s_cpu = float(np.min(full, axis=0)[0]), float(np.min(susi, axis=0)[0])
+    n = len(r)
+    return {'neurons': int(np.prod(lattice)), 'lattice': list(lattice), 'updates': n,
+            'ours_updates_per_s': n / o_cpu, 'minisom_updates_per_s': n / m_cpu,
+            'speedup': m_cpu / o_cpu, 'speedup_wall': m_wall / o_wall,
+            'ours_untruncated_updates_per_s': n / f_cpu, 'speedup_untruncated': m_cpu / f_cpu,
+            'ours_us_per_update': 1e6 * o_cpu / n, 'minisom_us_per_update': 1e6 * m_cpu / n,
+            'qe_ours': quantization_error(smap.weights, data),
+            'qe_minisom': quantization_error(som.get_weights().reshape(-1, data.shape[1]),
+                                             data),
+            'susi_updates_per_s': n / s_cpu, 'speedup_susi': s_cpu / o_cpu,
+            'speedup_susi_untruncated': s_cpu / f_cpu,
+            'qe_susi': quantization_error(w_susi, data)}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='python -m softarm_control.bench.sofm',
                                      description=__doc__.splitlines()[0])
@@ -152,27 +193,12 @@ def main(argv: list[str] | None = None) -> int:
           f'{"speed-up":>9} {"(wall)":>7} {"susi upd/s":>11} {"speed-up":>9} '
           f'{"QE ours":>8} {"QE minisom":>11} {"QE susi":>8}')
     for lattice in sizes:
-        cfg = MapConfig(lattice=lattice, steps=args.steps, sigma_start=max(lattice) / 4.0,
-                        sigma_end=0.3, theta_weight=0.3, seed=args.seed)
-        data = np.concatenate([r, cfg.theta_weight * theta], axis=1)
-        ours, theirs, susis = [], [], []
-        for _ in range(args.repeats):
-            t_ours, smap = time_ours(cfg, r, theta, u)
-            t_theirs, som = time_minisom(cfg, data)
-            t_susi, w_susi = time_susi(cfg, data)
-            ours.append(t_ours)
-            theirs.append(t_theirs)
-            susis.append(t_susi)
-        n = len(r)
-        best_ours, best_theirs = np.min(ours, axis=0), np.min(theirs, axis=0)  # (cpu, wall)
-        best_susi = np.min(susis, axis=0)
-        qe_ours = quantization_error(smap.weights, data)
-        qe_theirs = quantization_error(som.get_weights().reshape(-1, data.shape[1]), data)
-        print(f'{np.prod(lattice):>8} {"x".join(map(str, lattice)):>8} '
-              f'{n / best_ours[0]:>11.0f} {n / best_theirs[0]:>14.0f} '
-              f'{best_theirs[0] / best_ours[0]:>8.2f}x {best_theirs[1] / best_ours[1]:>6.2f}x '
-              f'{n / best_susi[0]:>11.0f} {best_susi[0] / best_ours[0]:>8.2f}x '
-              f'{qe_ours:>8.4f} {qe_theirs:>11.4f} {quantization_error(w_susi, data):>8.4f}',
+        row = compare(lattice, r, theta, u, args.repeats, args.seed)
+        print(f'{row["neurons"]:>8} {"x".join(map(str, lattice)):>8} '
+              f'{row["ours_updates_per_s"]:>11.0f} {row["minisom_updates_per_s"]:>14.0f} '
+              f'{row["speedup"]:>8.2f}x {row["speedup_wall"]:>6.2f}x '
+              f'{row["susi_updates_per_s"]:>11.0f} {row["speedup_susi"]:>8.2f}x '
+              f'{row["qe_ours"]:>8.4f} {row["qe_minisom"]:>11.4f} {row["qe_susi"]:>8.4f}',
               flush=True)
     return 0
 

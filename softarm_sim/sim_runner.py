@@ -33,8 +33,8 @@ states go out only with the captures and at most `trigger_state_rate_hz` per wal
 no commanded capture is pending (the consumer deciding, a command in flight) it runs in
 real time.
 
-Settle skips (`skip_settle`, for a consumer that uses no frame of a settling arm, as the
-practice's rests do): from the next command until the arm is at rest by the same criterion
+Settle skips (`skip_settle`, lock-step only, for a consumer that uses no frame of a settling
+arm, as the practice's rests do): from the next command until the arm is at rest by the same criterion
 (without requiring motion: a small correction may never reach the settle velocity) or
 `settle_timeout_s` after it, no periodic frames; then periodic frames again, the first of the
 state at rest, handed to `on_state` after the state where that rest began (the consumer's own
@@ -190,8 +190,10 @@ class SimRunner:
         settle_timeout_s after that command); then periodic frames again, the first of the
         state at rest. Lock-step, the physics runs through the settle as fast as it can. For
         a consumer that has no use for the frames of a settling arm (the practice's rests).
-        False if cameras are off; replaces a pending capture."""
-        if not self.publish_cameras:
+        Lock-step only, where it buys speed: at a hardware-like pace the cameras free-run as
+        a real camera does (which ignores it too). False if ignored (that, or cameras off);
+        replaces a pending capture."""
+        if not self.publish_cameras or not self.lockstep:
             return False
         with self._lock:
             self._capture = SettleWait(requested_ns=self.stamp_ns, require_motion=False)

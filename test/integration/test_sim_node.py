@@ -245,14 +245,9 @@ class _SimTimeCommander:
         self.node.destroy_node()
 
 
-def test_lock_step_capture_waits_for_a_command_sent_on_sim_time_without_deadlock(ros_graph):
-    # speed_factor 0: lock-step cameras. A capture is requested first; the command it waits
-    # for comes from a sim-time timer (0.3 s of simulated time later). The simulator must
-    # keep the clock going meanwhile (it never waits on a consumer), then capture the arm
-    # at rest where the command took it, then go back to periodic frames.
-    _start(ros_graph, 'planar', 'speed_factor:=0.0')
-    probe = ros_graph.probe
-    ros_graph.wait_for_topics([names.image_raw("overhead")], timeout=30)
+def _watch_frames(probe) -> tuple[list[int], dict[int, JointState], list]:
+    """The overhead camera's frame stamps and the joint states by stamp, as they come (and
+    the subscriptions, to destroy)."""
     frames: list[int] = []
     states: dict[int, JointState] = {}
     subs = [probe.node.create_subscription(
@@ -263,6 +258,18 @@ def test_lock_step_capture_waits_for_a_command_sent_on_sim_time_without_deadlock
                 JointState, names.JOINT_STATES,
                 lambda m: states.__setitem__(convert.stamp_to_ns(m.header.stamp), m),
                 qos_profile(qos.STATE))]
+    return frames, states, subs
+
+
+def test_lock_step_capture_waits_for_a_command_sent_on_sim_time_without_deadlock(ros_graph):
+    # speed_factor 0: lock-step cameras. A capture is requested first; the command it waits
+    # for comes from a sim-time timer (0.3 s of simulated time later). The simulator must
+    # keep the clock going meanwhile (it never waits on a consumer), then capture the arm
+    # at rest where the command took it, then go back to periodic frames.
+    _start(ros_graph, 'planar', 'speed_factor:=0.0')
+    probe = ros_graph.probe
+    ros_graph.wait_for_topics([names.image_raw("overhead")], timeout=30)
+    frames, states, subs = _watch_frames(probe)
     deadline = time.monotonic() + 20
     while len(frames) < 3 and time.monotonic() < deadline:     # periodic frames at rest
         time.sleep(0.05)
@@ -298,6 +305,52 @@ def test_lock_step_capture_waits_for_a_command_sent_on_sim_time_without_deadlock
         assert commander.ticks > ticks, 'the sim-time timer stopped'
     finally:
         commander.close()
+        for sub in subs:
+            probe.node.destroy_subscription(sub)
+    ros_graph.assert_alive()
+
+
+def test_a_settle_skip_shows_no_frame_of_the_settling_arm_then_frames_resume(ros_graph):
+    # camera/skip_settle before a command (the corrector's rests): no frame while the arm
+    # settles, the first one of the arm at rest where the command took it, then periodic
+    # frames again without another request.
+    _start(ros_graph, 'planar', 'speed_factor:=0.0')
+    probe = ros_graph.probe
+    ros_graph.wait_for_topics([names.image_raw("overhead")], timeout=30)
+    frames, states, subs = _watch_frames(probe)
+    try:
+        deadline = time.monotonic() + 20
+        while len(frames) < 3 and time.monotonic() < deadline:     # periodic frames at rest
+            time.sleep(0.05)
+        assert len(frames) >= 3, 'no periodic frames at speed_factor 0'
+        skip = probe.publisher(names.CAMERA_SKIP_SETTLE, Empty, qos.COMMAND)
+        command = probe.publisher(names.JOINT_COMMAND, Float64MultiArray, qos.COMMAND)
+        probe.wait_for_subscribers(names.CAMERA_SKIP_SETTLE)
+        probe.wait_for_subscribers(names.JOINT_COMMAND)
+        before = len(frames)
+        skip.publish(Empty())
+        time.sleep(0.2)                  # the skip first (it waits for the command)
+        command.publish(convert.motor_to_msg(np.array([0.9, 0.2, 0.5])))
+        goal = -1.5708 + 0.9 * 3.1416
+        at_goal = None
+        deadline = time.monotonic() + 30
+        while at_goal is None and time.monotonic() < deadline:
+            for stamp in frames[before:]:
+                js = states.get(stamp)
+                if js is not None and abs(js.position[0] - goal) < 0.02:
+                    at_goal = stamp
+                    break
+            time.sleep(0.05)
+        assert at_goal is not None, 'no frame of the commanded posture at rest'
+        n = len(frames)
+        deadline = time.monotonic() + 20
+        while len(frames) < n + 3 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert len(frames) >= n + 3, 'periodic frames did not resume after the settle'
+        shown = [states[s] for s in frames[before:] if s <= at_goal and s in states]
+        assert shown and all(np.abs(np.array(js.velocity)).max() < 0.02 for js in shown), \
+            [np.abs(np.array(js.velocity)).max() for js in shown]
+    finally:
         for sub in subs:
             probe.node.destroy_subscription(sub)
     ros_graph.assert_alive()

@@ -23,6 +23,21 @@ def _run(runner, until, timeout=20.0):
     assert until(), 'timed out'
 
 
+def _recorded_planar(**kw):
+    """A planar runner in lock-step (10 Hz cameras) that records its states and its frames'
+    stamps (frames appended under `lock`)."""
+    states, frames, lock = [], [], threading.Lock()
+
+    def on_frames(stamp, images):
+        with lock:
+            frames.append(stamp)
+
+    arm = make_arm('planar')
+    runner = SimRunner(arm, speed_factor=0.0, state_rate_hz=250.0, camera_rate_hz=10.0,
+                       on_state=states.append, on_frames=on_frames, **kw)
+    return arm, runner, states, frames, lock
+
+
 def test_states_are_evenly_stamped_and_frames_carry_the_state_stamp():
     states, frames = [], []
     lock = threading.Lock()
@@ -51,16 +66,7 @@ def test_states_are_evenly_stamped_and_frames_carry_the_state_stamp():
 
 
 def test_a_capture_shows_the_arm_at_rest_after_the_movement_and_nothing_else():
-    states, frames = [], []
-    lock = threading.Lock()
-
-    def on_frames(stamp, images):
-        with lock:
-            frames.append(stamp)
-
-    arm = make_arm('planar')
-    runner = SimRunner(arm, speed_factor=0.0, state_rate_hz=250.0, camera_rate_hz=10.0,
-                       trigger_hold_s=60.0, on_state=states.append, on_frames=on_frames)
+    arm, runner, states, frames, lock = _recorded_planar(trigger_hold_s=60.0)
     runner.start()
     try:
         deadline = time.monotonic() + 20
@@ -134,16 +140,7 @@ def test_a_request_no_command_follows_times_out_and_periodic_frames_come_back():
 def test_a_settle_skip_renders_nothing_until_the_arm_rests_then_frames_at_the_rate():
     """The practice's rests: no frame of the settling arm; the first frame after the command
     shows the arm at rest, where the command took it; the camera rate then resumes."""
-    states, frames = [], []
-    lock = threading.Lock()
-
-    def on_frames(stamp, images):
-        with lock:
-            frames.append(stamp)
-
-    arm = make_arm('planar')
-    runner = SimRunner(arm, speed_factor=0.0, state_rate_hz=250.0, camera_rate_hz=10.0,
-                       on_state=states.append, on_frames=on_frames)
+    arm, runner, states, frames, lock = _recorded_planar()
     runner.start()
     try:
         deadline = time.monotonic() + 20
@@ -208,6 +205,19 @@ def test_a_settle_skip_after_a_command_that_does_not_move_the_arm_ends_at_the_ho
     first = min(f for f in frames if f > commanded)
     hold_ns = int(arm.config.settle_hold_s * 1e9)
     assert first - commanded < hold_ns + runner.camera_period_ns, (first - commanded)
+
+
+def test_at_a_hardware_like_pace_a_settle_skip_is_ignored_and_frames_free_run():
+    frames = []
+    runner = SimRunner(make_arm('planar'), speed_factor=2.0, camera_rate_hz=10.0,
+                       on_frames=lambda stamp, images: frames.append(stamp))
+    assert not runner.skip_settle()
+    runner.command(lambda a: a.apply_motor(np.array([0.9, 0.2, 0.7])))
+    commanded = runner.stamp_ns
+    _run(runner, lambda: len([f for f in frames if f > commanded]) >= 3)
+    assert runner.stats.settle_skips == 0
+    first = min(f for f in frames if f > commanded)
+    assert first - commanded <= 2 * runner.camera_period_ns   # the settle was not skipped
 
 
 def test_commands_move_the_arm_and_reset_keeps_time_monotonic():

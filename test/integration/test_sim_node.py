@@ -261,6 +261,20 @@ def _watch_frames(probe) -> tuple[list[int], dict[int, JointState], list]:
     return frames, states, subs
 
 
+def _frame_at(frames: list[int], states: dict[int, JointState], since: int, joint0: float,
+              timeout: float = 30.0) -> int | None:
+    """The stamp of the first frame after frames[:since] whose joint state has the first
+    joint at `joint0` (rad, within 0.02), waiting up to `timeout` s for it; None if none."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for stamp in frames[since:]:
+            js = states.get(stamp)
+            if js is not None and abs(js.position[0] - joint0) < 0.02:
+                return stamp
+        time.sleep(0.05)
+    return None
+
+
 def test_lock_step_capture_waits_for_a_command_sent_on_sim_time_without_deadlock(ros_graph):
     # speed_factor 0: lock-step cameras. A capture is requested first; the command it waits
     # for comes from a sim-time timer (0.3 s of simulated time later). The simulator must
@@ -285,15 +299,7 @@ def test_lock_step_capture_waits_for_a_command_sent_on_sim_time_without_deadlock
         before = len(frames)
         trigger.publish(Empty())         # first the trigger, then (on sim time) the command
         commander.arm()
-        goal = -1.5708 + 0.9 * 3.1416
-        captured = None
-        deadline = time.monotonic() + 30
-        while captured is None and time.monotonic() < deadline:
-            for stamp in frames[before:]:
-                js = states.get(stamp)
-                if js is not None and abs(js.position[0] - goal) < 0.02:
-                    captured = stamp
-            time.sleep(0.05)
+        captured = _frame_at(frames, states, before, -1.5708 + 0.9 * 3.1416)
         assert captured is not None, 'no frame of the commanded posture at rest'
         assert np.abs(np.array(states[captured].velocity)).max() < 0.02
         ticks = commander.ticks
@@ -331,16 +337,7 @@ def test_a_settle_skip_shows_no_frame_of_the_settling_arm_then_frames_resume(ros
         skip.publish(Empty())
         time.sleep(0.2)                  # the skip first (it waits for the command)
         command.publish(convert.motor_to_msg(np.array([0.9, 0.2, 0.5])))
-        goal = -1.5708 + 0.9 * 3.1416
-        at_goal = None
-        deadline = time.monotonic() + 30
-        while at_goal is None and time.monotonic() < deadline:
-            for stamp in frames[before:]:
-                js = states.get(stamp)
-                if js is not None and abs(js.position[0] - goal) < 0.02:
-                    at_goal = stamp
-                    break
-            time.sleep(0.05)
+        at_goal = _frame_at(frames, states, before, -1.5708 + 0.9 * 3.1416)
         assert at_goal is not None, 'no frame of the commanded posture at rest'
         n = len(frames)
         deadline = time.monotonic() + 20

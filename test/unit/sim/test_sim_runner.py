@@ -23,6 +23,13 @@ def _run(runner, until, timeout=20.0):
     assert until(), 'timed out'
 
 
+def _wait(until, deadline: float) -> None:
+    """Until `until()` holds or the monotonic `deadline` passes (the asserts after it say
+    which)."""
+    while not until() and time.monotonic() < deadline:
+        time.sleep(0.01)
+
+
 def _recorded_planar(**kw):
     """A planar runner in lock-step (10 Hz cameras) that records its states and its frames'
     stamps (frames appended under `lock`)."""
@@ -70,15 +77,13 @@ def test_a_capture_shows_the_arm_at_rest_after_the_movement_and_nothing_else():
     runner.start()
     try:
         deadline = time.monotonic() + 20
-        while len(frames) < 2 and time.monotonic() < deadline:   # periodic frames first
-            time.sleep(0.01)
+        _wait(lambda: len(frames) >= 2, deadline)   # periodic frames first
         assert runner.request_capture()
         requested = runner.stamp_ns
         time.sleep(0.3)            # no command yet: the capture waits for one
         assert runner.stats.captures == 0
         runner.command(lambda a: a.apply_motor(np.array([0.9, 0.2, 0.7])))
-        while runner.stats.captures < 1 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        _wait(lambda: runner.stats.captures >= 1, deadline)
         time.sleep(0.3)            # trigger mode: no periodic frame follows the capture
     finally:
         runner.stop()
@@ -106,8 +111,7 @@ def test_a_command_that_does_not_move_the_arm_is_captured_at_the_settle_timeout(
         for n in (1, 2):           # the second time the arm is there already
             runner.request_capture()
             runner.command(lambda a: a.apply_motor(motor))
-            while runner.stats.captures < n and time.monotonic() < deadline:
-                time.sleep(0.01)
+            _wait(lambda: runner.stats.captures >= n, deadline)
     finally:
         runner.stop()
     assert runner.error is None, runner.error
@@ -125,11 +129,9 @@ def test_a_request_no_command_follows_times_out_and_periodic_frames_come_back():
     try:
         runner.request_capture()                      # and no command after it
         deadline = time.monotonic() + 30
-        while runner.stats.captures < 1 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        _wait(lambda: runner.stats.captures >= 1, deadline)
         seen = len(frames)
-        while len(frames) < seen + 3 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        _wait(lambda: len(frames) >= seen + 3, deadline)
     finally:
         runner.stop()
     assert runner.error is None, runner.error
@@ -144,15 +146,13 @@ def test_a_settle_skip_renders_nothing_until_the_arm_rests_then_frames_at_the_ra
     runner.start()
     try:
         deadline = time.monotonic() + 20
-        while len(frames) < 2 and time.monotonic() < deadline:   # periodic frames first
-            time.sleep(0.01)
+        _wait(lambda: len(frames) >= 2, deadline)   # periodic frames first
         assert runner.skip_settle()
         runner.command(lambda a: a.apply_motor(np.array([0.9, 0.2, 0.7])))
         commanded = runner.stamp_ns
         with lock:
             before = len(frames)
-        while len(frames) < before + 4 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        _wait(lambda: len(frames) >= before + 4, deadline)
     finally:
         runner.stop()
     assert runner.error is None, runner.error
@@ -191,13 +191,11 @@ def test_a_settle_skip_after_a_command_that_does_not_move_the_arm_ends_at_the_ho
         runner.skip_settle()
         runner.command(lambda a: a.apply_motor(motor))
         there = runner.stamp_ns
-        while not [f for f in frames if f > there] and time.monotonic() < deadline:
-            time.sleep(0.01)      # the frame at rest there
+        _wait(lambda: any(f > there for f in frames), deadline)   # the frame at rest there
         runner.skip_settle()
         runner.command(lambda a: a.apply_motor(motor))   # the arm is there already
         commanded = runner.stamp_ns
-        while not [f for f in frames if f > commanded] and time.monotonic() < deadline:
-            time.sleep(0.01)
+        _wait(lambda: any(f > commanded for f in frames), deadline)
     finally:
         runner.stop()
     assert runner.error is None, runner.error

@@ -15,6 +15,8 @@ graph and name it, instead of a process alive but dead.
 
 from __future__ import annotations
 
+import faulthandler
+import io
 import os
 import signal
 import sys
@@ -29,7 +31,12 @@ import yaml
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.executors import (
+    Executor,
+    ExternalShutdownException,
+    MultiThreadedExecutor,
+    SingleThreadedExecutor,
+)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
@@ -308,6 +315,47 @@ def health(node: Node) -> NodeHealth:
         return found
 
 
+#: Environment variable: the executor `run` spins a single-threaded node with, one of
+#: EXECUTORS (default 'events').
+EXECUTOR_ENV = 'SOFTARM_EXECUTOR'
+#: 'events': rclpy's EventsExecutor (C++, rclpy.experimental). The graph's nodes take every
+#: joint_states and /clock message; rclpy's Python SingleThreadedExecutor rebuilds its wait
+#: set in Python for each, most of what an idle node cost (`python -m
+#: softarm_control.bench.graph` prints every node's CPU share). 'single': that one, the
+#: fallback should the experimental executor misbehave.
+EXECUTORS = ('events', 'single')
+
+
+def make_executor(node: Node, threads: int = 1) -> Executor:
+    """The executor for `node`: MultiThreadedExecutor for threads > 1; SingleThreadedExecutor
+    for a node with guard conditions (the EventsExecutor does not take them: the experiment's
+    worker wakes its executor through one) or with SOFTARM_EXECUTOR=single; else the
+    EventsExecutor. ConfigError naming the variable for a value not in EXECUTORS."""
+    kind = os.environ.get(EXECUTOR_ENV, '') or EXECUTORS[0]
+    if kind not in EXECUTORS:
+        raise ConfigError(f'{EXECUTOR_ENV}={kind!r}: expected one of {", ".join(EXECUTORS)}')
+    context = node.context
+    if threads > 1:
+        return MultiThreadedExecutor(num_threads=threads, context=context)
+    if kind == 'single' or next(iter(node.guards), None) is not None:
+        return SingleThreadedExecutor(context=context)
+    return _events_executor(context)
+
+
+def _events_executor(context: Context) -> Executor:
+    """rclpy.experimental.EventsExecutor, whose factory's `faulthandler.enable()` (a Python
+    stack with a crash in its C++) raises where stderr has no file descriptor (pytest's
+    capture); here the executor is made without the dump there."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+    try:
+        faulthandler.enable()
+    except (io.UnsupportedOperation, AttributeError, ValueError):
+        pass
+    executor = rclpy_implementation.EventsExecutor(context)
+    context.on_shutdown(executor.wake)     # as rclpy's factory does: a shutdown wakes a spin
+    return executor
+
+
 #: Environment variable: '1' makes `run` stop the node once the process that started it is gone.
 EXIT_WITH_PARENT = 'SOFTARM_EXIT_WITH_PARENT'
 
@@ -357,8 +405,7 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
         node = make_node()
         name = node.get_name()   # now: a node that shut its context down cannot tell it later
         built = True
-        executor = (MultiThreadedExecutor(num_threads=threads) if threads > 1
-                    else SingleThreadedExecutor())
+        executor = make_executor(node, threads)
         executor.add_node(node)
         watched = health(node)
         # A node whose own work ends (the experiment) sets `finished`: the loop ends and the

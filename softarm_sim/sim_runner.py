@@ -251,13 +251,14 @@ class SimRunner:
                 arm.step(self.steps_per_state)
                 stats.physics_s += time.monotonic() - t0
                 stamp = self.stamp_ns
-                state = ArmState(stamp, arm.joint_angles(), arm.joint_velocities(),
-                                 arm.joint_efforts(), arm.marker_positions())
+                # A state is built only to be handed on or kept (lock-step through a
+                # movement, most are neither: hundreds per capture).
+                state: ArmState | None = None
                 capture, rest_began = self._capture, None
                 if capture is not None:
                     ready = capture.ready(stamp, arm.is_still(), hold_ns, timeout_ns)
                     if capture.still_since_ns == stamp:
-                        self._still_state = state
+                        self._still_state = state = self._state_now(stamp)
                     if ready is not False:
                         self._capture, captured = None, True
                         if self._resume:   # periodic frames from here, this one the first
@@ -276,17 +277,19 @@ class SimRunner:
                     snapshot = Snapshot.of(arm.data, stamp)
                     if not captured:
                         next_frame_ns = max(next_frame_ns + self.camera_period_ns, stamp)
-            n += 1
-            now = time.monotonic()
-            if self.lockstep:
-                period = self._trigger_state_wall_period_s if triggered \
-                    else self._state_wall_period_s
-                due = now - last_state_wall >= period
-            else:
-                due = n % self._every_nth_state == 0
+                n += 1
+                now = time.monotonic()
+                if self.lockstep:
+                    period = self._trigger_state_wall_period_s if triggered \
+                        else self._state_wall_period_s
+                    due = now - last_state_wall >= period
+                else:
+                    due = n % self._every_nth_state == 0
+                if state is None and (due or snapshot is not None):
+                    state = self._state_now(stamp)
             if rest_began is not None and rest_began.stamp_ns > self._emitted_ns:
                 self._emit_state(rest_began)
-            if due or snapshot is not None:
+            if state is not None and (due or snapshot is not None):
                 self._emit_state(state)
                 last_state_wall = now
             else:
@@ -312,6 +315,12 @@ class SimRunner:
                 elif ahead < -0.5:  # far behind: re-anchor instead of bursting to catch up
                     stats.lag_resets += 1
                     wall0, sim0 = now, stamp
+
+    def _state_now(self, stamp: int) -> ArmState:
+        """The arm's state now (under the lock), stamped `stamp`."""
+        arm = self.arm
+        return ArmState(stamp, arm.joint_angles(), arm.joint_velocities(), arm.joint_efforts(),
+                        arm.marker_positions())
 
     def _emit_state(self, state: ArmState) -> None:
         self.on_state(state)

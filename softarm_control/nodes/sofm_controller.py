@@ -17,7 +17,9 @@ Modes (service `sofm_controller/set_babble`, std_srvs/SetBool: true = babble, fa
   joint_states and its frames; learn from the first hand pixels of every camera after the
   command and that state's Theta. No joint_states stream is needed meanwhile, so the
   simulator runs through the movement. Waits are in wall time (`trigger_timeout_s`: trigger
-  and command once more, then the step is skipped, counted).
+  and command once more, then the step is skipped, counted; once the capture's camera_info
+  came from every camera but no hand pixels from all of them within `observe_timeout_s`,
+  the hand was not seen: the step is skipped, counted).
 - reach: answer the newest complete set of `camera/<cam>/target_px` (every camera, the same
   image stamp) with V_s on `motor_command` (paper eq. 3).
 - corrected reach (`corrected`, service `sofm_controller/set_corrected`; the map needs local
@@ -92,6 +94,7 @@ class BabbleStep:
         self.timed_out = False
         self.triggered_wall: float | None = None   # monotonic s of the trigger, if triggered
         self.retriggered = False
+        self.captured_wall: float | None = None    # monotonic s its capture's frames came
 
 
 class SofmControllerNode(Node):
@@ -127,7 +130,8 @@ class SofmControllerNode(Node):
                                    f'{self._describe_session()}')
 
         self._warnings = ThrottledWarnings(self.get_logger())
-        self._cameras = CameraInfoCache(self, cfg.cameras, self._warnings)
+        self._cameras = CameraInfoCache(self, cfg.cameras, self._warnings,
+                                        on_update=self._on_camera_info)
         state_qos, command_qos = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
         self._motor_pub = health(self).publisher(Float64MultiArray, names.MOTOR_COMMAND,
                                                 command_qos)
@@ -253,6 +257,17 @@ class SofmControllerNode(Node):
         else:
             self._start_reach(smap, r)
 
+    def _on_camera_info(self, _cam: str) -> None:
+        """A triggered step's capture has come once every camera sent a frame after the
+        trigger (in trigger mode every frame after it is its capture): its hand pixels are
+        due, and a hand not seen is known within observe_timeout_s, not trigger_timeout_s."""
+        step = self._step
+        if step is None or step.triggered_wall is None or step.captured_wall is not None:
+            return
+        stamps = self._cameras.stamps
+        if all(stamps.get(cam, -1) > step.settled_ns for cam in self.cfg.cameras):
+            step.captured_wall = time.monotonic()
+
     def _on_joint_states(self, msg: JointState) -> None:
         try:
             names_ = self._joint_names or list(msg.name)
@@ -300,9 +315,14 @@ class SofmControllerNode(Node):
         self._publish(motor)
 
     def _check_trigger(self) -> None:
-        """A triggered step whose frames did not come: trigger once more, then skip it."""
+        """A triggered step whose frames did not come: trigger once more, then skip it. One
+        whose frames came without the hand in every camera: skip it (hand unseen)."""
         step = self._step
         if step is None or step.triggered_wall is None:
+            return
+        if step.captured_wall is not None:
+            if time.monotonic() - step.captured_wall >= self.cfg.observe_timeout_s:
+                self._finish_step(None)
             return
         if time.monotonic() - step.triggered_wall < self.cfg.trigger_timeout_s:
             return

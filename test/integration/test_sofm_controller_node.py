@@ -158,3 +158,31 @@ def test_a_killed_controller_resumes_babbling_from_its_autosave(ros_graph, tmp_p
     assert first <= 3, (got[0], expected[:5])
     np.testing.assert_allclose(np.array(got[:3]), expected[first:first + 3], rtol=0, atol=1e-12)
     ros_graph.assert_alive()
+
+
+def test_a_capture_without_the_hand_is_skipped_once_its_frames_came(ros_graph, tmp_path):
+    """No detector: the simulator's captures come (camera_info of every camera), hand pixels
+    never do. Each step is skipped `observe_timeout_s` after its frames came; with a trigger
+    timeout of a minute, a skip can only come from the capture's frames."""
+    cfg = str(arm_config('planar'))
+    ros_graph.start('softarm_sim', '--ros-args', '--params-file', cfg, name='softarm_sim')
+    ros_graph.start('sofm_controller', '--ros-args', '--params-file', cfg, '--params-file',
+                    _overrides(ros_graph, 'sofm_controller', {
+                        'mode': 'babble', 'direct_output': True, 'progress_every': 1,
+                        'use_sim_time': True, 'trigger_timeout_s': 60.0,
+                        'observe_timeout_s': 0.3, 'map': {'lattice': [4, 4], 'steps': 20}}),
+                    name='sofm_controller')
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        ros_graph.assert_alive()
+        skipped = re.findall(r'babbling: (\d+) steps, (\d+) updates, hand unseen (\d+)',
+                             ros_graph.log('sofm_controller'))
+        if skipped and int(skipped[-1][2]) >= 3:
+            break
+        time.sleep(0.2)
+    else:
+        raise AssertionError(f'no step skipped after its capture\n{ros_graph.logs()}')
+    steps, updates, unseen = map(int, skipped[-1])
+    assert updates == 0 and unseen == steps
+    assert 'triggered: the simulator counts them' in ros_graph.log('sofm_controller')
+    ros_graph.assert_alive()

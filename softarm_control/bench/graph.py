@@ -5,7 +5,8 @@ Measured in one run, on one arm:
   arm settled in-process, every camera rendered and detected, the map trained): steps/s;
 - graph: `launch/sim.sh <arm>` with `softarm_sim` at `speed_factor` 0 (lock-step cameras,
   the camera trigger), target_detector, sofm_controller babbling (service set_babble),
-  cerebellar_corrector (passing V_s through), every node its own process over DDS, in a
+  cerebellar_corrector (disabled, as the demo's experiment has it while babbling: passing
+  V_s through), every node its own process over DDS, in a
   fresh ROS domain. A probe counts `motor_command` (one per babbling step) over `steps`
   steps after a warm-up.
 
@@ -114,7 +115,9 @@ def measure_graph(arm: str, steps: int, seed: int, log: Callable[[str], None],
         params.write_text(
             'softarm_sim:\n  ros__parameters:\n    speed_factor: 0.0\n'
             f'sofm_controller:\n  ros__parameters:\n    mode: reach\n    babble_seed: {seed}\n'
-            f'    progress_every: {max(1, steps // 4)}\n')
+            f'    progress_every: {max(1, steps // 4)}\n'
+            # as the demo babbles: the experiment switches the cerebellar stage off
+            'cerebellar_corrector:\n  ros__parameters:\n    enabled: false\n')
         log_path = tmp_path / 'sim.sh.log'
         run_dir = tmp_path / 'run'
         with launched_graph(arm, params, run_dir, log_path, startup_timeout_s) as (proc, domain):

@@ -59,7 +59,7 @@ from softarm_control.learning.wrist_geometry import WristAxisModel, WristGeometr
 from softarm_control.params.cerebellar_corrector import NODE_NAME, CerebellarCorrectorConfig
 from softarm_control.ros.camera_info import CameraInfoCache
 from softarm_control.ros.runtime import declare_config, health, qos_profile, run
-from softarm_control.ros.throttled import ThrottledWarnings
+from softarm_control.ros.throttled import Throttle, ThrottledWarnings
 from softarm_control.vision.observation import normalize_pixels
 from softarm_control.vision.stereo import CalibratedCamera
 from softarm_core.arms import pressure_driven
@@ -91,6 +91,7 @@ class CerebellarCorrectorNode(Node):
         self._cb = self._initial_cerebellum()
 
         self._warnings = ThrottledWarnings(self.get_logger())
+        self._log_throttle = Throttle(10.0)
         self._cameras = CameraInfoCache(self, cfg.cameras, self._warnings)
         state_qos, command_qos = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
         self._pressure = pressure_driven(cfg.arm)
@@ -156,9 +157,10 @@ class CerebellarCorrectorNode(Node):
         world, extent = self._extent()
         if self._cb is None and extent <= 0:
             # before the geometry: it loads the arm's model, on every V_s while this lasts
-            self.get_logger().error('no workspace extent (workspace_extent_px = 0 and no '
-                                    'task memory in memory_file): passing V_s through',
-                                    throttle_duration_sec=10.0)
+            # throttled here: rclpy's own throttle looks up its caller's source on every call
+            if self._log_throttle.due('no extent'):
+                self.get_logger().error('no workspace extent (workspace_extent_px = 0 and no '
+                                        'task memory in memory_file): passing V_s through')
             return None
         geometry = self._geometry()
         if world and geometry is None:
@@ -197,8 +199,9 @@ class CerebellarCorrectorNode(Node):
         cfg = self.cfg
         if self._joint_names is None or not self._cameras.ready() \
                 or any(c not in self._poses for c in cfg.cameras):
-            self.get_logger().warning('no calibration (camera_info + pose) or joint_states yet: '
-                                      'gamma = 0 until they arrive', throttle_duration_sec=10.0)
+            if self._log_throttle.due('no calibration'):
+                self.get_logger().warning('no calibration (camera_info + pose) or joint_states '
+                                          'yet: gamma = 0 until they arrive')
             return None
         cams = [CalibratedCamera(k=self._cameras.info[c].k, position=self._poses[c][0],
                                  rotation=self._poses[c][1]) for c in cfg.cameras]

@@ -19,6 +19,11 @@ ROBOT_DESCRIPTION = 'robot_description'
 # command has moved the arm and it has come to rest (or settle_timeout_s after that
 # command). Send it before the command. A real camera node ignores it.
 CAMERA_TRIGGER = 'camera/trigger'
+# std_msgs/Header, reliable: the simulated cameras took a triggered capture, stamped as its
+# frames and joint_states (header.stamp; frame_id empty); sent before the frames render, so
+# the next command may go out while they render and travel (an industrial camera's
+# "exposure done" signal).
+CAMERA_CAPTURED = 'camera/captured'
 # std_msgs/Empty: the simulated cameras skip the settle after the next command: no frames
 # until the arm is at rest (or settle_timeout_s after that command), then frames at the
 # camera rate again, the first of the state at rest. Send it before the command; the
@@ -48,6 +53,9 @@ CEREBELLAR_PRACTICE = 'cerebellar_corrector/practice'
 # diagnostic_msgs/DiagnosticStatus, qos.EVENTS: one message per corrected reach when it is done
 # (softarm_msgs.reach.ReachEvent, convert.reach_to_msg).
 SOFM_REACH = 'sofm_controller/reach'
+# diagnostic_msgs/DiagnosticStatus, qos.EVENTS: one message per finished babbling step
+# (softarm_msgs.babble.BabbleStepEvent, convert.babble_step_to_msg).
+SOFM_BABBLE_STEP = 'sofm_controller/babble_step'
 
 
 def command_topic(arm: str) -> str:

@@ -23,7 +23,9 @@ Captures (`request_capture`, the simulated camera's hardware trigger wired to th
 command. A consumer requests first, then commands: a capture never shows the posture before
 its command (a command that overtook its request leaves the capture waiting, and the
 consumer times out, never learns from a wrong picture). The state of a capture is
-always handed to `on_state`. Captures are rendered in lock-step at either pace (never
+always handed to `on_state`, then its stamp to `on_capture` (the camera's "exposure done"
+signal: a consumer may command the next movement while the frames render and travel), then
+the frames to `on_frames`. Captures are rendered in lock-step at either pace (never
 dropped). A request puts the cameras in trigger mode, as an industrial camera's: no
 periodic frame while a capture is pending nor until `trigger_hold_s` of wall time after the
 last request, so every frame a triggering consumer gets after its request is its capture.
@@ -115,7 +117,8 @@ class SimRunner:
                  publish_cameras: bool = True, trigger_hold_s: float = 1.0,
                  trigger_state_rate_hz: float = 10.0,
                  on_state: Callable[[ArmState], None] | None = None,
-                 on_frames: Callable[[int, dict[str, np.ndarray]], None] | None = None) -> None:
+                 on_frames: Callable[[int, dict[str, np.ndarray]], None] | None = None,
+                 on_capture: Callable[[int], None] | None = None) -> None:
         if speed_factor < 0:
             raise ValueError(f'speed_factor {speed_factor} must be >= 0')
         if min(state_rate_hz, camera_rate_hz, trigger_state_rate_hz) <= 0:
@@ -133,6 +136,7 @@ class SimRunner:
         self._every_nth_state = 1 if self.lockstep else max(1, math.ceil(speed_factor))
         self.on_state = on_state or (lambda state: None)
         self.on_frames = on_frames or (lambda stamp, frames: None)
+        self.on_capture = on_capture or (lambda stamp: None)
         self.stats = RunnerStats()
         self._lock = threading.Lock()
         self._offset_ns = 0
@@ -245,7 +249,7 @@ class SimRunner:
         next_frame_ns = sim0
         n = 0
         while not self._stop.is_set():
-            snapshot, captured = None, False
+            snapshot, captured, capture_taken = None, False, False
             with self._lock:
                 t0 = time.monotonic()
                 arm.step(self.steps_per_state)
@@ -268,6 +272,7 @@ class SimRunner:
                             # the consumer's own rest detection sees the whole hold
                             rest_began = self._still_state if ready else None
                         else:
+                            capture_taken = True
                             stats.captures += 1
                             stats.capture_timeouts += ready is None
                 triggered = capture is not None or \
@@ -295,6 +300,10 @@ class SimRunner:
             else:
                 stats.states_skipped += 1
             if snapshot is not None:
+                if capture_taken:
+                    # the capture is taken (its state handed on): the consumer may command
+                    # the next movement while these frames render
+                    self.on_capture(stamp)
                 if self.lockstep or captured:
                     self._render_and_wait(snapshot)
                 else:

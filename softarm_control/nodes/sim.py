@@ -18,7 +18,8 @@ and never reach the physics.
 physics waits for each frame's render and publish: frames are never behind), with
 joint_states, sim/* and clock at most `joint_state_rate_hz` per wall second (and with
 every frame). `camera/trigger` (std_msgs/Empty) asks for a capture: the frames of the state at
-rest after the next command, published with that state; `camera/skip_settle` (std_msgs/Empty)
+rest after the next command, published with that state (and `camera/captured`, std_msgs/Header
+with its stamp, before its frames); `camera/skip_settle` (std_msgs/Empty)
 for no frames while the arm settles after the next command, the first again of the state at
 rest (see `softarm_sim.sim_runner`).
 """
@@ -34,7 +35,7 @@ from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import Empty, Float64MultiArray, String
+from std_msgs.msg import Empty, Float64MultiArray, Header, String
 from std_srvs.srv import Trigger
 
 from softarm_control.params.sim import NODE_NAME, SimConfig
@@ -85,6 +86,7 @@ class SimNode(Node):
                                  qos_profile(qos.COMMAND))
         self.create_subscription(PointStamped, names.SIM_SET_TARGET, self._on_set_target,
                                  qos_profile(qos.COMMAND))
+        self._captured_pub = pub(Header, names.CAMERA_CAPTURED, qos.COMMAND)
         if cfg.publish_cameras:
             self.create_subscription(Empty, names.CAMERA_TRIGGER, self._on_trigger,
                                      qos_profile(qos.COMMAND))
@@ -97,7 +99,8 @@ class SimNode(Node):
                                 state_rate_hz=cfg.joint_state_rate_hz,
                                 camera_rate_hz=cfg.camera_rate_hz,
                                 publish_cameras=cfg.publish_cameras,
-                                on_state=self._publish_state, on_frames=self._publish_frames)
+                                on_state=self._publish_state, on_frames=self._publish_frames,
+                                on_capture=self._publish_capture)
         self._cameras = self.runner.camera_models()
         self._publish_poses()
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics)
@@ -178,6 +181,9 @@ class SimNode(Node):
         for obj, pub in self._sim_pubs.items():
             pub.publish(convert.point_to_msg(state.markers[obj], stamp, names.WORLD_FRAME))
         self._clock_pub.publish(convert.clock_msg(stamp))
+
+    def _publish_capture(self, stamp_ns: int) -> None:
+        self._captured_pub.publish(convert.header(stamp_ns, ''))
 
     def _publish_frames(self, stamp_ns: int, frames: dict[str, np.ndarray]) -> None:
         for cam, rgb in frames.items():

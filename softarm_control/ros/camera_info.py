@@ -30,9 +30,7 @@ class Intrinsics:
 
 
 class CameraInfoCache:
-    """Subscribes camera_info of `cameras` on `node`; `info[cam]` is the newest valid one,
-    `stamps[cam]` its header stamp (ns: a camera_info goes out with every frame, so it says
-    which frame a camera has sent last).
+    """Subscribes camera_info of `cameras` on `node`; `info[cam]` is the newest valid one.
 
     on_update(cam) runs (in the subscription callback) after each valid message.
     """
@@ -41,7 +39,6 @@ class CameraInfoCache:
                  on_update: Callable[[str], None] | None = None) -> None:
         self.cameras = list(cameras)
         self.info: dict[str, Intrinsics] = {}
-        self.stamps: dict[str, int] = {}
         self._warnings = warnings
         self._on_update = on_update
         for cam in self.cameras:
@@ -52,12 +49,10 @@ class CameraInfoCache:
     def on_message(self, cam: str, msg: CameraInfo) -> None:
         try:
             k, d, width, height = convert.camera_info_from_msg(msg)
-            stamp = convert.valid_stamp_ns(msg.header.stamp, 'camera_info.header.stamp')
         except MessageError as exc:
             self._warnings.ignoring(names.camera_info(cam), exc)
             return
         self.info[cam] = Intrinsics(k, d, (width, height))
-        self.stamps[cam] = stamp
         if self._on_update is not None:
             self._on_update(cam)
 

@@ -100,6 +100,56 @@ def test_a_capture_shows_the_arm_at_rest_after_the_movement_and_nothing_else():
     assert frames[-2] <= requested < captured
 
 
+def test_a_capture_is_announced_after_its_state_and_before_its_frames_and_a_command_may_follow():
+    """on_capture(stamp) comes after that state was handed on and before its frames; a
+    request and a command sent from on_capture (babbling ahead) are the next capture's."""
+    events, lock = [], threading.Lock()
+    arm = make_arm('planar')
+    runner = None
+
+    def on_capture(stamp):
+        with lock:
+            events.append(('capture', stamp))
+            again = sum(e[0] == 'capture' for e in events) < 3
+        if again:                       # the next step, while these frames render
+            runner.request_capture()
+            runner.command(lambda a: a.apply_motor(np.array([0.9, 0.2, 0.7]) if len(events) % 2
+                                                   else np.array([0.2, 0.8, 0.3])))
+
+    def on_state(state):
+        with lock:
+            events.append(('state', state.stamp_ns))
+
+    def on_frames(stamp, images):
+        with lock:
+            events.append(('frames', stamp))
+
+    runner = SimRunner(arm, speed_factor=0.0, on_state=on_state, on_frames=on_frames,
+                       on_capture=on_capture, trigger_hold_s=60.0)
+    runner.start()
+    try:
+        deadline = time.monotonic() + 30
+        assert runner.request_capture()
+        requested = runner.stamp_ns
+        runner.command(lambda a: a.apply_motor(np.array([0.2, 0.8, 0.3])))
+        _wait(lambda: runner.stats.captures >= 3, deadline)
+        time.sleep(0.3)
+    finally:
+        runner.stop()
+    assert runner.error is None, runner.error
+    with lock:
+        captures = [stamp for kind, stamp in events if kind == 'capture']
+        assert len(captures) == 3 == runner.stats.captures
+        for stamp in captures:
+            i = events.index(('capture', stamp))
+            assert ('state', stamp) in events[:i]          # its state went out first
+            assert ('frames', stamp) in events[i + 1:]     # its frames after
+        frames = [stamp for kind, stamp in events if kind == 'frames']
+    # trigger mode: every frame after the first request is a capture
+    assert [f for f in frames if f > requested] == captures
+    assert captures == sorted(set(captures))
+
+
 def test_a_command_that_does_not_move_the_arm_is_captured_at_the_settle_timeout():
     frames = []
     arm = make_arm('planar')

@@ -25,6 +25,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
 
+from softarm_msgs.babble import BabbleStepEvent
 from softarm_msgs.errors import MessageError
 from softarm_msgs.practice import PracticeEvent
 from softarm_msgs.reach import ReachEvent
@@ -438,6 +439,8 @@ PRACTICE_STATUS = 'cerebellar_corrector/practice'
 PRACTICE_KEYS = tuple(f.name for f in dataclasses.fields(PracticeEvent))
 #: DiagnosticStatus.name of every reach report.
 REACH_STATUS = 'sofm_controller/reach'
+#: DiagnosticStatus.name of every babbling step report.
+BABBLE_STEP_STATUS = 'sofm_controller/babble_step'
 
 
 def _event_to_status(event, status: str, failed: bool) -> DiagnosticStatus:
@@ -507,3 +510,14 @@ def reach_to_msg(event: ReachEvent) -> DiagnosticStatus:
 def reach_from_msg(msg: DiagnosticStatus) -> ReachEvent:
     """The event a `reach_to_msg` status carries, validated (MessageError names the key)."""
     return _event_from_status(msg, ReachEvent, REACH_STATUS, 'reach')
+
+
+def babble_step_to_msg(event: BabbleStepEvent) -> DiagnosticStatus:
+    """A babbling step report; level WARN when the step was skipped."""
+    return _event_to_status(event, BABBLE_STEP_STATUS, not event.learned)
+
+
+def babble_step_from_msg(msg: DiagnosticStatus) -> BabbleStepEvent:
+    """The event a `babble_step_to_msg` status carries, validated (MessageError names the
+    key)."""
+    return _event_from_status(msg, BabbleStepEvent, BABBLE_STEP_STATUS, 'babble_step')

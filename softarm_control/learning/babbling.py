@@ -52,20 +52,34 @@ class BabbleSession:
 
     `state()` is JSON-able and goes into the map file (`SensoryMotorMap.resume`); a session
     made `from_map` continues the random stream exactly, so N/2 steps + save + load + N/2
-    steps give the same commands, and the same map, as N steps in one go.
+    steps give the same commands, and the same map, as N steps in one go. Commands may be
+    drawn ahead of the steps that finish (babbling ahead: the next command goes out while
+    the previous step is still being seen): `state()` is the stream from the first command
+    drawn and not yet finished, so a resumed session draws that one again.
     """
 
     def __init__(self, seed: int) -> None:
         self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)
         self.counts = BabbleCounts()
+        self._unfinished: list[dict] = []   # the stream's state before each unfinished draw
 
     def next_command(self, n_motors: int) -> np.ndarray:
-        """(m,) the next babbling command, uniform in [0, 1]^m."""
+        """(m,) the next babbling command, uniform in [0, 1]^m; unfinished until its
+        `finish_step` (steps finish in the order their commands were drawn)."""
+        self._unfinished.append(self.rng.bit_generator.state)
         return random_motor(self.rng, n_motors)
 
+    def abandon(self) -> None:
+        """The unfinished commands will not finish (babbling switched off): they stay drawn,
+        and the stream goes on after them."""
+        self._unfinished.clear()
+
     def finish_step(self, *, updated: bool, timed_out: bool) -> int:
-        """Count a completed step; returns the number of steps completed."""
+        """Count a completed step (the oldest unfinished command's); returns the number of
+        steps completed."""
+        if self._unfinished:
+            self._unfinished.pop(0)
         c = self.counts
         c.steps += 1
         c.updates += updated
@@ -74,8 +88,9 @@ class BabbleSession:
         return c.steps
 
     def state(self) -> dict:
-        return {'kind': RESUME_KIND, 'seed': self.seed,
-                'rng': self.rng.bit_generator.state, 'counts': dataclasses.asdict(self.counts)}
+        rng = self._unfinished[0] if self._unfinished else self.rng.bit_generator.state
+        return {'kind': RESUME_KIND, 'seed': self.seed, 'rng': rng,
+                'counts': dataclasses.asdict(self.counts)}
 
     @classmethod
     def from_state(cls, state: dict) -> BabbleSession:

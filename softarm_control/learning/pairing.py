@@ -149,6 +149,18 @@ def _close(command: MotorEvent, window: list[Event], cameras: Sequence[str],
     report.samples += 1
 
 
+#: How many stamps `remember` keeps by default (babbling ahead needs the last two captures').
+REMEMBERED = 32
+
+
+def remember(by_stamp: dict, stamp_ns: int, value: object, keep: int = REMEMBERED) -> None:
+    """by_stamp[stamp_ns] = value, keeping the `keep` newest stamps (insertion order): what
+    a node observed by stamp, so that a step finished later pairs with its own view."""
+    by_stamp[stamp_ns] = value
+    while len(by_stamp) > keep:
+        del by_stamp[next(iter(by_stamp))]
+
+
 def train_on_samples(smap: SensoryMotorMap, samples: Iterable[Sample]) -> int:
     """Feed the samples, in order, to the map's babbling update. Returns how many."""
     n = 0

@@ -67,12 +67,14 @@ from softarm_control.experiment.procedure import (
     run_experiment,
 )
 from softarm_control.experiment.progress import Progress
+from softarm_control.learning.pairing import remember
 from softarm_control.params.cerebellar_corrector import NODE_NAME as CORRECTOR_NODE
 from softarm_control.params.experiment import NODE_NAME, ExperimentConfig
 from softarm_control.ros.runtime import declare_config, health, qos_profile, run
 from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_msgs import names, qos
 from softarm_msgs.convert import (
+    babble_step_from_msg,
     joint_state_from_msg,
     motor_to_msg,
     pixel_from_msg,
@@ -121,12 +123,15 @@ class ExperimentNode(Node):
         self._target_px_ns: dict[str, int] = {}
         self._hand_px: dict[str, np.ndarray] = {}
         self._motor_count = 0
+        self._babble_steps = 0                # the controller's babbling step reports
+        # what was observed by stamp, to pair each babbling step with its view
+        self._hand_at: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
+        self._hand_px_at: dict[int, dict[str, np.ndarray]] = {}
         self._command: np.ndarray | None = None
         self._command_ns = 0                  # message time of the last change of the command
         self._settle: SettleDetector | None = None
         self._settled = False
         self._babble_workspace: WorkspaceTracker | None = None
-        self._babble_start = 0
         self.babble_hand_px: dict[str, list[np.ndarray]] = {}
         # the corrector's practice reports, each with the ground-truth hand when it came
         self._practice: list[tuple[PracticeEvent, np.ndarray | None]] = []
@@ -165,6 +170,8 @@ class ExperimentNode(Node):
         self._save_srv = self.create_client(Trigger, names.SOFM_SAVE)
         self._corrected_srv = self.create_client(SetBool, names.SOFM_SET_CORRECTED)
         self.create_subscription(DiagnosticStatus, names.SOFM_REACH, self._on_reach_report,
+                                 qos_profile(qos.EVENTS))
+        self.create_subscription(DiagnosticStatus, names.SOFM_BABBLE_STEP, self._on_babble_step,
                                  qos_profile(qos.EVENTS))
         self.create_subscription(DiagnosticStatus, names.CEREBELLAR_PRACTICE, self._on_practice,
                                  qos_profile(qos.EVENTS))
@@ -238,6 +245,7 @@ class ExperimentNode(Node):
         with self._cv:
             self._hand = (xyz, stamp)
             self._hand_truth = truth
+            remember(self._hand_at, stamp, (xyz, truth))
             self._advance(stamp)
 
     def _advance(self, stamp: int) -> None:
@@ -273,27 +281,39 @@ class ExperimentNode(Node):
         with self._cv:
             self._hand_px[cam] = uv
             self._hand_px_ns[cam] = stamp
+            remember(self._hand_px_at, stamp, {**self._hand_px_at.get(stamp, {}), cam: uv})
             self._heard['pixels'] = time.monotonic()
 
     def _on_motor(self, _msg: Float64MultiArray) -> None:
         with self._cv:
             self._motor_count += 1
             self._heard['motor'] = time.monotonic()
-            if self._babble_workspace is not None:
-                # The map commands the next movement once the previous one has settled: the
-                # hand now is where the previous babbling step took it (none before the
-                # first command: the hand is where the phase before left it).
-                if self._motor_count - self._babble_start >= 2:
-                    seen = self._cameras and all(c in self._hand_px for c in self._cameras)
-                    self._babble_workspace.record(
-                        None if self._hand is None else self._hand[0],
-                        np.concatenate([self._hand_px[c] for c in self._cameras])
-                        if seen else None)
-                    if self._truth is not None and self._hand_truth is not None:
-                        # the true hand where the cameras last triangulated it: the true
-                        # extent of the workspace the cameras observed
-                        self._truth.workspace.add(self._hand_truth)
-                for cam, uv in self._hand_px.items():
+            self._cv.notify_all()
+
+    def _on_babble_step(self, msg: DiagnosticStatus) -> None:
+        """A babbling step finished: where it took the hand is what was observed at the
+        stamp of its view (the commands say nothing of that: babbling ahead, the next one is
+        out before a step is seen)."""
+        event = self._parse(msg, babble_step_from_msg, names.SOFM_BABBLE_STEP)
+        if event is None:
+            return
+        with self._cv:
+            self._babble_steps += 1
+            self._heard['motor'] = time.monotonic()
+            workspace = self._babble_workspace
+            if workspace is not None:
+                hand = self._hand_at.get(event.stamp_ns)
+                if hand is None and self._hand is not None:
+                    hand = (self._hand[0], self._hand_truth)   # no view: where it is now
+                px = self._hand_px_at.get(event.stamp_ns, {})
+                seen = bool(self._cameras) and all(c in px for c in self._cameras)
+                workspace.record(None if hand is None else hand[0],
+                                 np.concatenate([px[c] for c in self._cameras]) if seen else None)
+                if self._truth is not None and hand is not None and hand[1] is not None:
+                    # the true hand where the cameras triangulated it: the true extent of
+                    # the workspace the cameras observed
+                    self._truth.workspace.add(hand[1])
+                for cam, uv in px.items():
                     self.babble_hand_px.setdefault(cam, []).append(uv)
             self._cv.notify_all()
 
@@ -509,25 +529,25 @@ class ExperimentNode(Node):
 
     def babble(self, steps: int, workspace: WorkspaceTracker) -> int:
         with self._cv:
-            start = self._babble_start = self._motor_count
+            start = self._babble_steps
             self._babble_workspace = workspace
         bar = Progress(steps, 'babbling')
-        self.set_babble(True)       # after `start`: its first command must be counted
+        self.set_babble(True)
         try:
             while True:
                 with self._cv:
-                    done = self._motor_count - start
+                    done = self._babble_steps - start
                 bar.update(min(done, steps), f'sim {self.sim_time_ns() / 1e9:.0f} s')
-                # Command k + 1 is sent once step k has settled and been learned (or skipped).
-                if done >= steps + 1:
+                if done >= steps:       # one report per finished step (sofm_controller)
                     break
-                self._wait(lambda: self._motor_count - start > done, 'babbling', watch=('motor',))
+                self._wait(lambda: self._babble_steps - start > done, 'babbling',
+                           watch=('motor',))
         finally:
             with self._cv:
                 self._babble_workspace = None
             bar.close()
             self.set_babble(False)
-        return done - 1
+        return done
 
     def _home_command(self) -> np.ndarray:
         """(m,) every motor at mid-range: the arm clear of most of the workspace."""

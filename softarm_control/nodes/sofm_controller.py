@@ -13,13 +13,19 @@ Modes (service `sofm_controller/set_babble`, std_srvs/SetBool: true = babble, fa
   camera within `observe_timeout_s` skips the update (counted).
 - babble with the camera trigger (`use_trigger`, when a simulator subscribes
   `camera/trigger`): publish a trigger, then the command; the simulator captures the state
-  at rest after that command (the same settle criterion, there at every physics state) and publishes it on
-  joint_states and its frames; learn from the first hand pixels of every camera after the
-  command and that state's Theta. No joint_states stream is needed meanwhile, so the
-  simulator runs through the movement. Waits are in wall time (`trigger_timeout_s`: trigger
-  and command once more, then the step is skipped, counted; once the capture's camera_info
-  came from every camera but no hand pixels from all of them within `observe_timeout_s`,
-  the hand was not seen: the step is skipped, counted).
+  at rest after that command (the same settle criterion, there at every physics state),
+  publishes that state on joint_states, its stamp on `camera/captured`, then its frames;
+  learn from the hand pixels of every camera and the Theta of exactly that stamp. No
+  joint_states stream is needed meanwhile, so the simulator runs through the movement.
+  With `babble_ahead`, the next command goes out as soon as the capture is taken, while
+  its frames render, travel and are detected: steps are still learned in order, each from
+  its own capture. Waits are in wall time (`trigger_timeout_s` without a capture: trigger
+  and command once more, then the step is skipped; a capture without the hand's pixels in
+  every camera within `observe_timeout_s`, or with a later frame's from the cameras that
+  missed it: the hand was not seen, the step is skipped; both counted).
+- every finished babbling step is reported on `sofm_controller/babble_step`
+  (`softarm_msgs.babble.BabbleStepEvent`: the stamp of its view, learned or skipped): the
+  experiment counts steps by these, not by the commands.
 - reach: answer the newest complete set of `camera/<cam>/target_px` (every camera, the same
   image stamp) with V_s on `motor_command` (paper eq. 3).
 - corrected reach (`corrected`, service `sofm_controller/set_corrected`; the map needs local
@@ -63,10 +69,11 @@ from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Empty, Float64MultiArray
+from std_msgs.msg import Empty, Float64MultiArray, Header
 from std_srvs.srv import SetBool, Trigger
 
 from softarm_control.learning.babbling import BabbleSession
+from softarm_control.learning.pairing import remember
 from softarm_control.learning.reaching import CorrectedReach
 from softarm_control.learning.sofm import MapDims, MapFileError, SensoryMotorMap
 from softarm_control.params.sofm_controller import NODE_NAME, SofmControllerConfig
@@ -76,6 +83,7 @@ from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_control.vision.observation import normalize_pixels
 from softarm_core.config import ConfigError
 from softarm_msgs import convert, names, qos
+from softarm_msgs.babble import BabbleStepEvent
 from softarm_msgs.errors import MessageError
 from softarm_msgs.reach import ReachEvent
 
@@ -95,6 +103,7 @@ class BabbleStep:
         self.triggered_wall: float | None = None   # monotonic s of the trigger, if triggered
         self.retriggered = False
         self.captured_wall: float | None = None    # monotonic s its capture's frames came
+        self.capture_ns: int | None = None         # stamp of its view (the capture's frames)
 
 
 class SofmControllerNode(Node):
@@ -114,6 +123,12 @@ class SofmControllerNode(Node):
         self._target: dict[str, tuple[np.ndarray, int]] = {}
         self._answered_stamp: int | None = None
         self._step: BabbleStep | None = None
+        # Babbling ahead: captured steps awaiting their hand pixels, oldest first (at most
+        # two: the next command goes out while one is seen), and what came by stamp.
+        self._viewing: list[BabbleStep] = []
+        self._hand_at: dict[int, dict[str, np.ndarray]] = {}
+        self._theta_at: dict[int, np.ndarray] = {}
+        self._capture_floor_ns = -1            # stamp of the newest capture
         self._corrected = cfg.corrected
         self._reach: CorrectedReach | None = None
         self._reaches = 0
@@ -130,8 +145,7 @@ class SofmControllerNode(Node):
                                    f'{self._describe_session()}')
 
         self._warnings = ThrottledWarnings(self.get_logger())
-        self._cameras = CameraInfoCache(self, cfg.cameras, self._warnings,
-                                        on_update=self._on_camera_info)
+        self._cameras = CameraInfoCache(self, cfg.cameras, self._warnings)
         state_qos, command_qos = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
         self._motor_pub = health(self).publisher(Float64MultiArray, names.MOTOR_COMMAND,
                                                 command_qos)
@@ -140,7 +154,10 @@ class SofmControllerNode(Node):
         self._trigger_pub = health(self).publisher(Empty, names.CAMERA_TRIGGER, command_qos)
         self._reach_pub = health(self).publisher(DiagnosticStatus, names.SOFM_REACH,
                                                 qos_profile(qos.EVENTS))
+        self._babble_pub = health(self).publisher(DiagnosticStatus, names.SOFM_BABBLE_STEP,
+                                                 qos_profile(qos.EVENTS))
         self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state_qos)
+        self.create_subscription(Header, names.CAMERA_CAPTURED, self._on_captured, command_qos)
         for cam in cfg.cameras:
             self.create_subscription(PointStamped, names.pixel_point(cam, 'hand'),
                                      lambda m, c=cam: self._on_pixel(self._hand, c, m), state_qos)
@@ -229,8 +246,13 @@ class SofmControllerNode(Node):
             obj = 'hand' if store is self._hand else 'target'
             self._warnings.ignoring(names.pixel_point(cam, obj), exc)
             return False
-        if store is self._hand and self._step is not None:
-            self._advance()
+        if store is self._hand:
+            uv, stamp = store[cam]
+            remember(self._hand_at, stamp, {**self._hand_at.get(stamp, {}), cam: uv})
+            if self._viewing:
+                self._resolve_views()
+            if self._step is not None:
+                self._advance()
         return True
 
     def _on_target(self, cam: str, msg: PointStamped) -> None:
@@ -257,16 +279,71 @@ class SofmControllerNode(Node):
         else:
             self._start_reach(smap, r)
 
-    def _on_camera_info(self, _cam: str) -> None:
-        """A triggered step's capture has come once every camera sent a frame after the
-        trigger (in trigger mode every frame after it is its capture): its hand pixels are
-        due, and a hand not seen is known within observe_timeout_s, not trigger_timeout_s."""
-        step = self._step
-        if step is None or step.triggered_wall is None or step.captured_wall is not None:
+    def _on_captured(self, msg: Header) -> None:
+        """camera/captured: the simulator took a triggered capture stamped header.stamp. A
+        triggered step takes the hand pixels and the joint state of exactly that stamp (a
+        frame stamped after the trigger may still be a periodic one, rendered before the
+        simulator saw the trigger); a babbling step waits for them among `_viewing`."""
+        try:
+            stamp = convert.valid_stamp_ns(msg.stamp, 'camera/captured stamp')
+        except MessageError as exc:
+            self._warnings.ignoring(names.CAMERA_CAPTURED, exc)
             return
-        stamps = self._cameras.stamps
-        if all(stamps.get(cam, -1) > step.settled_ns for cam in self.cfg.cameras):
-            step.captured_wall = time.monotonic()
+        step = self._step
+        if step is None or step.triggered_wall is None or step.capture_ns is not None \
+                or stamp <= step.settled_ns:
+            return                       # none awaited (an earlier trigger's, a re-sent one)
+        self._captured(step, stamp)
+
+    def _captured(self, step: BabbleStep, stamp_ns: int) -> None:
+        """The capture of `step` was taken (frames stamped `stamp_ns`). A babbling step waits
+        for its pixels among `_viewing`; with `babble_ahead` the next command goes out now,
+        so the simulator settles and renders it while this one is detected and learned."""
+        step.captured_wall, step.capture_ns = time.monotonic(), stamp_ns
+        self._capture_floor_ns = max(self._capture_floor_ns, stamp_ns)
+        if self._babbling:
+            self._viewing.append(step)
+            self._step = None
+            self._resolve_views()
+            self._babble_on()
+        else:
+            self._advance()
+
+    def _resolve_views(self) -> None:
+        """Babbling with the trigger: finish the captured steps in order, each learned from the hand
+        pixels and the joint state of its own capture's stamp; skipped (hand not seen) once
+        every camera that has not seen the hand there sent the hand of a later frame (a
+        camera's pixels come in frame order), or observe_timeout_s after its frames."""
+        cams = self.cfg.cameras
+        while self._viewing:
+            step = self._viewing[0]
+            s = step.capture_ns
+            seen = self._hand_at.get(s, {})
+            theta = self._theta_at.get(s)
+            missing = [cam for cam in cams if cam not in seen]
+            if not missing and theta is not None:
+                r = self._visual({cam: (seen[cam], s) for cam in cams})
+                if r is None:
+                    return
+                step.theta = theta
+                self._viewing.pop(0)
+                self._finish_step(step, r)
+                continue
+            later = bool(missing) and all(
+                any(t > s and cam in got for t, got in self._hand_at.items())
+                for cam in missing)
+            if later or time.monotonic() - step.captured_wall >= self.cfg.observe_timeout_s:
+                self._viewing.pop(0)
+                self._finish_step(step, None)
+                continue
+            return
+
+    def _babble_on(self) -> None:
+        """Babbling: the next step, unless one awaits its capture, or one is being seen
+        (two with `babble_ahead`)."""
+        if self._babbling and self._step is None and \
+                len(self._viewing) <= (1 if self.cfg.babble_ahead else 0):
+            self._start_babble_step(self._now_ns())
 
     def _on_joint_states(self, msg: JointState) -> None:
         try:
@@ -278,11 +355,13 @@ class SofmControllerNode(Node):
         self._joint_names = names_
         self._theta = position
         self._theta_ns = convert.stamp_to_ns(msg.header.stamp)
+        remember(self._theta_at, self._theta_ns, position)
+        if self._viewing:
+            self._resolve_views()          # a capture's state may be what it waited for
         now = self._now_ns()
         step = self._step
         if step is None:
-            if self._babbling:
-                self._start_babble_step(now)
+            self._babble_on()
             return
         if step.settled_ns is not None or step.triggered_wall is not None:
             self._advance()
@@ -311,18 +390,23 @@ class SofmControllerNode(Node):
         if self.cfg.use_trigger and self._trigger_pub.get_subscription_count() > 0:
             # before the command: the capture is of the rest after the next command
             self._trigger_pub.publish(Empty())
-            step.triggered_wall, step.settled_ns = time.monotonic(), now
+            # frames of an earlier capture are never this one's (babbling ahead, the pixels
+            # of the previous capture may come after this command, stamped after `now`)
+            step.triggered_wall = time.monotonic()
+            step.settled_ns = max(now, self._capture_floor_ns)
         self._publish(motor)
 
     def _check_trigger(self) -> None:
         """A triggered step whose frames did not come: trigger once more, then skip it. One
         whose frames came without the hand in every camera: skip it (hand unseen)."""
+        if self._viewing:
+            self._resolve_views()
         step = self._step
         if step is None or step.triggered_wall is None:
             return
         if step.captured_wall is not None:
             if time.monotonic() - step.captured_wall >= self.cfg.observe_timeout_s:
-                self._finish_step(None)
+                self._finish_step(step, None)
             return
         if time.monotonic() - step.triggered_wall < self.cfg.trigger_timeout_s:
             return
@@ -331,7 +415,7 @@ class SofmControllerNode(Node):
             self._trigger_pub.publish(Empty())
             self._publish(step.motor)
             return
-        self._finish_step(None)
+        self._finish_step(step, None)
 
     def _advance(self) -> None:
         """Once every camera has a hand pixel from after the settle point: learn (babbling),
@@ -339,28 +423,34 @@ class SofmControllerNode(Node):
         step, cfg = self._step, self.cfg
         if step is None or step.settled_ns is None:
             return
+        if step.triggered_wall is not None:
+            # a triggered reach: the pixels and the joint state of its capture's stamp
+            s = step.capture_ns
+            seen = self._hand_at.get(s, {}) if s is not None else {}
+            theta = self._theta_at.get(s) if s is not None else None
+            if all(cam in seen for cam in cfg.cameras) and theta is not None:
+                r = self._visual({cam: (seen[cam], s) for cam in cfg.cameras})
+                if r is not None:
+                    step.theta = theta
+                    self._finish_step(step, r)
+            return                       # else _check_trigger's timeouts
         fresh = all(cam in self._hand and self._hand[cam][1] > step.settled_ns
                     for cam in cfg.cameras)
-        if fresh and step.triggered_wall is not None:
-            # Theta of the captured state: published just before its frames
-            if self._theta_ns < max(self._hand[cam][1] for cam in cfg.cameras):
-                return
-            step.theta = self._theta
         if fresh:
             r = self._visual(self._hand)
             if r is None:
                 return
-            self._finish_step(r)
+            step.capture_ns = max(self._hand[cam][1] for cam in cfg.cameras)
+            self._finish_step(step, r)
         elif step.triggered_wall is None and \
                 self._now_ns() - step.settled_ns >= int(cfg.observe_timeout_s * 1e9):
-            self._finish_step(None)      # else wait for the cameras (triggered: _check_trigger)
+            self._finish_step(step, None)   # else wait for the cameras (triggered: _check_trigger)
 
-    def _finish_step(self, r_hand: np.ndarray | None) -> None:
+    def _finish_step(self, step: BabbleStep, r_hand: np.ndarray | None) -> None:
         """The view at rest of the step's command came (r_hand), or will not (None)."""
-        step = self._step
-        assert step is not None
-        if not self._babbling:
+        if self._step is step:
             self._step = None
+        if not self._babbling:
             self._correct(r_hand, step.theta if step.theta is not None else self._theta)
             return
         if r_hand is not None:
@@ -369,7 +459,7 @@ class SofmControllerNode(Node):
             self._map.train_step(r_hand, step.theta, step.motor)
             self._update_s += time.perf_counter() - t0
             self._updates += 1
-        self._finish_babble_step(learned=r_hand is not None)
+        self._finish_babble_step(step, learned=r_hand is not None)
 
     # --- corrected reaching --------------------------------------------------------------------
 
@@ -409,16 +499,17 @@ class SofmControllerNode(Node):
         self._reach_pub.publish(convert.reach_to_msg(event))
         self.get_logger().info(event.describe())
 
-    def _finish_babble_step(self, learned: bool) -> None:
-        step, cfg = self._step, self.cfg
-        assert step is not None and step.settled_ns is not None
+    def _finish_babble_step(self, step: BabbleStep, learned: bool) -> None:
+        cfg = self.cfg
+        assert step.settled_ns is not None
         if not learned:
             last = {cam: self._hand[cam][1] - step.settled_ns for cam in cfg.cameras
                     if cam in self._hand}
             self.get_logger().debug(f'hand not seen by every camera in time after settling '
                                     f'(newest stamps - settle point, ns: {last})')
         n = self._session.finish_step(updated=learned, timed_out=step.timed_out)
-        self._step = None
+        self._babble_pub.publish(convert.babble_step_to_msg(BabbleStepEvent(
+            n, step.capture_ns or 0, learned, step.timed_out)))
         c = self._session.counts
         if n % cfg.progress_every == 0:
             triggered = ' (triggered: the simulator counts them)' \
@@ -428,19 +519,29 @@ class SofmControllerNode(Node):
                 f'timeouts {c.unsettled}{triggered}; map update '
                 f'{1e3 * self._update_s / max(1, self._updates):.2f} ms; {self._describe()}')
         if cfg.autosave_every and n % cfg.autosave_every == 0 and cfg.map_file:
-            # Before the next command is drawn: the saved RNG state gives exactly that command.
+            # The saved stream starts at the first command not finished (babbling ahead, it
+            # may be out already): a resumed node sends exactly that command.
             try:
                 self._save()
             except OSError as exc:
                 self.get_logger().error(f'autosave to {cfg.map_file} failed: {exc}',
                                         throttle_duration_sec=30.0)
-        self._start_babble_step(self._now_ns())
+        self._babble_on()
+
+    def _drop_views(self) -> None:
+        """Steps in flight are dropped (mode switch, load): never learned, their commands
+        stay drawn."""
+        self._viewing.clear()
+        self._hand_at.clear()
+        self._theta_at.clear()
+        self._session.abandon()
 
     # --- services ----------------------------------------------------------------------------
 
     def _on_set_babble(self, request: SetBool.Request, response: SetBool.Response):
         self._babbling = bool(request.data)
         self._step, self._reach = None, None
+        self._drop_views()
         response.success = True
         response.message = f'{"babble" if self._babbling else "reach"}; {self._describe()}'
         self.get_logger().info(f'mode: {response.message}')
@@ -484,6 +585,7 @@ class SofmControllerNode(Node):
                 raise MapFileError(f'{self.cfg.map_file}: map dimensions {smap.dims} do not fit '
                                    f'{len(self.cfg.cameras)} camera(s) and {n_joints} joints')
             session = BabbleSession.from_map(smap, self.cfg.babble_seed)
+            self._drop_views()
             self._map, self._session, self._step = smap, session, None
             response.success, response.message = True, (f'loaded {self._describe()}; '
                                                          f'{self._describe_session()}')

@@ -40,6 +40,9 @@ class SofmControllerConfig:
     # movement); their wait is in wall time, then the trigger is sent again, then skipped
     use_trigger: bool = True
     trigger_timeout_s: float = 2.0  # wall s
+    # with the trigger: the next babbling command goes out once the previous capture came,
+    # its pixels still to come (the simulator settles and renders while the detector works)
+    babble_ahead: bool = True
     progress_every: int = 100       # babbling steps between log lines
     lattice_period_s: float = 0.5   # camera/<cam>/lattice_px at most this often (node clock),
                                     # while the map changes; 0 = never

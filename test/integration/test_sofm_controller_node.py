@@ -186,3 +186,84 @@ def test_a_capture_without_the_hand_is_skipped_once_its_frames_came(ros_graph, t
     assert updates == 0 and unseen == steps
     assert 'triggered: the simulator counts them' in ros_graph.log('sofm_controller')
     ros_graph.assert_alive()
+
+
+def test_babbling_ahead_learns_each_step_from_its_own_capture(ros_graph):
+    """Babbling ahead (the next command goes out once the previous capture came, its pixels
+    still to come): every step's report names the stamp of its own view, and the joint state
+    of that stamp is the rest its own command took the arm to, not the next one's."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from sensor_msgs.msg import JointState
+
+    from softarm_sim.arms import make_arm
+
+    cfg = str(arm_config('planar'))
+    ros_graph.start('softarm_sim', '--ros-args', '--params-file', cfg,
+                    '-p', 'speed_factor:=0.0', name='softarm_sim')
+    ros_graph.start('target_detector', '--ros-args', '--params-file', cfg,
+                    '-p', 'use_sim_time:=true', name='target_detector')
+    ros_graph.start('sofm_controller', '--ros-args', '--params-file', cfg, '--params-file',
+                    _overrides(ros_graph, 'sofm_controller', {
+                        'mode': 'reach', 'direct_output': True, 'use_sim_time': True,
+                        'babble_ahead': True, 'map': {'lattice': [4, 4], 'steps': 20}}),
+                    name='sofm_controller')
+    ros_graph.wait_for_topics([names.JOINT_COMMAND, names.SOFM_BABBLE_STEP,
+                               names.pixel_point('overhead', 'hand')], timeout=60)
+    probe = ros_graph.probe
+    commands: list[np.ndarray] = []
+    states: dict[int, np.ndarray] = {}
+    reports = []
+    subs = [
+        probe.node.create_subscription(
+            Float64MultiArray, names.JOINT_COMMAND,
+            lambda m: commands.append(convert.motor_from_msg(m, 3)), qos_profile(qos.COMMAND)),
+        probe.node.create_subscription(
+            JointState, names.JOINT_STATES,
+            lambda m: states.__setitem__(convert.stamp_to_ns(m.header.stamp),
+                                         np.array(m.position)), qos_profile(qos.STATE)),
+        probe.node.create_subscription(
+            DiagnosticStatus, names.SOFM_BABBLE_STEP,
+            lambda m: reports.append(convert.babble_step_from_msg(m)), qos_profile(qos.EVENTS)),
+    ]
+    try:
+        deadline = time.monotonic() + 30
+        while probe.node.count_publishers(names.SOFM_BABBLE_STEP) == 0 \
+                and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(1.0)        # the probe's subscriptions matched before the first command
+        assert probe.call(names.SOFM_SET_BABBLE, SetBool, SetBool.Request(data=True)).success
+        deadline = time.monotonic() + 60
+        while len(reports) < 10 and time.monotonic() < deadline:
+            ros_graph.assert_alive()
+            time.sleep(0.1)
+        assert probe.call(names.SOFM_SET_BABBLE, SetBool, SetBool.Request(data=False)).success
+        time.sleep(0.5)
+    finally:
+        for sub in subs:
+            probe.node.destroy_subscription(sub)
+    assert len(reports) >= 10, ros_graph.logs()
+    assert [e.step for e in reports] == list(range(1, len(reports) + 1))
+    sent = [u for i, u in enumerate(commands) if i == 0 or not np.array_equal(u, commands[i - 1])]
+    assert len(sent) >= len(reports)     # (a re-sent command after a trigger timeout: once)
+    # where each command brings the arm at rest, in-process
+    arm = make_arm('planar')
+    rests = []
+    for u in sent:
+        arm.apply_motor(u)
+        arm.settle()
+        rests.append(arm.joint_angles())
+    rests = np.array(rests)
+    learned = [e for e in reports if e.learned]
+    assert len(learned) >= 8, reports
+    stamps = [e.stamp_ns for e in reports]
+    assert stamps == sorted(set(stamps))      # one view per step, in order
+    # the capture's state, published with it (the probe, a Python reader with a short
+    # history, may lose one of the 250 Hz states before babbling began)
+    checked = [e for e in learned if e.stamp_ns in states]
+    assert len(checked) >= 6, (len(checked), learned)
+    for e in checked:
+        theta = states[e.stamp_ns]
+        nearest = int(np.argmin(np.abs(rests - theta).max(axis=1)))
+        assert nearest == e.step - 1, (e, theta, rests[e.step - 2:e.step + 1])
+        assert np.abs(rests[e.step - 1] - theta).max() < 0.05
+    ros_graph.assert_alive()

@@ -64,6 +64,47 @@ def test_interrupted_and_resumed_babbling_equals_an_uninterrupted_run(tmp_path, 
     np.testing.assert_array_equal(resumed_session.next_command(3), whole_session.next_command(3))
 
 
+def babble_ahead(smap: SensoryMotorMap, session: BabbleSession, steps: int,
+                 path) -> None:
+    """The node babbling ahead: command k + 1 is drawn before step k finishes, and the map
+    is saved (autosave) after each step finishes, while k + 1 is in flight."""
+    pending = [session.next_command(smap.dims.n_motors)]
+    for _ in range(steps):
+        pending.append(session.next_command(smap.dims.n_motors))   # k + 1 goes out
+        u = pending.pop(0)
+        r, theta, timed_out = observe(u)                            # step k is seen
+        if r is not None:
+            smap.train_step(r, theta, u)
+        session.finish_step(updated=r is not None, timed_out=timed_out)
+        session.attach(smap).save(path)
+
+
+def test_babbling_ahead_saves_the_stream_from_the_first_unfinished_command(tmp_path):
+    """A crash while command k + 1 is in flight: the resumed session draws k + 1 again, so
+    the commands and the map equal those of an uninterrupted run without babbling ahead."""
+    whole, whole_session = fresh(True), BabbleSession(seed=7)
+    babble(whole, whole_session, N)
+
+    first, session = fresh(True), BabbleSession(seed=7)
+    path = tmp_path / 'map.npz'
+    babble_ahead(first, session, N // 2, path)
+    del first, session                  # died with a command drawn and not finished
+    resumed = SensoryMotorMap.load(path, arm='planar', dims=DIMS)
+    resumed_session = BabbleSession.from_map(resumed, seed=99)
+    babble_ahead(resumed, resumed_session, N - N // 2, path)
+    np.testing.assert_array_equal(resumed.weights, whole.weights)
+    assert resumed_session.counts == whole_session.counts
+    # commands abandoned (babbling switched off) stay drawn: the stream goes on after them
+    session = BabbleSession(seed=7)
+    drawn = [session.next_command(3) for _ in range(2)]
+    session.abandon()
+    again = BabbleSession.from_state(session.state()).next_command(3)
+    reference = BabbleSession(seed=7)
+    expected = [reference.next_command(3) for _ in range(3)]
+    np.testing.assert_array_equal(drawn, expected[:2])
+    np.testing.assert_array_equal(again, expected[2])
+
+
 def test_a_map_without_resume_state_starts_a_fresh_session(tmp_path):
     smap = fresh(False)
     babble(smap, BabbleSession(seed=1), 10)

@@ -396,6 +396,27 @@ def test_reach_report_round_trips_and_validates():
         cv.reach_from_msg(msg)
 
 
+def test_babble_step_report_round_trips_and_validates():
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from softarm_msgs.babble import BabbleStepEvent
+    event = BabbleStepEvent(step=12, stamp_ns=3_400_000_001, learned=True, timed_out=False)
+    msg = cv.babble_step_to_msg(event)
+    assert msg.name == cv.BABBLE_STEP_STATUS == names.SOFM_BABBLE_STEP
+    assert [kv.key for kv in msg.values] == ['step', 'stamp_ns', 'learned', 'timed_out']
+    assert cv.babble_step_from_msg(msg) == event and msg.level == DiagnosticStatus.OK
+    skipped = BabbleStepEvent(step=1, stamp_ns=0, learned=False, timed_out=True)
+    assert cv.babble_step_from_msg(cv.babble_step_to_msg(skipped)) == skipped
+    assert cv.babble_step_to_msg(skipped).level == DiagnosticStatus.WARN
+    for bad, match in (({'step': 0}, 'babble_step.step'), ({'stamp_ns': -1}, 'stamp_ns'),
+                       ({'stamp_ns': 0}, 'no view')):
+        with pytest.raises(MessageError, match=match):
+            cv.babble_step_to_msg(BabbleStepEvent(**{**vars(event), **bad}))
+    msg.values[2].value = 'yes'
+    with pytest.raises(MessageError, match=r"babble_step.learned: 'yes' is not true or false"):
+        cv.babble_step_from_msg(msg)
+
+
 def test_lattice_round_trip_and_bad_layouts():
     grid = np.random.default_rng(0).uniform(0, 640, (4, 3, 2))
     msg = cv.lattice_to_msg(grid)

@@ -1,0 +1,41 @@
+"""The babbling report of the sofm_controller: one record per finished babbling step (pure).
+
+While it babbles, the controller publishes one `BabbleStepEvent` on `names.SOFM_BABBLE_STEP`
+(diagnostic_msgs/DiagnosticStatus, `convert.babble_step_to_msg`) when a step is finished:
+learned from the view of the arm at rest, or skipped. `stamp_ns` is the stamp of that view
+(the capture's frames with the camera trigger, else the settle point; 0 when no view came),
+so a listener can pair the step with what it observed of the same frames. With babbling
+ahead, the next command is out before a step finishes: the reports, not the commands, say
+how many steps are done.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from softarm_msgs.errors import MessageError
+
+__all__ = ['BabbleStepEvent']
+
+
+@dataclass(frozen=True)
+class BabbleStepEvent:
+    step: int            # steps finished in this babbling session (the map's file keeps them)
+    stamp_ns: int        # stamp of the step's view (0: none came)
+    learned: bool        # the map learned from it (False: the hand was not seen, skipped)
+    timed_out: bool      # the settle (or the capture) timed out before the view
+
+    def validate(self) -> BabbleStepEvent:
+        """self, or MessageError naming the bad field."""
+        if self.step < 1:
+            raise MessageError(f'babble_step.step: {self.step} must be >= 1')
+        if self.stamp_ns < 0:
+            raise MessageError(f'babble_step.stamp_ns: {self.stamp_ns} must be >= 0')
+        if self.learned and self.stamp_ns == 0:
+            raise MessageError('babble_step.stamp_ns: 0 (no view) but learned is true')
+        return self
+
+    def describe(self) -> str:
+        """One line for the status message."""
+        return (f'babbling step {self.step} ' + ('learned' if self.learned else 'skipped')
+                + (' (settle timed out)' if self.timed_out else ''))

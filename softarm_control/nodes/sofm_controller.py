@@ -102,7 +102,7 @@ class BabbleStep:
         self.timed_out = False
         self.triggered_wall: float | None = None   # monotonic s of the trigger, if triggered
         self.retriggered = False
-        self.captured_wall: float | None = None    # monotonic s its capture's frames came
+        self.captured_wall: float | None = None    # monotonic s camera/captured came
         self.capture_ns: int | None = None         # stamp of its view (the capture's frames)
 
 

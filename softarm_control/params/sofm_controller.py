@@ -32,8 +32,8 @@ class SofmControllerConfig:
     settle_velocity: float = 0.02   # rad/s: settled when every joint is slower ...
     settle_hold_s: float = 0.1      # ... for this long (node clock: sim time if use_sim_time)
     settle_timeout_s: float = 3.0   # then learn anyway from where the arm is
-    # hand pixels of every camera after settling (node clock), or after a capture's frames
-    # came (wall s, with the trigger), else skip
+    # hand pixels of every camera after settling (node clock), or after camera/captured
+    # (wall s, with the trigger), else skip
     observe_timeout_s: float = 1.0
     # babble with the camera trigger (camera/trigger) when a simulator subscribes it: the
     # frames of the state at rest, no settle detection here (the simulator runs through the

@@ -73,6 +73,7 @@ from softarm_control.params.experiment import NODE_NAME, ExperimentConfig
 from softarm_control.ros.runtime import declare_config, health, qos_profile, run
 from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_msgs import names, qos
+from softarm_msgs.babble import BabbleStepEvent
 from softarm_msgs.convert import (
     babble_step_from_msg,
     joint_state_from_msg,
@@ -124,6 +125,7 @@ class ExperimentNode(Node):
         self._hand_px: dict[str, np.ndarray] = {}
         self._motor_count = 0
         self._babble_steps = 0                # the controller's babbling step reports
+        self._step_seen: BabbleStepEvent | None = None   # reported, its pixels still to come
         # what was observed by stamp, to pair each babbling step with its view
         self._hand_at: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
         self._hand_px_at: dict[int, dict[str, np.ndarray]] = {}
@@ -283,6 +285,10 @@ class ExperimentNode(Node):
             self._hand_px_ns[cam] = stamp
             remember(self._hand_px_at, stamp, {**self._hand_px_at.get(stamp, {}), cam: uv})
             self._heard['pixels'] = time.monotonic()
+            waiting = self._step_seen
+            if waiting is not None and waiting.stamp_ns == stamp and \
+                    all(c in self._hand_px_at[stamp] for c in self._cameras):
+                self._flush_step()
 
     def _on_motor(self, _msg: Float64MultiArray) -> None:
         with self._cv:
@@ -300,22 +306,35 @@ class ExperimentNode(Node):
         with self._cv:
             self._babble_steps += 1
             self._heard['motor'] = time.monotonic()
-            workspace = self._babble_workspace
-            if workspace is not None:
-                hand = self._hand_at.get(event.stamp_ns)
-                if hand is None and self._hand is not None:
-                    hand = (self._hand[0], self._hand_truth)   # no view: where it is now
+            if self._babble_workspace is not None:
+                self._flush_step()             # the one before: its pixels had their time
+                self._step_seen = event
                 px = self._hand_px_at.get(event.stamp_ns, {})
-                seen = bool(self._cameras) and all(c in px for c in self._cameras)
-                workspace.record(None if hand is None else hand[0],
-                                 np.concatenate([px[c] for c in self._cameras]) if seen else None)
-                if self._truth is not None and hand is not None and hand[1] is not None:
-                    # the true hand where the cameras triangulated it: the true extent of
-                    # the workspace the cameras observed
-                    self._truth.workspace.add(hand[1])
-                for cam, uv in px.items():
-                    self.babble_hand_px.setdefault(cam, []).append(uv)
+                if not event.learned or all(c in px for c in self._cameras):
+                    self._flush_step()
             self._cv.notify_all()
+
+    def _flush_step(self) -> None:
+        """Record the reported step awaiting its view (under the lock): the hand and the
+        pixels observed at its stamp. A learned step waits for pixels the controller had
+        before its report (they may come here after it) until they or the next report come."""
+        event, workspace = self._step_seen, self._babble_workspace
+        self._step_seen = None
+        if event is None or workspace is None:
+            return
+        hand = self._hand_at.get(event.stamp_ns)
+        if hand is None and self._hand is not None:
+            hand = (self._hand[0], self._hand_truth)   # no view: where it is now
+        px = self._hand_px_at.get(event.stamp_ns, {})
+        seen = bool(self._cameras) and all(c in px for c in self._cameras)
+        workspace.record(None if hand is None else hand[0],
+                         np.concatenate([px[c] for c in self._cameras]) if seen else None)
+        if self._truth is not None and hand is not None and hand[1] is not None:
+            # the true hand where the cameras triangulated it: the true extent of the
+            # workspace the cameras observed
+            self._truth.workspace.add(hand[1])
+        for cam, uv in px.items():
+            self.babble_hand_px.setdefault(cam, []).append(uv)
 
     def _parse(self, msg: Any, parse: Callable[[Any], Any], topic: str) -> Any:
         """What `parse` reads from `msg`, or None for a bad message (warned about, per topic)."""
@@ -544,6 +563,7 @@ class ExperimentNode(Node):
                            watch=('motor',))
         finally:
             with self._cv:
+                self._flush_step()
                 self._babble_workspace = None
             bar.close()
             self.set_babble(False)

@@ -103,6 +103,16 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
         f'{table}\ncorrector:\n{practice}'
     for name in ('results.md', 'map.npz', 'lattice.png', 'errors.png', 'learning_curve.png'):
         assert (run_dir / name).is_file(), name
+    # One workspace row per babbling step, with the pixels of its own view: the experiment
+    # pairs the controller's step reports with what it saw at their stamps (a report may
+    # come before those pixels do; babbling ahead, the next command comes before both).
+    rows = [line.split(',') for line in
+            (run_dir / 'babble_workspace.csv').read_text().splitlines()]
+    assert [int(r[0]) for r in rows] == list(range(STEPS)), rows[:3]
+    updates = int(re.findall(r'babbling: \d+ steps, (\d+) updates',
+                             (run_dir / 'sofm_controller.log').read_text())[-1])
+    with_pixels = sum(len(r) > 4 for r in rows)
+    assert with_pixels >= 0.9 * updates > 0, (with_pixels, updates)
     # the default pace: lock-step, babbling on the camera trigger
     assert '(lock-step)' in (run_dir / 'softarm_sim.log').read_text()
     assert 'triggered: the simulator counts them' in \

@@ -286,8 +286,7 @@ class ExperimentNode(Node):
             remember(self._hand_px_at, stamp, {**self._hand_px_at.get(stamp, {}), cam: uv})
             self._heard['pixels'] = time.monotonic()
             waiting = self._step_seen
-            if waiting is not None and waiting.stamp_ns == stamp and \
-                    all(c in self._hand_px_at[stamp] for c in self._cameras):
+            if waiting is not None and waiting.stamp_ns == stamp and self._seen_at(stamp):
                 self._flush_step()
 
     def _on_motor(self, _msg: Float64MultiArray) -> None:
@@ -309,10 +308,14 @@ class ExperimentNode(Node):
             if self._babble_workspace is not None:
                 self._flush_step()             # the one before: its pixels had their time
                 self._step_seen = event
-                px = self._hand_px_at.get(event.stamp_ns, {})
-                if not event.learned or all(c in px for c in self._cameras):
+                if not event.learned or self._seen_at(event.stamp_ns):
                     self._flush_step()
             self._cv.notify_all()
+
+    def _seen_at(self, stamp_ns: int) -> bool:
+        """Every camera's hand pixels of the frames stamped `stamp_ns` are in (under the lock)."""
+        px = self._hand_px_at.get(stamp_ns, {})
+        return bool(self._cameras) and all(c in px for c in self._cameras)
 
     def _flush_step(self) -> None:
         """Record the reported step awaiting its view (under the lock): the hand and the
@@ -326,7 +329,7 @@ class ExperimentNode(Node):
         if hand is None and self._hand is not None:
             hand = (self._hand[0], self._hand_truth)   # no view: where it is now
         px = self._hand_px_at.get(event.stamp_ns, {})
-        seen = bool(self._cameras) and all(c in px for c in self._cameras)
+        seen = self._seen_at(event.stamp_ns)
         workspace.record(None if hand is None else hand[0],
                          np.concatenate([px[c] for c in self._cameras]) if seen else None)
         if self._truth is not None and hand is not None and hand[1] is not None:

@@ -318,17 +318,13 @@ class SofmControllerNode(Node):
         while self._viewing:
             step = self._viewing[0]
             s = step.capture_ns
-            seen = self._hand_at.get(s, {})
-            theta = self._theta_at.get(s)
-            missing = [cam for cam in cams if cam not in seen]
-            if not missing and theta is not None:
-                r = self._visual({cam: (seen[cam], s) for cam in cams})
-                if r is None:
-                    return
-                step.theta = theta
+            view = self._view_at(s)
+            if view is not None:
                 self._viewing.pop(0)
-                self._finish_step(step, r)
+                step.theta = view[1]
+                self._finish_step(step, view[0])
                 continue
+            missing = [cam for cam in cams if cam not in self._hand_at.get(s, {})]
             later = bool(missing) and all(
                 any(t > s and cam in got for t, got in self._hand_at.items())
                 for cam in missing)
@@ -337,6 +333,19 @@ class SofmControllerNode(Node):
                 self._finish_step(step, None)
                 continue
             return
+
+    def _view_at(self, stamp_ns: int | None) -> tuple[np.ndarray, np.ndarray] | None:
+        """(r, Theta) of the frames stamped `stamp_ns`: the hand pixels of every camera and
+        the joint state of that stamp, or None while one of them (or a camera's size) is
+        missing."""
+        if stamp_ns is None:
+            return None
+        seen = self._hand_at.get(stamp_ns, {})
+        theta = self._theta_at.get(stamp_ns)
+        if theta is None or any(cam not in seen for cam in self.cfg.cameras):
+            return None
+        r = self._visual({cam: (seen[cam], stamp_ns) for cam in self.cfg.cameras})
+        return None if r is None else (r, theta)
 
     def _babble_on(self) -> None:
         """Babbling: the next step, unless one awaits its capture, or one is being seen
@@ -425,14 +434,10 @@ class SofmControllerNode(Node):
             return
         if step.triggered_wall is not None:
             # a triggered reach: the pixels and the joint state of its capture's stamp
-            s = step.capture_ns
-            seen = self._hand_at.get(s, {}) if s is not None else {}
-            theta = self._theta_at.get(s) if s is not None else None
-            if all(cam in seen for cam in cfg.cameras) and theta is not None:
-                r = self._visual({cam: (seen[cam], s) for cam in cfg.cameras})
-                if r is not None:
-                    step.theta = theta
-                    self._finish_step(step, r)
+            view = self._view_at(step.capture_ns)
+            if view is not None:
+                step.theta = view[1]
+                self._finish_step(step, view[0])
             return                       # else _check_trigger's timeouts
         fresh = all(cam in self._hand and self._hand[cam][1] > step.settled_ns
                     for cam in cfg.cameras)

@@ -220,7 +220,10 @@ def test_babbling_ahead_learns_each_step_from_its_own_capture(ros_graph):
         probe.node.create_subscription(
             JointState, names.JOINT_STATES,
             lambda m: states.__setitem__(convert.stamp_to_ns(m.header.stamp),
-                                         np.array(m.position)), qos_profile(qos.STATE)),
+                                         np.array(m.position)),
+            # a deep history: the probe, a Python reader, must not drop the capture's state
+            # among the 250 Hz states of the idle lock-step simulator
+            qos_profile(qos.QosSpec(depth=1000))),
         probe.node.create_subscription(
             DiagnosticStatus, names.SOFM_BABBLE_STEP,
             lambda m: reports.append(convert.babble_step_from_msg(m)), qos_profile(qos.EVENTS)),
@@ -230,7 +233,10 @@ def test_babbling_ahead_learns_each_step_from_its_own_capture(ros_graph):
         while probe.node.count_publishers(names.SOFM_BABBLE_STEP) == 0 \
                 and time.monotonic() < deadline:
             time.sleep(0.1)
-        time.sleep(1.0)        # the probe's subscriptions matched before the first command
+        # the probe's subscriptions matched before the first command
+        while not states and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(1.0)
         assert probe.call(names.SOFM_SET_BABBLE, SetBool, SetBool.Request(data=True)).success
         deadline = time.monotonic() + 60
         while len(reports) < 10 and time.monotonic() < deadline:
@@ -257,8 +263,7 @@ def test_babbling_ahead_learns_each_step_from_its_own_capture(ros_graph):
     assert len(learned) >= 8, reports
     stamps = [e.stamp_ns for e in reports]
     assert stamps == sorted(set(stamps))      # one view per step, in order
-    # the capture's state, published with it (the probe, a Python reader with a short
-    # history, may lose one of the 250 Hz states before babbling began)
+    # the capture's state, published with it
     checked = [e for e in learned if e.stamp_ns in states]
     assert len(checked) >= 6, (len(checked), learned)
     for e in checked:

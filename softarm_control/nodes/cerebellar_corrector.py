@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -93,7 +94,7 @@ class CerebellarCorrectorNode(Node):
         self._warnings = ThrottledWarnings(self.get_logger())
         self._log_throttle = Throttle(10.0)
         self._cameras = CameraInfoCache(self, cfg.cameras, self._warnings)
-        state_qos, command_qos = qos_profile(qos.STATE), qos_profile(qos.COMMAND)
+        command_qos = qos_profile(qos.COMMAND)
         self._pressure = pressure_driven(cfg.arm)
         topic = names.command_topic(cfg.arm)
         self._pub = health(self).publisher(Float64MultiArray, topic, command_qos)
@@ -102,17 +103,17 @@ class CerebellarCorrectorNode(Node):
         self._skip_pub = health(self).publisher(Empty, names.CAMERA_SKIP_SETTLE, command_qos)
         self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor,
                                  command_qos)
-        self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state_qos)
         self.create_subscription(Bool, names.SOFM_BABBLING, self._on_babbling,
                                  qos_profile(qos.LATCHED))
         for cam in cfg.cameras:
             self.create_subscription(PoseStamped, names.camera_pose(cam),
                                      lambda m, c=cam: self._on_pose(c, m),
                                      qos_profile(qos.LATCHED))
-            for obj in names.OBJECTS:
-                self.create_subscription(PointStamped, names.pixel_point(cam, obj),
-                                         lambda m, c=cam, o=obj: self._on_pixel(o, c, m),
-                                         state_qos)
+        # What the corrector senses (joint_states, every camera's pixels; camera_info in
+        # `_cameras`) is subscribed only while the map is not babbling: babbling, it passes
+        # V_s through and these messages, a few per step, were most of its work.
+        self._senses: list = []
+        self._sense(True)
         self.create_service(SetBool, names.CEREBELLAR_ENABLE, self._on_enable)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         # On the node's clock (sim time): points q of a movement. A sim-time timer fires at
@@ -120,6 +121,7 @@ class CerebellarCorrectorNode(Node):
         # it runs only while a task is practised, the only time a tick acts.
         self._tick_timer = self.create_timer(1.0 / cfg.control_rate_hz, self._on_tick)
         self._last_msg: Float64MultiArray | None = None
+        self._sent_at = -math.inf          # time.monotonic() of the last command published
         if cfg.hold_rate_hz > 0:
             # On the wall clock: a drive's watchdog counts wall time, whatever the sim's pace.
             self.create_timer(1.0 / cfg.hold_rate_hz, self._on_hold,
@@ -219,6 +221,27 @@ class CerebellarCorrectorNode(Node):
                 raise ConfigError(f'wrist_joint: {exc}') from None
         return self._axis
 
+    def _sense(self, on: bool) -> None:
+        """Subscribe (on) or unsubscribe joint_states, the pixels and camera_info. The
+        joint names and the calibration stay; the pixels go (frames from before babbling
+        are not of the arm or the target after it)."""
+        self._cameras.listen(on)
+        if on and not self._senses:
+            state_qos = qos_profile(qos.STATE)
+            self._senses = [self.create_subscription(JointState, names.JOINT_STATES,
+                                                     self._on_joint_states, state_qos)]
+            self._senses += [
+                self.create_subscription(PointStamped, names.pixel_point(cam, obj),
+                                         lambda m, c=cam, o=obj: self._on_pixel(o, c, m),
+                                         state_qos)
+                for cam in self.cfg.cameras for obj in names.OBJECTS]
+        elif not on:
+            for sub in self._senses:
+                self.destroy_subscription(sub)
+            self._senses = []
+            self._pixels = {obj: {} for obj in names.OBJECTS}
+            self._view = None
+
     # --- callbacks -----------------------------------------------------------------------
 
     def _on_pose(self, cam: str, msg: PoseStamped) -> None:
@@ -308,6 +331,7 @@ class CerebellarCorrectorNode(Node):
             self._answer = None          # babbling commands answer no target
             if self._loop is not None:
                 self._loop.reset()
+        self._sense(not self._babbling)
         self._update_tick_timer()
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response):
@@ -412,13 +436,17 @@ class CerebellarCorrectorNode(Node):
             self.get_logger().error(f'not sending the command: {exc}')
             return
         self._pub.publish(msg)
-        self._last_msg = msg
+        self._last_msg, self._sent_at = msg, time.monotonic()
 
     def _on_hold(self) -> None:
         # The arm holds its posture only while commands keep coming (the servo bridge vents
-        # after its watchdog timeout), so the last command is repeated between movements.
-        if self._last_msg is not None:
+        # after its watchdog timeout), so the last command is repeated between movements;
+        # not while commands come faster than the hold (babbling): one sent within the last
+        # hold period is enough, and a gap stays under two periods (100 ms at 20 Hz).
+        if self._last_msg is not None and \
+                time.monotonic() - self._sent_at >= 1.0 / self.cfg.hold_rate_hz:
             self._pub.publish(self._last_msg)
+            self._sent_at = time.monotonic()
 
 
 def main(args: list[str] | None = None) -> int:

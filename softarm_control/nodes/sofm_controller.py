@@ -26,6 +26,8 @@ Modes (service `sofm_controller/set_babble`, std_srvs/SetBool: true = babble, fa
 - every finished babbling step is reported on `sofm_controller/babble_step`
   (`softarm_msgs.babble.BabbleStepEvent`: the stamp of its view, learned or skipped): the
   experiment counts steps by these, not by the commands.
+- the mode on `sofm_controller/babbling` (std_msgs/Bool, latched, at start and on every
+  set_babble): the corrector passes V_s through while it is true.
 - reach: answer the newest complete set of `camera/<cam>/target_px` (every camera, the same
   image stamp) with V_s on `motor_command` (paper eq. 3).
 - corrected reach (`corrected`, service `sofm_controller/set_corrected`; the map needs local
@@ -69,7 +71,7 @@ from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Empty, Float64MultiArray, Header
+from std_msgs.msg import Bool, Empty, Float64MultiArray, Header
 from std_srvs.srv import SetBool, Trigger
 
 from softarm_control.learning.babbling import BabbleSession
@@ -156,6 +158,11 @@ class SofmControllerNode(Node):
                                                 qos_profile(qos.EVENTS))
         self._babble_pub = health(self).publisher(DiagnosticStatus, names.SOFM_BABBLE_STEP,
                                                  qos_profile(qos.EVENTS))
+        # The mode, latched: the corrector passes V_s through while babbling and listens to
+        # nothing else meanwhile.
+        self._mode_pub = health(self).publisher(Bool, names.SOFM_BABBLING,
+                                               qos_profile(qos.LATCHED))
+        self._mode_pub.publish(Bool(data=self._babbling))
         self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_states, state_qos)
         self.create_subscription(Header, names.CAMERA_CAPTURED, self._on_captured, command_qos)
         for cam in cfg.cameras:
@@ -547,6 +554,7 @@ class SofmControllerNode(Node):
         self._babbling = bool(request.data)
         self._step, self._reach = None, None
         self._drop_views()
+        self._mode_pub.publish(Bool(data=self._babbling))
         response.success = True
         response.message = f'{"babble" if self._babbling else "reach"}; {self._describe()}'
         self.get_logger().info(f'mode: {response.message}')

@@ -41,10 +41,22 @@ class CameraInfoCache:
         self.info: dict[str, Intrinsics] = {}
         self._warnings = warnings
         self._on_update = on_update
-        for cam in self.cameras:
-            node.create_subscription(CameraInfo, names.camera_info(cam),
-                                     lambda m, c=cam: self.on_message(c, m),
-                                     qos_profile(qos.IMAGE))
+        self._node = node
+        self._subs: list = []
+        self.listen(True)
+
+    def listen(self, on: bool) -> None:
+        """Subscribe (on) or unsubscribe camera_info; what has arrived stays in `info`. A
+        node that needs no pixels for a while (the corrector while babbling) stops taking a
+        message with every frame."""
+        if on and not self._subs:
+            self._subs = [self._node.create_subscription(
+                CameraInfo, names.camera_info(cam), lambda m, c=cam: self.on_message(c, m),
+                qos_profile(qos.IMAGE)) for cam in self.cameras]
+        elif not on:
+            for sub in self._subs:
+                self._node.destroy_subscription(sub)
+            self._subs = []
 
     def on_message(self, cam: str, msg: CameraInfo) -> None:
         try:

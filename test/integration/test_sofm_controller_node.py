@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 import yaml
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from softarm_control.learning.babbling import BabbleSession
@@ -76,9 +76,15 @@ def test_babble_save_load_reach_over_dds(ros_graph, tmp_path):
     # the simulator subscribes camera/trigger: each step learned from a capture at rest
     assert 'triggered: the simulator counts them' in ros_graph.log('sofm_controller')
 
+    # the mode, latched (a late subscriber gets it): babbling
+    mode = probe.wait_for_message(names.SOFM_BABBLING, Bool, timeout=10, qos=qos.LATCHED)
+    assert mode is not None and mode.data is True
+
     # reach mode (learning stops), save: the answers to the target come from the saved map
     reply = probe.call(names.SOFM_SET_BABBLE, SetBool, SetBool.Request(data=False), timeout=10)
     assert reply.success and 'reach' in reply.message
+    mode = probe.wait_for_message(names.SOFM_BABBLING, Bool, timeout=10, qos=qos.LATCHED)
+    assert mode is not None and mode.data is False
     saved = probe.call(names.SOFM_SAVE, Trigger, timeout=10)
     assert saved.success, saved.message
     smap = SensoryMotorMap.load(map_file, arm='planar')

@@ -118,15 +118,17 @@ def subscriptions(node) -> list:
 @pytest.mark.parametrize('key', NODES)
 def test_generated_messages_never_crash_a_callback(key, monkeypatch, warnings):
     with built(key, monkeypatch) as node:
-        subs = subscriptions(node)
+        # Taken now: a message may make the node unsubscribe (the corrector while babbling),
+        # and a destroyed subscription has no topic name; its callback still takes messages
+        # (one in flight as it goes).
+        subs = [(s.topic_name, s.msg_type, s.callback) for s in subscriptions(node)]
 
         @settings(max_examples=6 * len(subs), deadline=None,
                   suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
         @given(data=st.data())
         def feed(data):
-            sub = data.draw(st.sampled_from(subs), label='subscription')
-            msg = data.draw(messages(sub.msg_type), label=sub.topic_name)
-            sub.callback(msg)
+            topic, msg_type, callback = data.draw(st.sampled_from(subs), label='subscription')
+            callback(data.draw(messages(msg_type), label=topic))
 
         feed()
 

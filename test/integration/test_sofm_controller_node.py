@@ -150,6 +150,12 @@ def test_a_killed_controller_resumes_babbling_from_its_autosave(ros_graph, tmp_p
         ros_graph.start('sofm_controller', '--ros-args', '--params-file', cfg, '--params-file',
                         params, name='sofm_controller_resumed')
         resumed = _saved_session(map_file, n + 3, 90, ros_graph)
+        # the probe discovers the new process's publisher later than the simulator may (a
+        # fresh-clone suite saw none of its first three commands): wait for three
+        deadline = time.monotonic() + 60
+        while len(got) < 3 and time.monotonic() < deadline:
+            ros_graph.assert_alive()
+            time.sleep(0.1)
     finally:
         probe.node.destroy_subscription(sub)
     log = ros_graph.log('sofm_controller_resumed')
@@ -158,10 +164,11 @@ def test_a_killed_controller_resumes_babbling_from_its_autosave(ros_graph, tmp_p
     assert resumed.counts.steps >= n + 3
     assert resumed.counts.updates >= 1 and 'triggered' not in log
     # The commands after the restart are the saved stream's, in order (the probe may miss the
-    # first ones while discovery completes, never one in the middle).
+    # first ones while discovery completes, never one in the middle). Random commands match
+    # the stream to 1e-12 only if they are it; the log above pins where it continues.
     assert len(got) >= 3, ros_graph.logs()
     first = int(np.argmin(np.abs(expected - got[0]).max(axis=1)))
-    assert first <= 3, (got[0], expected[:5])
+    assert first <= 10, (got[0], expected[:12])
     np.testing.assert_allclose(np.array(got[:3]), expected[first:first + 3], rtol=0, atol=1e-12)
     ros_graph.assert_alive()
 

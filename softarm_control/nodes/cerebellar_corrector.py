@@ -191,7 +191,14 @@ class CerebellarCorrectorNode(Node):
         return world, cfg.workspace_extent_m if world else cfg.workspace_extent_px
 
     def _on_practice(self, event: PracticeEvent) -> None:
-        self.get_logger().info(event.describe())
+        line = event.describe()
+        if event.kind == 'started' and self._loop is not None:
+            # what the task begins from: a start far off its target is told apart here
+            # (an answer to another target, or a view of another one)
+            loop = self._loop
+            line += (f'; V_s {np.array2string(loop.v_s, precision=4)}, target r '
+                     f'{np.array2string(loop.target, precision=4)}')
+        self.get_logger().info(line)
         try:
             self._practice_pub.publish(convert.practice_to_msg(event))
         except MessageError as exc:

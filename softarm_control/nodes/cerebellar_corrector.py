@@ -122,10 +122,11 @@ class CerebellarCorrectorNode(Node):
         self._tick_timer = self.create_timer(1.0 / cfg.control_rate_hz, self._on_tick)
         self._last_msg: Float64MultiArray | None = None
         self._sent_at = -math.inf          # time.monotonic() of the last command published
-        if cfg.hold_rate_hz > 0:
-            # On the wall clock: a drive's watchdog counts wall time, whatever the sim's pace.
-            self.create_timer(1.0 / cfg.hold_rate_hz, self._on_hold,
-                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # On the wall clock: a drive's watchdog counts wall time, whatever the sim's pace.
+        # Restarted by every command sent, so it fires only once none came for a period.
+        self._hold_timer = self.create_timer(
+            1.0 / cfg.hold_rate_hz, self._on_hold,
+            clock=Clock(clock_type=ClockType.STEADY_TIME)) if cfg.hold_rate_hz > 0 else None
         self._update_tick_timer()
         self.get_logger().info(
             f'{cfg.arm}: {"enabled" if self._enabled else "disabled"}, variant '
@@ -444,14 +445,16 @@ class CerebellarCorrectorNode(Node):
             return
         self._pub.publish(msg)
         self._last_msg, self._sent_at = msg, time.monotonic()
+        if self._hold_timer is not None:
+            self._hold_timer.reset()    # no wake-up while commands come faster than the hold
 
     def _on_hold(self) -> None:
         # The arm holds its posture only while commands keep coming (the servo bridge vents
         # after its watchdog timeout), so the last command is repeated between movements;
-        # not while commands come faster than the hold (babbling): one sent within the last
-        # hold period is enough, and a gap stays under two periods (100 ms at 20 Hz).
+        # not while commands come faster than the hold (babbling): the timer restarts with
+        # each command sent, and one sent within most of a period is enough.
         if self._last_msg is not None and \
-                time.monotonic() - self._sent_at >= 1.0 / self.cfg.hold_rate_hz:
+                time.monotonic() - self._sent_at >= 0.9 / self.cfg.hold_rate_hz:
             self._pub.publish(self._last_msg)
             self._sent_at = time.monotonic()
 

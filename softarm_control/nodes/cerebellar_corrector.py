@@ -12,7 +12,8 @@ Inputs
   cameras and `workspace_extent_m` > 0 between the triangulated points (world, m), as the
   in-process experiment does for stereo; gamma as in `softarm_control.learning.wrist_geometry`.
 - `joint_states`: encoders (the wrist axis through the kinematic model) and speeds (rest).
-- `sofm_controller/babbling` (std_msgs/Bool, latched, optional): while true, pass-through.
+- `sofm_controller/babbling` (std_msgs/Bool, latched, optional): while true, pass-through,
+  with joint_states, the pixels and camera_info unsubscribed (nothing else to do).
 
 Output: V_s + v_c (eq. 10) on `joint_command` (`planar`, `limb3d`) or as `pressure_command`
 (`softarm`: `softarm_msgs.convert.motor_to_pressures` with `stiffness_kpa`, `max_kpa`).

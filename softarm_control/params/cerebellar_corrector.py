@@ -44,7 +44,8 @@ class CerebellarCorrectorConfig:
     hold_rate_hz: float = 20.0       # repeat the last command this often per wall second
     #                                   between movements, so a drive's watchdog (200 ms of
     #                                   wall time) sees a live controller at any sim pace;
-    #                                   0 = publish only when the command changes
+    #                                   counted from the last command sent (none repeated
+    #                                   while they come faster); 0 = only when it changes
     skip_settle_frames: bool = True  # before each rest's command, camera/skip_settle: the
     #                                   simulator renders no frame while the arm settles
     #                                   (none of them is used); a real camera ignores it

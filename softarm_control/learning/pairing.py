@@ -161,6 +161,13 @@ def remember(by_stamp: dict, stamp_ns: int, value: object, keep: int = REMEMBERE
         del by_stamp[next(iter(by_stamp))]
 
 
+def remember_view(by_stamp: dict, stamp_ns: int, cam: str, view: object,
+                  keep: int = REMEMBERED) -> None:
+    """by_stamp[stamp_ns][cam] = view, as `remember` keeps stamps: every camera's view of
+    one stamp, gathered as each camera's message comes."""
+    remember(by_stamp, stamp_ns, {**by_stamp.get(stamp_ns, {}), cam: view}, keep)
+
+
 def train_on_samples(smap: SensoryMotorMap, samples: Iterable[Sample]) -> int:
     """Feed the samples, in order, to the map's babbling update. Returns how many."""
     n = 0

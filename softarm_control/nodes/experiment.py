@@ -67,7 +67,7 @@ from softarm_control.experiment.procedure import (
     run_experiment,
 )
 from softarm_control.experiment.progress import Progress
-from softarm_control.learning.pairing import remember
+from softarm_control.learning.pairing import remember, remember_view
 from softarm_control.params.cerebellar_corrector import NODE_NAME as CORRECTOR_NODE
 from softarm_control.params.experiment import NODE_NAME, ExperimentConfig
 from softarm_control.ros.runtime import declare_config, health, qos_profile, run
@@ -283,7 +283,7 @@ class ExperimentNode(Node):
         with self._cv:
             self._hand_px[cam] = uv
             self._hand_px_ns[cam] = stamp
-            remember(self._hand_px_at, stamp, {**self._hand_px_at.get(stamp, {}), cam: uv})
+            remember_view(self._hand_px_at, stamp, cam, uv)
             self._heard['pixels'] = time.monotonic()
             waiting = self._step_seen
             if waiting is not None and waiting.stamp_ns == stamp and self._seen_at(stamp):

@@ -75,7 +75,7 @@ from std_msgs.msg import Bool, Empty, Float64MultiArray, Header
 from std_srvs.srv import SetBool, Trigger
 
 from softarm_control.learning.babbling import BabbleSession
-from softarm_control.learning.pairing import remember
+from softarm_control.learning.pairing import remember, remember_view
 from softarm_control.learning.reaching import CorrectedReach
 from softarm_control.learning.sofm import MapDims, MapFileError, SensoryMotorMap
 from softarm_control.params.sofm_controller import NODE_NAME, SofmControllerConfig
@@ -255,7 +255,7 @@ class SofmControllerNode(Node):
             return False
         if store is self._hand:
             uv, stamp = store[cam]
-            remember(self._hand_at, stamp, {**self._hand_at.get(stamp, {}), cam: uv})
+            remember_view(self._hand_at, stamp, cam, uv)
             if self._viewing:
                 self._resolve_views()
             if self._step is not None:

@@ -11,6 +11,8 @@ from softarm_control.learning.pairing import (
     PairingRule,
     PixelEvent,
     pair_samples,
+    remember,
+    remember_view,
 )
 
 CAMS = ('left', 'right')
@@ -77,3 +79,17 @@ def test_threshold_decides_settled():
 def test_bad_rule():
     with pytest.raises(ValueError, match='settle velocity'):
         pair_samples([], CAMS, SIZES, PairingRule(settle_velocity=0.0))
+
+
+def test_remembered_stamps_keep_the_newest_and_gather_every_cameras_view():
+    by_stamp: dict = {}
+    for stamp in range(5):
+        remember(by_stamp, stamp, f'state {stamp}', keep=3)
+    assert by_stamp == {2: 'state 2', 3: 'state 3', 4: 'state 4'}
+    views: dict = {}
+    remember_view(views, 10, 'left', (1.0, 2.0), keep=2)
+    remember_view(views, 11, 'left', (3.0, 4.0), keep=2)
+    remember_view(views, 10, 'right', (5.0, 6.0), keep=2)    # the other camera, late
+    assert views == {10: {'left': (1.0, 2.0), 'right': (5.0, 6.0)}, 11: {'left': (3.0, 4.0)}}
+    remember_view(views, 12, 'left', (7.0, 8.0), keep=2)
+    assert list(views) == [11, 12]                             # the oldest stamp went

@@ -46,15 +46,26 @@ def _positions(probe):
 
 
 def _wait_positions(probe, predicate, timeout=30.0):
-    """Joint positions once they satisfy `predicate` and the arm is at rest."""
+    """Joint positions once they satisfy `predicate` and the arm is at rest. One subscription
+    for the whole wait: one made per look has to be matched anew each time (a fresh-clone
+    suite once had such a look get no joint_states for 30 s)."""
+    latest: dict[str, JointState] = {}
+    sub = probe.node.create_subscription(JointState, names.JOINT_STATES,
+                                         lambda m: latest.update(msg=m), qos_profile(qos.STATE))
     deadline = time.monotonic() + timeout
     q = None
-    while time.monotonic() < deadline:
-        msg = probe.wait_for_message(names.JOINT_STATES, JointState, timeout=30)
-        q, v = np.array(msg.position), np.array(msg.velocity)
-        if predicate(q) and np.abs(v).max() < 1e-3:
-            return q
-        time.sleep(0.05)
+    try:
+        while time.monotonic() < deadline:
+            msg = latest.get('msg')
+            if msg is not None:
+                q, v = np.array(msg.position), np.array(msg.velocity)
+                if predicate(q) and np.abs(v).max() < 1e-3:
+                    return q
+            time.sleep(0.05)
+    finally:
+        probe.node.destroy_subscription(sub)
+    if q is None:
+        raise AssertionError(f'no joint_states within {timeout:.0f} s')
     raise AssertionError(f'joint positions never satisfied the condition at rest (last {q})')
 
 

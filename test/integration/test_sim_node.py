@@ -11,6 +11,7 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Empty, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
+from softarm_control.ros.graph_probe import GraphTimeout
 from softarm_control.ros.runtime import qos_profile
 from softarm_core.paths import arm_config
 from softarm_core.urdf import parse_urdf
@@ -47,26 +48,24 @@ def _positions(probe):
 
 def _wait_positions(probe, predicate, timeout=30.0):
     """Joint positions once they satisfy `predicate` and the arm is at rest. One subscription
-    for the whole wait: one made per look has to be matched anew each time (a fresh-clone
-    suite once had such a look get no joint_states for 30 s)."""
-    latest: dict[str, JointState] = {}
-    sub = probe.node.create_subscription(JointState, names.JOINT_STATES,
-                                         lambda m: latest.update(msg=m), qos_profile(qos.STATE))
-    deadline = time.monotonic() + timeout
-    q = None
+    for the whole wait (`wait_for_message`'s condition): one made per look has to be matched
+    anew each time (a fresh-clone suite once had such a look get no joint_states for 30 s)."""
+    last: list[np.ndarray] = []
+
+    def at_rest(msg: JointState) -> bool:
+        q, v = np.array(msg.position), np.array(msg.velocity)
+        last[:] = [q]
+        return predicate(q) and np.abs(v).max() < 1e-3
+
     try:
-        while time.monotonic() < deadline:
-            msg = latest.get('msg')
-            if msg is not None:
-                q, v = np.array(msg.position), np.array(msg.velocity)
-                if predicate(q) and np.abs(v).max() < 1e-3:
-                    return q
-            time.sleep(0.05)
-    finally:
-        probe.node.destroy_subscription(sub)
-    if q is None:
-        raise AssertionError(f'no joint_states within {timeout:.0f} s')
-    raise AssertionError(f'joint positions never satisfied the condition at rest (last {q})')
+        msg = probe.wait_for_message(names.JOINT_STATES, JointState, timeout=timeout,
+                                     condition=at_rest)
+    except GraphTimeout:
+        if not last:
+            raise AssertionError(f'no joint_states within {timeout:.0f} s') from None
+        raise AssertionError('joint positions never satisfied the condition at rest '
+                             f'(last {last[0]})') from None
+    return np.array(msg.position)
 
 
 def test_planar_node_topics_rates_services_and_bad_commands(ros_graph):

@@ -256,6 +256,14 @@ sa_nap() {
   sleep 0.5
 }
 
+# SIGINT to process group PID, then SIGCONT: a stopped process (SIGSTOP, a debugger,
+# Ctrl-Z) handles the SIGINT only once continued, as bash does for its stopped jobs;
+# without it, it would sit out the whole grace period before its SIGKILL.
+sa_interrupt() {  # PID
+  kill -INT -- "-$1" 2>/dev/null || true
+  kill -CONT -- "-$1" 2>/dev/null || true
+}
+
 sa_stop_all() {
   [ "$SA_STOPPED" = 1 ] && return 0
   SA_STOPPED=1
@@ -263,7 +271,7 @@ sa_stop_all() {
   # Stop in reverse order of start: controllers before the arm they command.
   for (( i=${#SA_PIDS[@]}-1; i>=0; i-- )); do
     sa_reap "$i" && continue
-    kill -INT -- "-${SA_PIDS[$i]}" 2>/dev/null || true
+    sa_interrupt "${SA_PIDS[$i]}"
   done
   deadline=$(( SECONDS + SA_GRACE ))
   while :; do
@@ -296,7 +304,7 @@ sa_stop_one() {  # NAME
   i="$(sa_index "$1")" || sa_die "unknown process $1"
   pid="${SA_PIDS[$i]}"
   if ! sa_reap "$i"; then
-    kill -INT -- "-$pid" 2>/dev/null || true
+    sa_interrupt "$pid"
     deadline=$(( SECONDS + SA_GRACE ))
     until sa_reap "$i"; do
       if [ $SECONDS -ge $deadline ]; then

@@ -4,7 +4,8 @@
   names the node, and results.json holds the results so far, marked incomplete.
 - SIGSTOP of the detector for 5 s: the experiment warns, and carries on when it is back.
 - SIGSTOP of the simulator for good (simulated time stops): the experiment fails naming it
-  within its stall timeout, and demo.sh shows that message.
+  within its stall timeout, demo.sh shows that message, and its shutdown continues the
+  stopped simulator with its SIGINT instead of waiting out the grace period.
 - Twenty SIGKILLed restarts of a subscriber while the simulator publishes images and
   joint_states: the simulator keeps publishing.
 Small: 320x240 frames, one target, three practice movements; each in its own ROS domain.
@@ -111,6 +112,8 @@ def test_simulated_time_stopping_fails_the_experiment_with_the_reason(demo, tmp_
     assert 'has softarm_sim (or the servo bridge) stopped?' in script.text
     assert 'FAILED: experiment exited with code 1' in script.text
     assert not [n for n, p in pids.items() if alive(p)], 'processes left after demo.sh'
+    # the stopped simulator is continued with its SIGINT, not sat out for the grace period
+    assert 'ignored SIGINT' not in script.text, script.text
     assert json.loads((tmp_path / 'run' / 'results.json').read_text())['complete'] is False
 
 

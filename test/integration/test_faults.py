@@ -6,8 +6,8 @@
 - SIGSTOP of the simulator for good (simulated time stops): the experiment fails naming it
   within its stall timeout, demo.sh shows that message, and its shutdown continues the
   stopped simulator with its SIGINT instead of waiting out the grace period.
-- Twenty SIGKILLed restarts of a subscriber while the simulator publishes images and
-  joint_states: the simulator keeps publishing.
+- Twenty subscribers, four at a time, SIGKILLed while the simulator publishes images and
+  joint_states to them: the simulator keeps publishing.
 Small: 320x240 frames, one target, three practice movements; each in its own ROS domain.
 """
 
@@ -144,16 +144,20 @@ def test_twenty_killed_subscribers_leave_the_simulator_publishing(ros_graph: Ros
     sim = ros_graph.start('softarm_sim', '--ros-args', '--params-file', str(arm_config('planar')),
                           '--params-file', str(params), name='softarm_sim')
     ros_graph.wait_for_topics([names.JOINT_STATES, names.image_raw('overhead')], timeout=30)
-    # SOFTARM_KILLED_SUBSCRIBERS=200: the same check with more (config/fastdds.xml's segment)
-    for k in range(int(os.environ.get('SOFTARM_KILLED_SUBSCRIBERS', '20'))):
-        name = f'listener{k}'
-        ros_graph.start(sys.executable, '-c', SUBSCRIBER, name=name)
+    # SOFTARM_KILLED_SUBSCRIBERS=200: the same check with more (config/fastdds.xml's segment).
+    # Four at a time: each waits about 1-2 s for discovery, which they then sit out together.
+    total = int(os.environ.get('SOFTARM_KILLED_SUBSCRIBERS', '20'))
+    for first in range(0, total, 4):
+        batch = [f'listener{k}' for k in range(first, min(first + 4, total))]
+        for name in batch:
+            ros_graph.start(sys.executable, '-c', SUBSCRIBER, name=name)
         deadline = time.monotonic() + 30
-        while 'got both' not in ros_graph.log(name):
+        while not all('got both' in ros_graph.log(name) for name in batch):
             ros_graph.assert_alive()
             assert time.monotonic() < deadline, ros_graph.logs()
             time.sleep(0.05)
-        ros_graph.stop(name, sig=signal.SIGKILL)
+        for name in batch:      # killed while the simulator publishes to them
+            ros_graph.stop(name, sig=signal.SIGKILL)
     assert sim.poll() is None, ros_graph.log('softarm_sim')
     probe = ros_graph.probe
     before = convert.stamp_to_ns(probe.wait_for_message(

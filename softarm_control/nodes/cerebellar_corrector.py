@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -122,7 +121,6 @@ class CerebellarCorrectorNode(Node):
         # it runs only while a task is practised, the only time a tick acts.
         self._tick_timer = self.create_timer(1.0 / cfg.control_rate_hz, self._on_tick)
         self._last_msg: Float64MultiArray | None = None
-        self._sent_at = -math.inf          # time.monotonic() of the last command published
         # On the wall clock: a drive's watchdog counts wall time, whatever the sim's pace.
         # Restarted by every command sent, so it fires only once none came for a period.
         self._hold_timer = self.create_timer(
@@ -445,7 +443,7 @@ class CerebellarCorrectorNode(Node):
             self.get_logger().error(f'not sending the command: {exc}')
             return
         self._pub.publish(msg)
-        self._last_msg, self._sent_at = msg, time.monotonic()
+        self._last_msg = msg
         if self._hold_timer is not None:
             self._hold_timer.reset()    # no wake-up while commands come faster than the hold
 
@@ -453,11 +451,10 @@ class CerebellarCorrectorNode(Node):
         # The arm holds its posture only while commands keep coming (the servo bridge vents
         # after its watchdog timeout), so the last command is repeated between movements;
         # not while commands come faster than the hold (babbling): the timer restarts with
-        # each command sent, and one sent within most of a period is enough.
-        if self._last_msg is not None and \
-                time.monotonic() - self._sent_at >= 0.9 / self.cfg.hold_rate_hz:
+        # each command sent (`_send`), so it fires only once none went out for a period
+        # (test/unit/ros/test_executor.py: the EventsExecutor honours the reset).
+        if self._last_msg is not None:
             self._pub.publish(self._last_msg)
-            self._sent_at = time.monotonic()
 
 
 def main(args: list[str] | None = None) -> int:

@@ -4,7 +4,7 @@
   fires every control period of simulated time (1000 times a wall second at 10x real time),
   and otherwise (no task, a task done, babbling, disabled) a tick does nothing.
 - The hold (the last command repeated for a drive's watchdog) runs on the wall clock, and
-  repeats nothing while commands come faster than it.
+  every command sent restarts it: it repeats nothing while commands come faster than it.
 - While the map babbles, it subscribes only what it passes through: joint_states, every
   camera's pixels and camera_info come back when babbling ends.
 """
@@ -99,29 +99,20 @@ def test_babbling_it_subscribes_only_what_it_passes_through(node):
     assert len(list(node.subscriptions)) == len(before)        # none made twice
 
 
-def test_the_hold_repeats_only_when_no_command_came_for_a_period(node, monkeypatch):
+def test_every_command_sent_restarts_the_hold_which_repeats_the_last(node, monkeypatch):
+    """The hold fires only once no command went out for a period: every command sent
+    restarts its timer (that a reset restarts the period on the EventsExecutor is
+    test/unit/ros/test_executor.py's), and what it repeats is the last command."""
     import numpy as np
-
-    from softarm_control.nodes import cerebellar_corrector
-    now = [100.0]                                              # the node's wall clock, s
-    monkeypatch.setattr(cerebellar_corrector, 'time', SimpleNamespace(monotonic=lambda: now[0]))
-    sent = []
+    sent, resets = [], []
     monkeypatch.setattr(node._pub, 'publish', sent.append)
+    monkeypatch.setattr(node._hold_timer, 'reset', lambda: resets.append(len(sent)))
     node._on_hold()
-    assert sent == []                                          # nothing to hold yet
+    assert sent == [] and resets == []                         # nothing to hold yet
     node._send(np.full(3, 0.5))
-    assert len(sent) == 1
-    node._on_hold()                                            # the command just went out
-    assert len(sent) == 1
-    period = 1.0 / node.cfg.hold_rate_hz
-    now[0] += 0.5 * period                                     # half a period: still fresh
-    node._on_hold()
-    assert len(sent) == 1
-    now[0] += 0.51 * period                                    # a period without one
-    node._on_hold()
-    assert len(sent) == 2 and sent[1] is sent[0]               # the same command again
-    node._on_hold()                                            # the repeat counts as sent
-    assert len(sent) == 2
-    now[0] += 1.01 * period
-    node._on_hold()
-    assert len(sent) == 3
+    assert len(sent) == 1 and resets == [1]                    # restarted after sending
+    node._send(np.full(3, 0.25))
+    assert len(sent) == 2 and resets == [1, 2]
+    node._on_hold()                                            # a period without one
+    assert len(sent) == 3 and sent[2] is sent[1]               # the last command again
+    assert resets == [1, 2]            # a repeat is periodic: the timer runs on by itself

@@ -107,3 +107,36 @@ def test_the_events_executor_runs_what_the_nodes_use(context, monkeypatch):
     assert future.result().success
     executor.shutdown(timeout_sec=1.0)
     helper.shutdown(timeout_sec=1.0)
+
+
+def test_a_reset_steady_timer_waits_a_full_period_from_its_last_reset(context, monkeypatch):
+    """What the corrector's hold relies on: `timer.reset()` restarts the period on the
+    EventsExecutor, so a timer reset by every event fires only once none came for a
+    period. Judged on the times seen (a stalled spin on a loaded machine is a real gap,
+    and a fire after it is right), not on a count."""
+    monkeypatch.delenv(EXECUTOR_ENV, raising=False)
+    node = Node('held', context=context)
+    executor = make_executor(node)
+    assert type(executor).__name__ == 'EventsExecutor'
+    executor.add_node(node)
+    period = 0.3
+    fired: list[float] = []
+    timer = node.create_timer(period, lambda: fired.append(time.monotonic()),
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+    resets: list[float] = [time.monotonic()]
+
+    def reset() -> None:                # an event every 50 ms, as commands come
+        if time.monotonic() - resets[-1] >= 0.05:
+            timer.reset()
+            resets.append(time.monotonic())
+
+    end = time.monotonic() + 1.5
+    _spin_until(executor, lambda: time.monotonic() >= end, each=reset)
+    for t in fired:                     # each fire a full period after the reset before it
+        assert t - max(r for r in resets if r < t) >= 0.9 * period, (t, resets)
+    assert len(resets) > 1.5 / period   # resets came faster than the period
+    # no more resets: it fires again, a period after the last one
+    stopped = len(fired)
+    assert _spin_until(executor, lambda: len(fired) > stopped, timeout_s=10.0)
+    assert fired[-1] - resets[-1] >= 0.9 * period
+    executor.shutdown(timeout_sec=1.0)

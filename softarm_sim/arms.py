@@ -26,9 +26,10 @@ all (links light grey, floor grey, background black: saturation 0 everywhere els
 Measured over random postures of all three arms (interior pixels by segmentation); a
 detector threshold of |H - H0| <= 10, S >= 150, V >= 100 keeps the anti-aliased rim and
 nothing else (test/unit/sim/test_cameras.py checks it). The target is a red ring
-(radius 4.5 cm, in the arm's plane for `planar`, facing the cameras for the 3-D arms)
-around the target point, so the hand marker stays visible inside it when the hand
-reaches the target; its pixel centroid is the target's projection.
+(radius 4.5 cm in the arm's plane for `planar`, 5 cm facing the cameras for the 3-D arms)
+around the target point, so the hand marker (radius 2 / 2.2 cm) stays whole inside it when
+the hand is at or near the target; its pixel centroid is the target's projection to about
+0.1 px (test/unit/vision/test_markers_near_target.py).
 Ground truth: `hand` and `wrist` are the marker sphere centres, `target` the ring centre.
 """
 

@@ -57,27 +57,32 @@
             <joint name="wrist" range="-1.2 1.2"/>
             <geom type="capsule" fromto="0 0 0 0 0.15 0" size="0.014" material="link" mass="0.15"/>
             <geom name="wrist_marker" class="marker" material="blue"/>
-            <geom name="hand_marker" class="marker" pos="0 0.15 0" material="green"/>
+            <geom name="hand_marker" class="marker" size="0.022" pos="0 0.15 0" material="green"/>
           </body>
         </body>
       </body>
     </body>
 
-    <!-- The visual target: a red ring (12 capsules, radius 4.5 cm) around the mocap point,
-         its plane facing the cameras (+y), so the hand marker stays visible inside it. -->
+    <!-- The visual target: a red ring (12 capsules, radius 5 cm) around the mocap point,
+         its plane facing the cameras (+y). The hand marker (radius 2.2 cm) sits inside the
+         ring's hole with room to spare even as the oblique cameras see it, so neither hides
+         the other near the target: a ring that touches the hand's image cuts its outline and
+         biases its centre (test/unit/vision/test_markers_near_target.py). A larger ring would
+         leave the hand more room but moves its own image centre away from the projection of
+         the ring's centre (a circle seen obliquely), about 0.1 px at this size. -->
     <body name="target" mocap="true" pos="0.15 0.45 0.75" quat="0.70710678 -0.70710678 0 0">
-      <geom class="ring" fromto="0.045 0 0 0.03897 0.0225 0"/>
-      <geom class="ring" fromto="0.03897 0.0225 0 0.0225 0.03897 0"/>
-      <geom class="ring" fromto="0.0225 0.03897 0 0 0.045 0"/>
-      <geom class="ring" fromto="0 0.045 0 -0.0225 0.03897 0"/>
-      <geom class="ring" fromto="-0.0225 0.03897 0 -0.03897 0.0225 0"/>
-      <geom class="ring" fromto="-0.03897 0.0225 0 -0.045 0 0"/>
-      <geom class="ring" fromto="-0.045 0 0 -0.03897 -0.0225 0"/>
-      <geom class="ring" fromto="-0.03897 -0.0225 0 -0.0225 -0.03897 0"/>
-      <geom class="ring" fromto="-0.0225 -0.03897 0 0 -0.045 0"/>
-      <geom class="ring" fromto="0 -0.045 0 0.0225 -0.03897 0"/>
-      <geom class="ring" fromto="0.0225 -0.03897 0 0.03897 -0.0225 0"/>
-      <geom class="ring" fromto="0.03897 -0.0225 0 0.045 0 0"/>
+      <geom class="ring" fromto="0.05 0 0 0.0433 0.025 0"/>
+      <geom class="ring" fromto="0.0433 0.025 0 0.025 0.0433 0"/>
+      <geom class="ring" fromto="0.025 0.0433 0 0 0.05 0"/>
+      <geom class="ring" fromto="0 0.05 0 -0.025 0.0433 0"/>
+      <geom class="ring" fromto="-0.025 0.0433 0 -0.0433 0.025 0"/>
+      <geom class="ring" fromto="-0.0433 0.025 0 -0.05 0 0"/>
+      <geom class="ring" fromto="-0.05 0 0 -0.0433 -0.025 0"/>
+      <geom class="ring" fromto="-0.0433 -0.025 0 -0.025 -0.0433 0"/>
+      <geom class="ring" fromto="-0.025 -0.0433 0 0 -0.05 0"/>
+      <geom class="ring" fromto="0 -0.05 0 0.025 -0.0433 0"/>
+      <geom class="ring" fromto="0.025 -0.0433 0 0.0433 -0.025 0"/>
+      <geom class="ring" fromto="0.0433 -0.025 0 0.05 0 0"/>
     </body>
   </worldbody>
 

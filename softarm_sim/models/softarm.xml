@@ -84,28 +84,33 @@
             <body name="hand">
               <joint name="wrist_pitch" range="-1.1 1.1" damping="0.2" frictionloss="0.05"/>
               <geom type="capsule" fromto="0 0.02 0 0 0.17 0" size="0.018" material="link" mass="0.4"/>
-              <geom name="hand_marker" class="marker" pos="0 0.20 0" material="green"/>
+              <geom name="hand_marker" class="marker" size="0.022" pos="0 0.20 0" material="green"/>
             </body>
           </body>
         </body>
       </body>
     </body>
 
-    <!-- The visual target: a red ring (12 capsules, radius 4.5 cm) around the mocap point,
-         its plane facing the cameras (+y), so the hand marker stays visible inside it. -->
+    <!-- The visual target: a red ring (12 capsules, radius 5 cm) around the mocap point,
+         its plane facing the cameras (+y). The hand marker (radius 2.2 cm) sits inside the
+         ring's hole with room to spare even as the oblique cameras see it, so neither hides
+         the other near the target: a ring that touches the hand's image cuts its outline and
+         biases its centre (test/unit/vision/test_markers_near_target.py). A larger ring would
+         leave the hand more room but moves its own image centre away from the projection of
+         the ring's centre (a circle seen obliquely), about 0.1 px at this size. -->
     <body name="target" mocap="true" pos="0.2 0.55 0.9" quat="0.70710678 -0.70710678 0 0">
-      <geom class="ring" fromto="0.045 0 0 0.03897 0.0225 0"/>
-      <geom class="ring" fromto="0.03897 0.0225 0 0.0225 0.03897 0"/>
-      <geom class="ring" fromto="0.0225 0.03897 0 0 0.045 0"/>
-      <geom class="ring" fromto="0 0.045 0 -0.0225 0.03897 0"/>
-      <geom class="ring" fromto="-0.0225 0.03897 0 -0.03897 0.0225 0"/>
-      <geom class="ring" fromto="-0.03897 0.0225 0 -0.045 0 0"/>
-      <geom class="ring" fromto="-0.045 0 0 -0.03897 -0.0225 0"/>
-      <geom class="ring" fromto="-0.03897 -0.0225 0 -0.0225 -0.03897 0"/>
-      <geom class="ring" fromto="-0.0225 -0.03897 0 0 -0.045 0"/>
-      <geom class="ring" fromto="0 -0.045 0 0.0225 -0.03897 0"/>
-      <geom class="ring" fromto="0.0225 -0.03897 0 0.03897 -0.0225 0"/>
-      <geom class="ring" fromto="0.03897 -0.0225 0 0.045 0 0"/>
+      <geom class="ring" fromto="0.05 0 0 0.0433 0.025 0"/>
+      <geom class="ring" fromto="0.0433 0.025 0 0.025 0.0433 0"/>
+      <geom class="ring" fromto="0.025 0.0433 0 0 0.05 0"/>
+      <geom class="ring" fromto="0 0.05 0 -0.025 0.0433 0"/>
+      <geom class="ring" fromto="-0.025 0.0433 0 -0.0433 0.025 0"/>
+      <geom class="ring" fromto="-0.0433 0.025 0 -0.05 0 0"/>
+      <geom class="ring" fromto="-0.05 0 0 -0.0433 -0.025 0"/>
+      <geom class="ring" fromto="-0.0433 -0.025 0 -0.025 -0.0433 0"/>
+      <geom class="ring" fromto="-0.025 -0.0433 0 0 -0.05 0"/>
+      <geom class="ring" fromto="0 -0.05 0 0.025 -0.0433 0"/>
+      <geom class="ring" fromto="0.025 -0.0433 0 0.0433 -0.025 0"/>
+      <geom class="ring" fromto="0.0433 -0.025 0 0.05 0 0"/>
     </body>
   </worldbody>
 

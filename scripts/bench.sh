@@ -2,7 +2,10 @@
 # The benchmark report in one command (set-up included):
 #
 #   scripts/bench.sh [--quick] [--out DIR] [--arms ...] [--skip accuracy|compute|latency ...]
+#                    [--seeds 10 11 12]
 #
+# --seeds: one run per seed in <out>/seed-<SEED>/, the figures over them (mean and sample
+# standard deviation) in <out>; 10, 11 and 12 are the held-out seeds no tuning touches.
 # Default sizes fit ~30 minutes on a 2-core machine, --quick ~3 minutes. Writes
 # bench/results/<UTC date>/{results.json,report.md,*.png} and bench/results/latest.md
 # (see `softarm bench --help`). Progress on stderr, the report's tables on stdout.

@@ -33,23 +33,33 @@ def _pct(v: Any, digits: int = 3) -> str:
     return '–' if v is None else f'{float(v):.{digits}g} %'
 
 
+def _cerebellar_key(acc: dict[str, Any]) -> str:
+    """The arm's default variant's row (results from before it was recorded: bipolar_best)."""
+    return 'cerebellar/' + acc.get('default_variant', _CEREBELLAR.split('/', 1)[1])
+
+
 def section(results: dict[str, Any], path: str) -> str:
     """The block (markers included) for `results` (a results.json of `softarm bench`), which
-    lives at `path` relative to the repository root."""
+    lives at `path` relative to the repository root. With figures over several seeds
+    (`results['seeds']`, `bench.seeds`) every cell is their mean ± sample sd."""
+    from softarm_control.bench.report import spread
+    agg = results.get('seeds')
     # results from before ground-truth success hold psi = 1 as the cerebellar success_rate
-    ground = any('observed_success_rate' in acc['rows'].get(_CEREBELLAR, {})
+    ground = any('observed_success_rate' in acc['rows'].get(_cerebellar_key(acc), {})
                  for acc in results.get('accuracy', {}).values())
+    where = (f"seeds {', '.join(str(x) for x in agg['seeds'])}, one run each, mean ± sample "
+             'standard deviation over them' if agg else f"seed {results['seed']}")
     lines = [BEGIN.format(path=path), '',
              f"Measured by `{results.get('command', 'softarm bench')}` on {results['date']} "
-             f"(code at commit {results.get('machine', {}).get('git') or 'unknown'}, seed "
-             f"{results['seed']}, {results['mode']} sizes), in-process; error is the "
-             'ground-truth distance hand-target in % of the workspace extent (mean over the '
-             'targets); the cerebellar success is '
+             f"(code at commit {results.get('machine', {}).get('git') or 'unknown'}, {where}, "
+             f"{results['mode']} sizes), {results.get('path', 'in-process')}; error "
+             'is the ground-truth distance hand-target in % of the workspace extent (mean over '
+             'the targets); the cerebellar success is '
              + ('the ground-truth one (true error within delta-hat), the observed psi = 1 '
                 'beside it' if ground else 'the observed one (psi = 1)')
              + f'. Every figure: [{path}]({path}).', '',
              '| arm | vision | babbling steps | ' + ' | '.join(name for _, name in _METHODS) +
-             ' | cerebellar (bipolar_best): mean, '
+             ' | cerebellar (the arm\'s default variant): mean, '
              + ('success (observed)' if ground else 'observed success')
              + ', median iterations |',
              '|---|---|---|' + '---|' * len(_METHODS) + '---|']
@@ -57,25 +67,47 @@ def section(results: dict[str, Any], path: str) -> str:
     for key in sorted(results.get('accuracy', {}), key=lambda k: (order.get(k.split('/')[0], 9), k)):
         acc = results['accuracy'][key]
         arm, vision = key.split('/')
-        rows = acc['rows']
-        cells = [_pct(rows[m]['mean_pct']) + f" ({rows[m]['scored']} targets)" if m in rows else '–'
-                 for m, _ in _METHODS]
-        c = rows.get(_CEREBELLAR)
-        median = None if c is None else c.get('median_iterations')
-        cb = '–' if c is None else (
-            f"{_pct(c['mean_pct'])}, {100 * c['success_rate']:.0f} % "
-            + (f"({100 * c['observed_success_rate']:.0f} %) " if ground else '')
-            + f"of {c['scored']} within delta-hat (≤{c['max_iterations']} it), median "
-            + ('–' if median is None else f'{median:g}'))
+        ckey = _cerebellar_key(acc)
+        if agg:
+            rows = agg['rows'].get(key, {})
+            cells = [spread(rows[m].get('mean_pct'), unit=' %')
+                     + f" ({'/'.join(str(n) for n in rows[m]['scored'])} targets)"
+                     if m in rows else '–' for m, _ in _METHODS]
+            c = rows.get(ckey)
+            cb = '–' if c is None else (
+                f"{spread(c.get('mean_pct'), unit=' %')}, "
+                f"{spread(c.get('success_rate'), '.0f', 100, ' %')} "
+                + (f"({spread(c.get('observed_success_rate'), '.0f', 100, ' %')}) "
+                   if ground else '')
+                + f"of {'/'.join(str(n) for n in c['scored'])} within delta-hat "
+                f"(≤{acc['rows'][ckey]['max_iterations']} it), median "
+                + spread(c.get('median_iterations'), '.3g'))
+        else:
+            rows = acc['rows']
+            cells = [_pct(rows[m]['mean_pct']) + f" ({rows[m]['scored']} targets)"
+                     if m in rows else '–' for m, _ in _METHODS]
+            c = rows.get(ckey)
+            median = None if c is None else c.get('median_iterations')
+            cb = '–' if c is None else (
+                f"{_pct(c['mean_pct'])}, {100 * c['success_rate']:.0f} % "
+                + (f"({100 * c['observed_success_rate']:.0f} %) " if ground else '')
+                + f"of {c['scored']} within delta-hat (≤{c['max_iterations']} it), median "
+                + ('–' if median is None else f'{median:g}'))
+        variant = ckey.split('/', 1)[1]
         lines.append(f"| {arm} | {_VISION.get(vision, vision)} | {acc['steps']} | "
-                     + ' | '.join(cells) + f' | {cb} |')
+                     + ' | '.join(cells) + f' | {variant}: {cb} |')
     tp = results.get('compute', {}).get('throughput') or []
     if tp:
         ratios = ', '.join(f"{r['speedup']:.2f}x ({r['neurons']} neurons)" for r in tp)
         lines += ['', 'Training throughput of the map against MiniSom, side by side on the same '
                   f'data (CPU-time ratio, ours / MiniSom): {ratios}. Our update truncates the '
-                  'neighbourhood to the window where it is above 1e-20 (exact to double '
-                  'rounding); the report gives the details.']
+                  'neighbourhood to the window where it is above 1e-20, about 9.6 sigma from '
+                  'the winner (exact to double rounding for weights of the order of the data, '
+                  'so a fair optimization); the report gives the details.']
+        if 'speedup_untruncated' in tp[0]:
+            full = ', '.join(f"{r['speedup_untruncated']:.2f}x ({r['neurons']} neurons)"
+                             for r in tp)
+            lines[-1] += f' Without the truncation (every neuron updated): {full}.'
         if 'speedup_susi' in tp[0]:
             susi = ', '.join(f"{r['speedup_susi']:.2f}x ({r['neurons']} neurons)" for r in tp)
             lines[-1] += (' Against SuSi, the faster of the two other online SOM libraries '

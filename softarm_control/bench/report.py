@@ -179,6 +179,42 @@ def accuracy_table(results: dict[str, Any]) -> str:
     return md_table(header, rows) + '\n\n' + note
 
 
+def spread(stat: dict[str, Any] | None, spec: str = '.3g', scale: float = 1.0,
+           unit: str = '') -> str:
+    """'mean ± sd' of one aggregated statistic (`bench.seeds`), or '–'."""
+    if not stat:
+        return '–'
+    text = format(scale * stat['mean'], spec)
+    if stat.get('sd') is not None:
+        text += ' ± ' + format(scale * stat['sd'], spec)
+    return text + unit
+
+
+def seeds_table(results: dict[str, Any]) -> str:
+    """The figures over held-out seeds (`results['seeds']`), mean ± sample sd, per row."""
+    agg = results.get('seeds')
+    if not agg:
+        return ''
+    header = ['arm', 'vision', 'method', 'mean %', 'median %', 'p95 %', 'success',
+              'observed (psi = 1)', 'practice it (median)', 'mean % per seed']
+    rows = []
+    for key, entry in _by_arm(agg['rows']):
+        arm, vision = key.split('/')
+        for method, r in entry.items():
+            rows.append([arm, vision, method, spread(r.get('mean_pct')),
+                         spread(r.get('median_pct')), spread(r.get('p95_pct')),
+                         spread(r.get('success_rate'), '.0f', 100, ' %'),
+                         spread(r.get('observed_success_rate'), '.0f', 100, ' %'),
+                         spread(r.get('median_iterations'), '.3g'),
+                         ', '.join(format(v, '.3g') for v in r['mean_pct']['values'])])
+    runs = ', '.join(f"[seed {r['seed']}]({r['results']})" for r in agg.get('runs', []))
+    missing = (f" Not in every run, so not aggregated: {', '.join(agg['missing'])}."
+               if agg.get('missing') else '')
+    return (md_table(header, rows) + f"\n\nMean ± sample standard deviation over the seeds "
+            f"{', '.join(str(s) for s in agg['seeds'])}, one run each ({runs}); the other "
+            f"tables of this report are the first seed's.{missing}")
+
+
 def continued_table(results: dict[str, Any]) -> str:
     rows = []
     for key, acc in _by_arm(results.get('accuracy', {})):
@@ -358,7 +394,10 @@ def main_table(results: dict[str, Any]) -> str:
     missing = [x for x in results.get('sections_planned', [])
                if x.startswith('accuracy') and x not in results.get('sections_done', [])]
     partial = f"\n\nNot measured in this run: {', '.join(missing)}." if missing else ''
-    return (f"## Reach accuracy ({results['mode']} sizes, seed {results['seed']}, "
+    seeds = seeds_table(results)
+    over = (f"## Reach accuracy over seeds {', '.join(str(s) for s in results['seeds']['seeds'])}"
+            f" ({results['mode']} sizes, {results['date']})\n\n{seeds}\n\n" if seeds else '')
+    return (over + f"## Reach accuracy ({results['mode']} sizes, seed {results['seed']}, "
             f"{results['date']})\n\n{accuracy_table(results)}{partial}\n\n"
             f"Machine: {machine_line(results['machine'])}.\n")
 

@@ -119,9 +119,12 @@ def default_sizes(seed: int = 1) -> Sizes:
 def quick_sizes(seed: int = 1) -> Sizes:
     return Sizes(
         mode='quick', seed=seed,
+        # planar's projected babbling costs ~1 ms a step: 2000 steps give a map good enough
+        # for test_bench_cli's regression band to catch a learner that learns less
         projected=VisionSizes(
-            record_steps=per_arm(300, 300, 150), accuracy_steps=300, curve_steps=[50, 150, 300],
-            targets=8, curve_targets=4, corrections=1, cerebellar_targets=per_arm(3, 2, 2),
+            record_steps=per_arm(2000, 300, 150), accuracy_steps=2000,
+            curve_steps=[50, 150, 300, 2000], targets=20, curve_targets=4, corrections=3,
+            cerebellar_targets=per_arm(3, 2, 2),
             max_iterations=per_arm(5, 3, 3), final_delta_hat=per_arm(0.003, 0.0, 0.0),
             final_iterations=3, all_variants=True, curve_corrections=2),
         rendered=VisionSizes(
@@ -166,6 +169,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--skip', nargs='+', choices=SECTIONS, default=[],
                         help='sections not to run')
     parser.add_argument('--seed', type=int, default=1)
+    parser.add_argument('--seeds', type=int, nargs='+', default=None, metavar='SEED',
+                        help='one run per seed (the first runs every section, the others the '
+                             'accuracy sections), each in <out>/seed-<SEED>/, and the figures '
+                             'over them (mean, spread) in <out>: the held-out seeds 10 11 12')
     parser.add_argument('--note', action='append', default=[], metavar='TEXT',
                         help='with --from-json: a note for the report (repeatable)')
     parser.add_argument('--cerebellar-targets', type=int, default=None, metavar='N',
@@ -249,6 +256,7 @@ def run_accuracy(arm: str, vision: str, vs: VisionSizes, seed: int, best_variant
              'workspace_extent_m': extent_m, 'workspace_extent_px': extent_px,
              'babble_s': babble_s, 'babble_ms_per_step': 1e3 * babble_s / record_steps,
              'cerebellar_s': time.monotonic() - t1, 'rows': rows,
+             'default_variant': load_corrector_config(arm).cerebellum.variant,
              'keep_best': ctx.config.correction_keep_best}
     if corrections is not None:
         entry['correction_curve'] = corrections
@@ -422,18 +430,45 @@ def merge_results(base: dict[str, Any], other: dict[str, Any]) -> None:
     base['complete'] = all(x in base['sections_done'] for x in base['sections_planned'])
 
 
+def combine_seeds(runs: list[dict[str, Any]], paths: list[str]) -> dict[str, Any]:
+    """The first seed's results with the figures over every seed (`seeds`) beside them;
+    `paths`: where each seed's results.json is, for the report to cite."""
+    import copy
+
+    from softarm_control.bench.seeds import aggregate
+    combined = copy.deepcopy(runs[0])
+    combined['seeds'] = aggregate(runs)
+    combined['seeds']['runs'] = [{'seed': r.get('seed'), 'results': p, 'command': r.get('command'),
+                                  'git': r.get('machine', {}).get('git')}
+                                 for r, p in zip(runs, paths)]
+    combined['complete'] = all(r.get('complete') for r in runs)
+    return combined
+
+
 def rewrite_from_json(args: argparse.Namespace, root: Path, log: Log) -> int:
     import json
+
+    from softarm_control.bench.seeds import SeedsError
     try:
-        runs = [json.loads(p.read_text()) for p in args.from_json]
-        results = runs[0]
-        for other in runs[1:]:
-            merge_results(results, other)
-    except (OSError, ValueError, KeyError, ConfigError) as exc:
+        by_seed: dict[Any, tuple[dict[str, Any], Path]] = {}
+        for path in args.from_json:
+            run_ = json.loads(path.read_text())
+            if run_.get('seed') in by_seed:     # another part of the same seed's run
+                merge_results(by_seed[run_.get('seed')][0], run_)
+            else:
+                by_seed[run_.get('seed')] = (run_, path)
+        runs = list(by_seed.values())
+        out_dir = args.out if args.out is not None else args.from_json[0].resolve().parent
+        if len(runs) == 1:
+            results = runs[0][0]
+        else:   # several seeds: the figures over them, each seed's file cited from out_dir
+            results = combine_seeds([r for r, _ in runs],
+                                    [os.path.relpath(p.resolve(), out_dir.resolve())
+                                     for _, p in runs])
+    except (OSError, ValueError, KeyError, ConfigError, SeedsError) as exc:
         print(f'softarm bench: error: --from-json: {exc}', file=sys.stderr)
         return 2
     results['notes'] = list(results.get('notes', [])) + list(args.note)
-    out_dir = args.out if args.out is not None else args.from_json[0].resolve().parent
     latest = root / 'latest.md' if out_dir.resolve().parent == root.resolve() else None
     write_all(results, out_dir, latest, log)
     return 0
@@ -443,21 +478,55 @@ def run(args: argparse.Namespace) -> int:
     root = Path(__file__).resolve().parents[2] / 'bench' / 'results'
     if args.from_json is not None:
         return rewrite_from_json(args, root, Log(not args.quiet))
-    sizes = quick_sizes(args.seed) if args.quick else default_sizes(args.seed)
+    today = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d')
+    out_dir = args.out if args.out is not None else root / today
+    latest = root / 'latest.md' if args.out is None else None
+    log = Log(not args.quiet)
+    if not args.seeds:
+        return measure(args, args.seed, list(args.skip), out_dir, latest, log)[0]
+    if len(set(args.seeds)) != len(args.seeds):
+        print(f'softarm bench: error: --seeds {args.seeds}: each seed once', file=sys.stderr)
+        return 2
+    import json
+    runs, paths, status = [], [], 0
+    for i, seed in enumerate(args.seeds):
+        # the compute, latency and graph sections do not depend on the seed: measured once
+        skip = list(args.skip) + ([] if i == 0 else ['compute', 'latency', 'graph'])
+        log(f'seed {seed} ({i + 1} of {len(args.seeds)})')
+        code, results = measure(args, seed, skip, out_dir / f'seed-{seed}', None, log)
+        if results is None:
+            return code
+        status = status or code
+        runs.append(json.loads(json.dumps(results)))
+        paths.append(f'seed-{seed}/results.json')
+        if len(runs) >= 2:      # after every seed: an interrupted run keeps what it measured
+            write_all(combine_seeds(runs, paths), out_dir, latest, log)
+    return status
+
+
+def measure(args: argparse.Namespace, seed: int, skip: list[str], out_dir: Path,
+            latest: Path | None, log: Log) -> tuple[int, dict[str, Any] | None]:
+    """One run on one seed: (exit status, its results; None if it could not start)."""
+    sizes = quick_sizes(seed) if args.quick else default_sizes(seed)
     for vs in (sizes.projected, sizes.rendered):   # overrides land in results['sizes']
         for arm in ARMS:
             if args.cerebellar_targets is not None:
                 vs.cerebellar_targets[arm] = args.cerebellar_targets
             if args.max_iterations is not None:
                 vs.max_iterations[arm] = args.max_iterations
-    _check(sizes, args)
+    try:
+        _check(sizes, args)
+    except ConfigError as exc:
+        print(f'softarm bench: error: {exc}', file=sys.stderr)
+        return 2, None
     from softarm_control.bench import report as br
     today = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d')
-    out_dir = args.out if args.out is not None else root / today
-    log = Log(not args.quiet)
     progress = not args.quiet
     results: dict[str, Any] = {
         'date': today, 'mode': sizes.mode, 'seed': sizes.seed,
+        # what the accuracy rows ran: the classes the nodes run, in one process
+        'path': 'in-process through the classes the nodes run (the practice: PracticeLoop '
+                'in SimulatedGraph, as the cerebellar_corrector node runs it)',
         'command': 'softarm bench ' + ' '.join(shlex.quote(a) for a in sys.argv[2:])
         if sys.argv[1:2] == ['bench'] else 'softarm bench' + (' --quick' if args.quick else ''),
         'machine': br.machine_info(), 'sizes': dataclasses.asdict(sizes),
@@ -465,15 +534,14 @@ def run(args: argparse.Namespace) -> int:
         'cpu_s': {}}
     log(f'{sizes.mode} sizes; machine: {br.machine_line(results["machine"])}')
     start, cpu_start = time.monotonic(), cpu_seconds()
-    latest = root / 'latest.md' if args.out is None else None
     plan = []            # (section label, function); compute first: it is the cheapest
-    if 'compute' not in args.skip:
+    if 'compute' not in skip:
         plan.append(('compute', lambda: _compute_section(results, sizes, args, log, progress)))
-    if 'latency' not in args.skip:
+    if 'latency' not in skip:
         plan.append(('latency', lambda: _latency_section(results, sizes, log)))
-    if 'graph' not in args.skip:
+    if 'graph' not in skip:
         plan.append(('graph', lambda: _graph_section(results, sizes, log)))
-    if 'accuracy' not in args.skip:
+    if 'accuracy' not in skip:
         # every arm's projected run first (the paper's comparisons), then the rendered ones,
         # which reuse the best cerebellar variant found with projected vision
         for vision in (v for v in VISIONS if v in args.vision):
@@ -495,7 +563,7 @@ def run(args: argparse.Namespace) -> int:
             write_all(results, out_dir, latest, log)
     except ConfigError as exc:
         print(f'softarm bench: error: {exc}', file=sys.stderr)
-        return 2
+        return 2, results
     print(br.report_markdown(results, []).split('## Plots')[0])
     # A section that ran but could not measure (the graph did not start) fails the command:
     # its report says "not measured", and a benchmark run that lost a section is not a pass.
@@ -503,5 +571,5 @@ def run(args: argparse.Namespace) -> int:
             if key in results['compute'] and not results['compute'][key].get('available')]
     if lost:
         print('softarm bench: error: not measured: ' + '; '.join(lost), file=sys.stderr)
-        return 1
-    return 0
+        return 1, results
+    return 0, results

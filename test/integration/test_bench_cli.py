@@ -58,12 +58,13 @@ def test_quick_writes_report_json_and_plots(tmp_path: Path) -> None:
             corrections = res['accuracy'][f'{arm}/{vision}']['correction_curve']
             assert corrections['k'] == list(range(k + 1)) == list(range(len(corrections['mean_pct'])))
     # A regression band on the quick planar run (fixed seeds, so it moves only with the code:
-    # basic 4.92 %, llm+1 3.45 % at 38f281c; an untrained map is 35-40 %): wide for platform
-    # differences, tight enough to catch a learner that stopped learning.
+    # basic 3.19 %, llm+3 0.476 % with 2000 steps at the commit that set this band; an
+    # untrained map is 35-40 %): room for platform differences, tight enough to catch a
+    # learner that learns less or corrections that correct less.
     planar = res['accuracy']['planar/projected']['rows']
-    assert planar['basic']['mean_pct'] <= 7.0, planar['basic']
-    assert planar['llm+1']['mean_pct'] <= 5.0, planar['llm+1']
-    assert planar['llm+1']['mean_pct'] < planar['basic']['mean_pct']
+    assert planar['basic']['mean_pct'] <= 4.0, planar['basic']
+    assert planar['llm+3']['mean_pct'] <= 0.6, planar['llm+3']
+    assert planar['llm+3']['mean_pct'] < planar['llm']['mean_pct'] < planar['basic']['mean_pct']
     compute = res['compute']
     for key in ('throughput', 'winner', 'input_dim', 'detector', 'cameras', 'latency'):
         assert compute[key], key

@@ -51,7 +51,7 @@ sofm_controller:
                                # those measured on tuning seeds 20 and 21 (bench/results/
                                # lattice-2026-12-20/results.md)
       llm: true                # local Jacobians: the corrected reach (V_s alone is unchanged)
-      theta_weight: 0.0        # visual-only input: measured best here (seed 1: 7.1% vs 8.3% with 0.3)
+      theta_weight: 0.0        # visual-only input: measured best here (docs/design.md, "Design measurements")
 cerebellar_corrector:
   ros__parameters:
     enabled: true              # service cerebellar_corrector/enable switches

@@ -138,10 +138,11 @@ def update(readme: Path, results: dict[str, Any], path: str) -> bool:
     return True
 
 
-#: A measured figure in prose: a percentage, mm, ms, or a ratio like 1.38x.
-FIGURE = re.compile(r'(?<![\w.])\d+(?:[.,]\d+)*\s?(?:%|mm\b|ms\b|x\b)')
-#: A paragraph that cites its artifact may quote figures from it.
-CITES = ('bench/results/', 'docs/examples/')
+#: A figure in prose: a percentage, mm, px, a time (ms, s, min) or a ratio like 1.38x.
+FIGURE = re.compile(r'(?<![\w.])\d+(?:[.,]\d+)*\s?(?:%|mm\b|px\b|ms\b|s\b|min\b|x\b)')
+#: A paragraph that cites its artifact may quote figures from it: measured ones from the
+#: results and examples, a parameter's default from the module that defines it.
+CITES = ('bench/results/', 'docs/examples/', 'softarm_control/params/', 'softarm_control/ros/')
 
 
 def problems(readme_text: str, root: Path) -> list[str]:

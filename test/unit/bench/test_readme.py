@@ -52,3 +52,17 @@ def test_update_rewrites_only_the_block(tmp_path):
     target.write_text('no block here\n')
     with pytest.raises(readme.ReadmeError, match='no generated results block'):
         readme.update(target, results, path)
+
+
+@pytest.mark.parametrize('figure', ['251 s', '3.5 min', '0.4 px', '12 ms'])
+def test_times_and_pixels_outside_the_block_are_figures_too(figure):
+    text = (ROOT / 'README.md').read_text()
+    _, _, start, _ = readme.block(text)
+    outside = text[:start] + f'\nThe run took {figure} here.\n\n' + text[start:]
+    assert any(figure in p for p in readme.problems(outside, ROOT))
+    # a parameter's default may cite the module that defines it, and must be in it
+    cited = text[:start] + ('\nA silent node is warned about after 2 s (softarm_control/params/'
+                            'experiment.py).\n\n') + text[start:]
+    assert readme.problems(cited, ROOT) == []
+    wrong = cited.replace('after 2 s', 'after 987 s')
+    assert any('987 s is not in' in p for p in readme.problems(wrong, ROOT))

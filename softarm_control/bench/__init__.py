@@ -3,4 +3,4 @@
 # The public modules (their own __all__ name what each offers).
 __all__ = ['accuracy', 'bags', 'compute', 'detector', 'fuzz_protocol',
            'graph', 'latency', 'launched', 'physics', 'readme', 'report',
-           'sim', 'soak', 'sofm']
+           'seeds', 'sim', 'soak', 'sofm']

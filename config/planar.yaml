@@ -50,8 +50,8 @@ cerebellar_corrector:
     workspace_extent_px: 0.0   # px in the images; 0 = from the memory file
     control_rate_hz: 100.0     # points q per second of a movement
     cerebellum:                # softarm_control.learning.cerebellum.CerebellumConfig
-      variant: bipolar_best    # literal | signed | signed_accumulating | signed_best | bipolar_best |
-                               # jacobian_best
+      variant: jacobian_best   # literal | signed | signed_accumulating | signed_best | bipolar_best |
+                               # jacobian_best: measured best here, bench/results/scene-2026-12-21
       neurons: 100             # D
       kappa: [0.1]             # one value or one per joint (motor units); tuned on seed 2
       delta_hat: 0.01          # fraction of the workspace extent

@@ -68,7 +68,7 @@ cerebellar_corrector:
     skip_settle_frames: true   # camera/skip_settle before each rest: no frames while settling
     cerebellum:                # softarm_control.learning.cerebellum.CerebellumConfig
       variant: jacobian_best   # literal | signed | signed_accumulating | signed_best | bipolar_best |
-                               # jacobian_best: measured best here, bench/results/cerebellar-2026-12-21
+                               # jacobian_best: measured best here, bench/results/scene-2026-12-21
       neurons: 100             # D
       kappa: [0.3]             # one value or one per joint (motor units); limb3d's (untuned here)
       delta_hat: 0.01          # fraction of the workspace extent

@@ -121,8 +121,8 @@ class CerebellarCorrectorNode(Node):
         # it runs only while a task is practised, the only time a tick acts.
         self._tick_timer = self.create_timer(1.0 / cfg.control_rate_hz, self._on_tick)
         self._last_msg: Float64MultiArray | None = None
-        # On the wall clock: a drive's watchdog counts wall time, whatever the sim's pace.
-        # Restarted by every command sent, so it fires only once none came for a period.
+        # On the wall clock: a drive's watchdog counts wall time, whatever the sim's pace
+        # (`_on_hold` says when it fires).
         self._hold_timer = self.create_timer(
             1.0 / cfg.hold_rate_hz, self._on_hold,
             clock=Clock(clock_type=ClockType.STEADY_TIME)) if cfg.hold_rate_hz > 0 else None

@@ -145,10 +145,10 @@ def test_twenty_killed_subscribers_leave_the_simulator_publishing(ros_graph: Ros
                           '--params-file', str(params), name='softarm_sim')
     ros_graph.wait_for_topics([names.JOINT_STATES, names.image_raw('overhead')], timeout=30)
     # SOFTARM_KILLED_SUBSCRIBERS=200: the same check with more (config/fastdds.xml's segment).
-    # Four at a time: each waits about 1-2 s for discovery, which they then sit out together.
-    total = int(os.environ.get('SOFTARM_KILLED_SUBSCRIBERS', '20'))
-    for first in range(0, total, 4):
-        batch = [f'listener{k}' for k in range(first, min(first + 4, total))]
+    # A few at a time: each waits about 1-2 s for discovery, which they then sit out together.
+    total, at_once = int(os.environ.get('SOFTARM_KILLED_SUBSCRIBERS', '20')), 4
+    for first in range(0, total, at_once):
+        batch = [f'listener{k}' for k in range(first, min(first + at_once, total))]
         for name in batch:
             ros_graph.start(sys.executable, '-c', SUBSCRIBER, name=name)
         deadline = time.monotonic() + 30

@@ -482,8 +482,9 @@ def run(args: argparse.Namespace) -> int:
     out_dir = args.out if args.out is not None else root / today
     latest = root / 'latest.md' if args.out is None else None
     log = Log(not args.quiet)
-    if not args.seeds:
-        return measure(args, args.seed, list(args.skip), out_dir, latest, log)[0]
+    if not args.seeds or len(args.seeds) == 1:     # one seed: a plain run
+        seed = args.seeds[0] if args.seeds else args.seed
+        return measure(args, seed, list(args.skip), out_dir, latest, log)[0]
     if len(set(args.seeds)) != len(args.seeds):
         print(f'softarm bench: error: --seeds {args.seeds}: each seed once', file=sys.stderr)
         return 2

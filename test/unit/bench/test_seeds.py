@@ -117,3 +117,7 @@ def test_seeds_option_runs_every_seed_and_the_seed_free_sections_once(tmp_path, 
     assert results['seeds']['seeds'] == [10, 11, 12]
     args = parser.parse_args(['--seeds', '10', '10', '--out', str(tmp_path), '--quiet'])
     assert cli.run(args) == 2
+    calls.clear()                                     # one seed: a plain run in <out>
+    args = parser.parse_args(['--seeds', '11', '--out', str(tmp_path / 'one'), '--quiet'])
+    assert cli.run(args) == 0
+    assert calls == [(11, [], tmp_path / 'one', None)]

@@ -22,20 +22,17 @@ _VISION = {'projected': 'projected (idealized stand-in: true markers through the
                         '0.5 px noise)',
            'rendered': 'rendered (MuJoCo frames and the marker detector in the loop)'}
 _METHODS = (('basic', 'basic map'), ('llm+3', 'local linear maps, 3 corrections'))
-_CEREBELLAR = 'cerebellar/bipolar_best'
+#: the cerebellar row of results from before each entry recorded its arm's default variant
+_OLD_DEFAULT_VARIANT = 'bipolar_best'
 
 
 class ReadmeError(ValueError):
     """The README has no (or a broken) generated results block."""
 
 
-def _pct(v: Any, digits: int = 3) -> str:
-    return '–' if v is None else f'{float(v):.{digits}g} %'
-
-
 def _cerebellar_key(acc: dict[str, Any]) -> str:
-    """The arm's default variant's row (results from before it was recorded: bipolar_best)."""
-    return 'cerebellar/' + acc.get('default_variant', _CEREBELLAR.split('/', 1)[1])
+    """The row of the arm's default cerebellar variant."""
+    return 'cerebellar/' + acc.get('default_variant', _OLD_DEFAULT_VARIANT)
 
 
 def section(results: dict[str, Any], path: str) -> str:
@@ -43,6 +40,7 @@ def section(results: dict[str, Any], path: str) -> str:
     lives at `path` relative to the repository root. With figures over several seeds
     (`results['seeds']`, `bench.seeds`) every cell is their mean ± sample sd."""
     from softarm_control.bench.report import spread
+    from softarm_control.bench.seeds import row_stats
     agg = results.get('seeds')
     # results from before ground-truth success hold psi = 1 as the cerebellar success_rate
     ground = any('observed_success_rate' in acc['rows'].get(_cerebellar_key(acc), {})
@@ -68,31 +66,21 @@ def section(results: dict[str, Any], path: str) -> str:
         acc = results['accuracy'][key]
         arm, vision = key.split('/')
         ckey = _cerebellar_key(acc)
-        if agg:
-            rows = agg['rows'].get(key, {})
-            cells = [spread(rows[m].get('mean_pct'), unit=' %')
-                     + f" ({'/'.join(str(n) for n in rows[m]['scored'])} targets)"
-                     if m in rows else '–' for m, _ in _METHODS]
-            c = rows.get(ckey)
-            cb = '–' if c is None else (
-                f"{spread(c.get('mean_pct'), unit=' %')}, "
-                f"{spread(c.get('success_rate'), '.0f', 100, ' %')} "
-                + (f"({spread(c.get('observed_success_rate'), '.0f', 100, ' %')}) "
-                   if ground else '')
-                + f"of {'/'.join(str(n) for n in c['scored'])} within delta-hat "
-                f"(≤{acc['rows'][ckey]['max_iterations']} it), median "
-                + spread(c.get('median_iterations'), '.3g'))
-        else:
-            rows = acc['rows']
-            cells = [_pct(rows[m]['mean_pct']) + f" ({rows[m]['scored']} targets)"
-                     if m in rows else '–' for m, _ in _METHODS]
-            c = rows.get(ckey)
-            median = None if c is None else c.get('median_iterations')
-            cb = '–' if c is None else (
-                f"{_pct(c['mean_pct'])}, {100 * c['success_rate']:.0f} % "
-                + (f"({100 * c['observed_success_rate']:.0f} %) " if ground else '')
-                + f"of {c['scored']} within delta-hat (≤{c['max_iterations']} it), median "
-                + ('–' if median is None else f'{median:g}'))
+        # one run is a row of seeds with one value each: a single way to write the cells
+        rows = agg['rows'].get(key, {}) if agg else \
+            {m: row_stats([r]) for m, r in acc['rows'].items()}
+        cells = [spread(rows[m].get('mean_pct'), unit=' %')
+                 + f" ({'/'.join(str(n) for n in rows[m]['scored'])} targets)"
+                 if m in rows else '–' for m, _ in _METHODS]
+        c = rows.get(ckey)
+        cb = '–' if c is None else (
+            f"{spread(c.get('mean_pct'), unit=' %')}, "
+            f"{spread(c.get('success_rate'), '.0f', 100, ' %')} "
+            + (f"({spread(c.get('observed_success_rate'), '.0f', 100, ' %')}) "
+               if ground else '')
+            + f"of {'/'.join(str(n) for n in c['scored'])} within delta-hat "
+            f"(≤{acc['rows'][ckey]['max_iterations']} it), median "
+            + spread(c.get('median_iterations'), '.3g'))
         variant = ckey.split('/', 1)[1]
         lines.append(f"| {arm} | {_VISION.get(vision, vision)} | {acc['steps']} | "
                      + ' | '.join(cells) + f' | {variant}: {cb} |')

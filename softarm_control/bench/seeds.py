@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-__all__ = ['STATS', 'SeedsError', 'aggregate', 'mean_sd']
+__all__ = ['STATS', 'SeedsError', 'aggregate', 'mean_sd', 'row_stats']
 
 #: row statistics aggregated over seeds (those a row has)
 STATS = ('mean_pct', 'median_pct', 'p95_pct', 'success_rate', 'observed_success_rate',
@@ -55,15 +55,21 @@ def aggregate(runs: list[dict[str, Any]]) -> dict[str, Any]:
             if any(row is None for row in per_seed):
                 missing.append(f'{key} {name}')
                 continue
-            out: dict[str, Any] = {'scored': [row.get('scored') for row in per_seed]}
-            for stat in STATS:
-                values = [row.get(stat) for row in per_seed]
-                if any(v is None or not math.isfinite(float(v)) for v in values):
-                    continue
-                values = [float(v) for v in values]
-                mean, sd = mean_sd(values)
-                out[stat] = {'mean': mean, 'sd': sd, 'values': values}
-            rows.setdefault(key, {})[name] = out
+            rows.setdefault(key, {})[name] = row_stats(per_seed)
     if not rows:
         raise SeedsError('the runs have no accuracy row in common')
     return {'seeds': seeds, 'rows': rows, 'missing': missing}
+
+
+def row_stats(per_seed: list[dict[str, Any]]) -> dict[str, Any]:
+    """{'scored': [...], stat: {'mean', 'sd', 'values'}} of one accuracy row over its runs
+    (one run: sd None); a statistic missing or not finite in some run is left out."""
+    out: dict[str, Any] = {'scored': [row.get('scored') for row in per_seed]}
+    for stat in STATS:
+        values = [row.get(stat) for row in per_seed]
+        if any(v is None or not math.isfinite(float(v)) for v in values):
+            continue
+        values = [float(v) for v in values]
+        mean, sd = mean_sd(values)
+        out[stat] = {'mean': mean, 'sd': sd, 'values': values}
+    return out

@@ -488,7 +488,6 @@ def run(args: argparse.Namespace) -> int:
     if len(set(args.seeds)) != len(args.seeds):
         print(f'softarm bench: error: --seeds {args.seeds}: each seed once', file=sys.stderr)
         return 2
-    import json
     runs, paths, status = [], [], 0
     for i, seed in enumerate(args.seeds):
         # the compute, latency and graph sections do not depend on the seed: measured once
@@ -498,7 +497,7 @@ def run(args: argparse.Namespace) -> int:
         if results is None:
             return code
         status = status or code
-        runs.append(json.loads(json.dumps(results)))
+        runs.append(results)
         paths.append(f'seed-{seed}/results.json')
         if len(runs) >= 2:      # after every seed: an interrupted run keeps what it measured
             write_all(combine_seeds(runs, paths), out_dir, latest, log)

@@ -515,9 +515,12 @@ class GraphPort(Protocol):
 
     def save_map(self) -> str: ...
 
-    def set_corrector_extent(self, extent_px: float) -> None:
-        """Give the corrector the workspace extent measured in the cameras while babbling
-        (its delta-hat reference), without restarting it."""
+    def set_corrector_extent(self, extent_px: float, extent_m: float) -> None:
+        """Give the corrector the workspace extent measured while babbling, without
+        restarting it: in the images (px) and in the world (m, the box of the hands the
+        experiment tracked). With two or more cameras the corrector judges delta between
+        triangulated points against `extent_m`, as the in-process practice does; with one
+        camera in the image against `extent_px`."""
 
     def reach(self, target: np.ndarray) -> ReachOutcome: ...
 
@@ -657,7 +660,7 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
         if results.workspace_extent_px is None:
             raise ValueError('no workspace extent in pixels after babbling (was the hand never '
                              'seen by every camera?): the corrector has no delta-hat reference')
-        port.set_corrector_extent(results.workspace_extent_px)
+        port.set_corrector_extent(results.workspace_extent_px, results.workspace_extent_m)
         enter(Phase.PRACTICE)
         port.set_cerebellar(True)
         for rec, target in zip(records, targets):

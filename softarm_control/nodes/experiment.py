@@ -528,13 +528,15 @@ class ExperimentNode(Node):
     def save_map(self) -> str:
         return self._call(self._save_srv, Trigger.Request(), 'save the map').message
 
-    def set_corrector_extent(self, extent_px: float) -> None:
+    def set_corrector_extent(self, extent_px: float, extent_m: float) -> None:
         request = SetParameters.Request(parameters=[
-            Parameter('workspace_extent_px', value=float(extent_px)).to_parameter_msg()])
-        self._call(self._corrector_params, request, f'workspace_extent_px {extent_px:.1f}',
+            Parameter('workspace_extent_px', value=float(extent_px)).to_parameter_msg(),
+            Parameter('workspace_extent_m', value=float(extent_m)).to_parameter_msg()])
+        what = f'workspace_extent_px {extent_px:.1f}, workspace_extent_m {extent_m:.4f}'
+        self._call(self._corrector_params, request, what,
                    verdict=lambda r: (all(x.successful for x in r.results),
                                       '; '.join(x.reason for x in r.results)))
-        self.get_logger().info(f'{CORRECTOR_NODE}: workspace_extent_px = {extent_px:.1f}')
+        self.get_logger().info(f'{CORRECTOR_NODE}: {what}')
 
     def prime_map(self) -> None:
         """sofm_controller makes its map on its first babbling step: one random command,

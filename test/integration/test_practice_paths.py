@@ -314,3 +314,37 @@ def test_babbling_commands_begin_no_task_when_switched_on(setup, tmp_path):
         # switched on again while on: the task in flight goes on, not begun again
         assert node._on_enable(SetBool.Request(data=True), SetBool.Response()).success
         assert node._loop.session is session and node._loop.tasks == tasks
+
+
+def test_stereo_node_judges_delta_between_triangulated_points_as_in_process(tmp_path):
+    """The experiment gives the corrector both extents after babbling; with two cameras the
+    node measures delta between triangulated points against workspace_extent_m, the delta
+    the in-process practice measures (experiment.cerebellar: metric = world_point), not
+    in pixels; set back to 0 it judges in the images again."""
+    tree = yaml.safe_load(arm_config('softarm').read_text())
+    params = tree['cerebellar_corrector']['ros__parameters']
+    params.update(workspace_extent_px=900.0, workspace_extent_m=1.7)
+    path = tmp_path / 'softarm.yaml'
+    path.write_text(yaml.safe_dump(tree))
+    arm = make_arm('softarm')
+    ccfg = load_corrector_config('softarm', path)
+    geometry = WristGeometry.for_arm(arm, model_path('softarm'), ccfg.wrist_joint)
+    in_process = Cerebellum(ccfg.cerebellum, arm.n_motors, 1.7, n_views=2,
+                            scale=pixel_scale(arm), metric=geometry.world_point)
+    observer = ProjectedObserver()
+    hand = observer.observe(arm, 'hand')
+    target = hand + np.array([0.01, -0.004, 0.012, 0.002])     # a few pixels off, in depth too
+    expected = in_process.delta(target, hand)
+    world = np.linalg.norm(geometry.world_point(target) - geometry.world_point(hand)) / 1.7
+    assert expected == pytest.approx(world) and 0 < expected < 0.1
+    with _corrector(path) as node:
+        port = NodePath(node, arm)
+        port.on_joint_states(arm.joint_angles(), arm.joint_velocities(), 0)
+        port.on_motor_command(np.full(arm.n_motors, 0.5), 0)
+        assert node._cb is not None and node._cb.extent == 1.7
+        assert node._cb.delta(target, hand) == pytest.approx(expected, rel=1e-6)   # calibration via messages
+        assert node._on_set_parameters([rclpy.parameter.Parameter(
+            'workspace_extent_m', value=0.0)]).successful
+        port.on_motor_command(np.full(arm.n_motors, 0.45), 1)    # the loop is rebuilt
+        assert node._cb.metric is None and node._cb.extent == 900.0
+        assert node._cb.delta(target, hand) != pytest.approx(expected, rel=1e-3)

@@ -186,8 +186,9 @@ class FakePort:
         self.calls.append(('save',))
         return 'saved'
 
-    def set_corrector_extent(self, extent_px):
+    def set_corrector_extent(self, extent_px, extent_m):
         self.calls.append(('extent', round(extent_px)))
+        self.extent_m = extent_m
 
     def _error(self):
         return 0.2 / (1 + self.trained / 10)
@@ -236,6 +237,7 @@ def test_procedure_runs_the_phases_in_order_and_scores_them():
     assert res.curve_pct(res.targets[0])[0] == (1, pytest.approx(100 * 0.01 / extent))
     assert 'phase babble' in said
     assert 80 < res.workspace_extent_px <= 100
+    assert port.extent_m == extent        # stereo's delta-hat reference, in metres
 
 
 def test_procedure_without_baseline_and_practice():
@@ -264,6 +266,7 @@ def test_stage_practice_continues_the_results_of_stage_map(tmp_path):
                          previous=again)
     assert port.calls == [('extent', round(first.workspace_extent_px)), ('cerebellar', True),
                           ('practice',), ('practice',), ('cerebellar', False)]
+    assert port.extent_m == first.workspace_extent_m
     s = res.summary()
     assert s['basic']['mean_error_pct'] == pytest.approx(first.summary()['basic']['mean_error_pct'])
     assert s['cerebellar']['mean_error_pct'] < s['basic']['mean_error_pct']

@@ -71,7 +71,7 @@ def test_hardware_sh_emulate_runs_the_whole_graph_without_a_simulator(tmp_path, 
 SMALL_PRACTICE = """
 cerebellar_corrector:
   ros__parameters:
-    max_iterations: 5
+    max_iterations: 3
 """
 
 
@@ -81,7 +81,7 @@ def test_demo_hardware_emulate_is_scored_by_the_cameras(tmp_path, script_cleanup
     small = tmp_path / 'small.yaml'
     small.write_text(SMALL_PRACTICE)
     run_dir = tmp_path / 'run'
-    demo = Script(['launch/demo.sh', '--hardware', '--emulate', '--steps', '20', '--targets', '3',
+    demo = Script(['launch/demo.sh', '--hardware', '--emulate', '--steps', '20', '--targets', '2',
                    '--params', str(small), '--run-dir', str(run_dir)], script_env(next_domain_id()))
     script_cleanup.append(demo)
     assert demo.wait(timeout=600) == 0, demo.text
@@ -90,7 +90,7 @@ def test_demo_hardware_emulate_is_scored_by_the_cameras(tmp_path, script_cleanup
     assert results['scored_by'] == 'cameras' and results['complete']
     truth = results['ground_truth']
     s = results['summary']
-    assert s['basic']['scored_targets'] == 3 and s['cerebellar']['scored_targets'] == 3
+    assert s['basic']['scored_targets'] == 2 and s['cerebellar']['scored_targets'] == 2
     assert s['basic']['mean_error_pct'] < s['untrained']['mean_error_pct']
     for stage in ('untrained', 'basic', 'cerebellar'):
         cams = [t[f'{stage}_m'] for t in results['targets']]

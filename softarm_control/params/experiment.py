@@ -24,8 +24,8 @@ class ExperimentConfig:
     run_dir: str = ''                 # where results, plots (and the map) are written
     map_file: str = ''                # the map file sofm_controller saves to (for the plot)
     # 'all': every phase in one run; 'map': untrained, babble, basic (results.json gets the
-    # workspace extent in pixels the corrector needs); 'practice': the cerebellar stage on the
-    # targets of the results.json in run_dir (same seed), merged into it.
+    # workspace extents, pixels and metres, the corrector needs); 'practice': the cerebellar
+    # stage on the targets of the results.json in run_dir (same seed), merged into it.
     stage: Literal['all', 'map', 'practice'] = 'all'
     # Continue the interrupted run in run_dir (stages all, map): the untrained baseline from
     # resume.json, babbling from the step the controller's map file was autosaved at (the

@@ -60,7 +60,9 @@ class _Emulated:
     A hardware-triggered stereo rig: every emulated camera exposes on the same wall-clock
     grid (multiples of 1 / rate_hz of the system clock, the nodes' clock on hardware) and is
     stamped with its grid time, so the frames of one trigger carry equal stamps and the
-    detector triangulates them as it does the simulator's."""
+    detector triangulates them as it does the simulator's. A camera whose render overruns
+    the period takes every 2**k-th trigger (`next_trigger_ns`), so slow cameras still
+    expose together."""
 
     def __init__(self, cfg: CameraConfig, stop: threading.Event) -> None:
         from softarm_sim.emulated_camera import EmulatedCamera
@@ -75,8 +77,8 @@ class _Emulated:
         self._stop = stop
 
     def read(self) -> tuple[bool, np.ndarray | None]:
-        from softarm_sim.emulated_camera import SceneFileError
-        trigger = (time.time_ns() // self.period_ns + 1) * self.period_ns
+        from softarm_sim.emulated_camera import SceneFileError, next_trigger_ns
+        trigger = next_trigger_ns(time.time_ns(), self.stamp_ns, self.period_ns)
         self._stop.wait(max(0.0, (trigger - time.time_ns()) * 1e-9))
         self.stamp_ns = trigger
         try:

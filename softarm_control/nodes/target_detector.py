@@ -77,6 +77,8 @@ class TargetDetectorNode(Node):
         self.matcher: StampMatcher[FrameDetections] = StampMatcher(self.cfg.sync_window)
         self.cams = {name: CameraState(name) for name in self.cfg.cameras}
         self._started = time.monotonic()
+        self._paired = self._started       # wall s of the newest complete stereo group
+        self._dropped_seen = 0
         self._warnings = ThrottledWarnings(self.get_logger())
         image_qos, state_qos = qos_profile(qos.IMAGE), qos_profile(qos.STATE)
         self._px_pubs = {(cam, obj): health(self).publisher(PointStamped, names.pixel_point(cam, obj),
@@ -136,6 +138,7 @@ class TargetDetectorNode(Node):
             return
         for group in self.matcher.add(cam, stamp, FrameDetections(calibrated, detections),
                                       self._stereo_cameras(now)):
+            self._paired = now
             self._publish_world(group.stamp_ns, list(group.items.values()))
 
     def _on_info(self, cam: str) -> None:
@@ -199,6 +202,18 @@ class TargetDetectorNode(Node):
             elif len(self.cams) > 1 and s.last_frame is not None and s.position is None:
                 self._warnings.warn(f'nopose:{cam}', f'camera {cam}: no {names.camera_pose(cam)}: '
                            'pixel points only, no world points')
+        self._check_pairing(now)
+
+    def _check_pairing(self, now: float) -> None:
+        """Warn when calibrated cameras deliver frames but never of one stamp: they are not
+        triggered together, and without a pair there is no world point."""
+        stereo, dropped = self._stereo_cameras(now), self.matcher.dropped
+        unpaired = now - self._paired
+        if len(stereo) >= 2 and dropped > self._dropped_seen and unpaired > self.cfg.camera_timeout_s:
+            self._warnings.warn('unpaired', f'cameras {stereo}: no frames of one stamp for {unpaired:.1f} s '
+                                f'({dropped} incomplete groups dropped): no world points; stereo '
+                                'needs the cameras exposed together and their frames stamped alike')
+        self._dropped_seen = dropped
 
 
 def main(args: list[str] | None = None) -> int:

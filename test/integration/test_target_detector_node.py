@@ -135,13 +135,15 @@ def test_pixels_and_world_points_with_the_image_stamps(ros_graph):
     time.sleep(0.5)
     n_world, n_right = len(world), len(px['right'])
     points = {'hand': np.array([0.0, 0.3, 0.8])}
-    for k in range(8):
+    for k in range(14):
         feed.send('left', frame(RIG['left'], points)[0], 5_000_000_000 + k * 1000)
         feed.send('right', frame(RIG['right'], points)[0], 5_000_000_500 + k * 1000)
         time.sleep(0.15)
     assert wait_until(lambda: len(px['right']) >= n_right + 3, 20)
     time.sleep(1.0)
     assert len(world) == n_world, [convert.point_from_msg(m)[1] for m in world[n_world:]]
+    # ... and the node says why, rather than living on without a world point.
+    assert "cameras ['left', 'right']: no frames of one stamp" in ros_graph.log('target_detector')
     ros_graph.assert_alive()
 
 

@@ -40,7 +40,8 @@ camera_left:                      # camera --ros-args -r __node:=camera_left --p
     source: "0"                  # device index, or a video file / stream URL
     calibration_file: ""         # ROS camera_calibration YAML (in config/), e.g. left_calibration.yaml
     extrinsics_file: ""          # optical frame pose in world (softarm_control.vision.calibration)
-    rate_hz: 0.0                 # 0 = as the device delivers
+    rate_hz: 10.0                # frames per second, on the rig's shared grid
+    sync: grid                   # stamped with the grid time: left and right pair for stereo
     width: 640
     height: 480
 camera_right:                      # camera --ros-args -r __node:=camera_right --params-file hardware.yaml
@@ -49,6 +50,7 @@ camera_right:                      # camera --ros-args -r __node:=camera_right -
     source: "2"                  # device index, or a video file / stream URL
     calibration_file: ""         # ROS camera_calibration YAML (in config/), e.g. right_calibration.yaml
     extrinsics_file: ""          # optical frame pose in world (softarm_control.vision.calibration)
-    rate_hz: 0.0                 # 0 = as the device delivers
+    rate_hz: 10.0                # frames per second, on the rig's shared grid
+    sync: grid                   # stamped with the grid time: left and right pair for stereo
     width: 640
     height: 480

@@ -99,32 +99,6 @@ def read_scene(path: str | Path) -> Snapshot:
     return decode_snapshot(raw, str(path))
 
 
-MAX_TRIGGER_LEVEL = 4   # at most every 2**4 = 16th trigger of the grid
-
-
-def next_trigger_ns(now_ns: int, last_ns: int, period_ns: int) -> int:
-    """The wall time (ns) of a triggered camera's next exposure after `now_ns`.
-
-    The rig's trigger fires on the grid of multiples of `period_ns` since the epoch, and a
-    camera exposes on the next grid point. A camera that took longer than a period since
-    its last exposure at `last_ns` (a slow render under load) cannot take every trigger; it
-    takes every 2**k-th, the smallest k for which it keeps up: the next multiple of
-    2**k * period_ns. Those grids nest, so the cameras of a rig keep sharing every exposure
-    of the slowest one. Without the nesting, two cameras that both overrun a period can lock
-    onto alternate grid points and never expose together (no stereo pair, no world point).
-    `last_ns` <= 0: no exposure yet.
-    """
-    if period_ns <= 0:
-        raise ValueError(f'period_ns: {period_ns} must be > 0')
-    step = period_ns
-    if last_ns > 0:
-        for _ in range(MAX_TRIGGER_LEVEL):
-            if now_ns - last_ns < step:
-                break
-            step *= 2
-    return (now_ns // step + 1) * step
-
-
 class EmulatedCamera:
     """Camera `camera` of arm `arm`'s model, rendering the scene file's newest state.
 

@@ -5,7 +5,10 @@
 Publishes `camera/<camera>/image_raw` (rgb8) and, with a calibration file (ROS
 camera_calibration YAML, `softarm_control.vision.calibration`), `camera/<camera>/camera_info` with
 the same stamp; with an extrinsics file, the latched `camera/<camera>/pose`. Frames are read
-in a thread of their own (a device read blocks), stamped with the node clock at capture.
+in a thread of their own (a device read blocks), stamped with the node clock at capture;
+with `sync: grid` every camera of the rig reads at the points of one wall-clock grid of
+`rate_hz` and stamps the frame with its grid time, so the frames of the rig's cameras carry
+equal stamps and the detector pairs them (stereo pairs only equal stamps).
 A frame whose size differs from the calibration is published without camera_info (a
 calibration for another size would be wrong), with a throttled warning.
 
@@ -42,6 +45,7 @@ from softarm_control.vision.calibration import (
     load_calibration,
     load_extrinsics,
 )
+from softarm_control.vision.frame_sync import next_trigger_ns
 from softarm_core.config import ConfigError
 from softarm_core.paths import config_dir
 from softarm_msgs import convert, names, qos
@@ -77,7 +81,7 @@ class _Emulated:
         self._stop = stop
 
     def read(self) -> tuple[bool, np.ndarray | None]:
-        from softarm_sim.emulated_camera import SceneFileError, next_trigger_ns
+        from softarm_sim.emulated_camera import SceneFileError
         trigger = next_trigger_ns(time.time_ns(), self.stamp_ns, self.period_ns)
         self._stop.wait(max(0.0, (trigger - time.time_ns()) * 1e-9))
         self.stamp_ns = trigger
@@ -106,6 +110,8 @@ def open_source(cfg: CameraConfig, stop: threading.Event) -> cv2.VideoCapture | 
     if not cap.isOpened():
         raise FileNotFoundError(f'source: cannot open {cfg.source!r} as a capture device or video')
     if isinstance(src, int):
+        if cfg.sync == 'grid':   # read at the trigger: the device's next frame, not a queued one
+            cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
         if cfg.width:
             cap.set(cv2.CAP_PROP_FRAME_WIDTH, cfg.width)
         if cfg.height:
@@ -164,7 +170,13 @@ class CameraNode(Node):
 
     def _capture_frames(self) -> None:
         next_t = time.monotonic()
+        grid = self.cfg.sync == 'grid' and not self.emulated   # emulated: its own trigger
+        period_ns, stamp_ns = int(round(1e9 * self.period)), 0
         while not self._stop.is_set():
+            if grid:   # a software trigger: read at the rig's next grid point, stamped with it
+                stamp_ns = next_trigger_ns(time.time_ns(), stamp_ns, period_ns)
+                if self._stop.wait(max(0.0, (stamp_ns - time.time_ns()) * 1e-9)):
+                    return
             ok, frame = self.cap.read()
             if not ok:
                 if self.is_file and self.cfg.loop and self.frames > 0:
@@ -183,12 +195,12 @@ class CameraNode(Node):
                 if self.emulated:
                     self._publish(frame, self.cap.stamp_ns)   # paced by its trigger
                     continue
-                self._publish(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
+                self._publish(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB), stamp_ns if grid else None)
             except Exception:  # noqa: BLE001 - a publish racing the shutdown
                 if self._stop.is_set() or not self.context.ok():
                     return
                 raise
-            if self.period:
+            if self.period and not grid:
                 next_t += self.period
                 delay = next_t - time.monotonic()
                 if delay > 0:

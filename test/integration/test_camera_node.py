@@ -104,6 +104,39 @@ def test_video_file_calibration_and_pose(ros_graph, tmp_path):
         assert min(np.hypot(uv[0] - u, uv[1] - v) for u, v in truth) < 0.5
 
 
+def test_sync_grid_gives_the_cameras_of_a_rig_equal_stamps(ros_graph, tmp_path):
+    """Two cameras with `sync: grid` (as config/hardware.yaml has them): frames stamped with
+    points of one 10 Hz wall-clock grid, so left and right share stamps and stereo pairs
+    them; without it each node stamps its own capture time and no stamp is shared."""
+    write_params(tmp_path)
+    period = 100_000_000
+    sections = {}
+    for cam, sync in (('left', 'grid'), ('right', 'grid'), ('free', 'none')):
+        sections[f'camera_{cam}'] = {'ros__parameters': {
+            'camera': cam, 'source': str(tmp_path / 'clip.avi'), 'loop': True, 'rate_hz': 10.0,
+            'sync': sync}}
+    params = tmp_path / 'rig.yaml'
+    params.write_text(yaml.safe_dump(sections))
+    stamps = {cam: [] for cam in ('left', 'right', 'free')}
+    for cam, got in stamps.items():
+        ros_graph.probe.node.create_subscription(
+            Image, names.image_raw(cam), lambda m, got=got: got.append(convert.stamp_to_ns(m.header.stamp)),
+            qos_profile(qos.IMAGE))
+    for cam in stamps:
+        ros_graph.start('camera', '--ros-args', '-r', f'__node:=camera_{cam}', '--params-file',
+                        str(params), name=f'camera_{cam}')
+    deadline = time.monotonic() + 40
+    while min(len(v) for v in stamps.values()) < 15 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert min(len(v) for v in stamps.values()) >= 15, ({c: len(v) for c, v in stamps.items()},
+                                                         ros_graph.logs())
+    assert all(s % period == 0 for cam in ('left', 'right') for s in stamps[cam])
+    shared = set(stamps['left']) & set(stamps['right'])
+    assert len(shared) >= 0.5 * min(len(stamps['left']), len(stamps['right'])), stamps
+    assert not set(stamps['free']) & (set(stamps['left']) | set(stamps['right']))
+    ros_graph.assert_alive()
+
+
 def test_bad_source_and_calibration_give_one_line_errors(ros_graph, tmp_path):
     params = write_params(tmp_path, source=str(tmp_path / 'missing.avi'))
     proc = ros_graph.start('camera', '--ros-args', '--params-file', params, name='cam1')
@@ -115,3 +148,8 @@ def test_bad_source_and_calibration_give_one_line_errors(ros_graph, tmp_path):
     proc = ros_graph.start('camera', '--ros-args', '--params-file', params, name='cam2')
     assert proc.wait(timeout=20) == 2
     assert "missing key 'camera_matrix'" in ros_graph.log('cam2')
+    params = write_params(tmp_path, sync='trigger', rate_hz=10.0)
+    proc = ros_graph.start('camera', '--ros-args', '--params-file', params, name='cam3')
+    assert proc.wait(timeout=20) == 2
+    assert "sync: 'trigger' is not one of ['none', 'grid']" in ros_graph.log('cam3')
+    assert 'Traceback' not in ros_graph.log('cam3')

@@ -12,7 +12,6 @@ from softarm_sim.emulated_camera import (
     SceneWriter,
     decode_snapshot,
     encode_snapshot,
-    next_trigger_ns,
     read_scene,
     scene_markers,
 )
@@ -88,48 +87,3 @@ def test_bad_arm_or_camera_is_named(tmp_path):
     with pytest.raises(ValueError, match="no MuJoCo model for arm 'nope'"):
         EmulatedCamera('nope', 'left', tmp_path / 'scene', 64, 48)
 
-
-P = 100_000_000   # 10 Hz, ns
-
-
-def _exposures(start_ns: int, render_ns, until_ns: int, rule=next_trigger_ns) -> list[int]:
-    """The stamps a triggered camera exposes at, rendering each frame in render_ns(i) ns."""
-    stamps, now, last = [], start_ns, 0
-    while now < until_ns:
-        last = rule(now, last, P)
-        stamps.append(last)
-        now = last + render_ns(len(stamps))
-    return stamps
-
-
-def test_a_camera_that_keeps_up_takes_every_trigger_of_the_grid():
-    stamps = _exposures(5 * P + 3, lambda i: P // 2, 20 * P)
-    assert stamps == [k * P for k in range(6, 21)]
-    assert next_trigger_ns(7 * P, 0, P) == 8 * P     # on a grid point: the next one
-
-
-def test_cameras_that_overrun_the_period_still_expose_together():
-    """Two cameras rendering in 1.1 and 1.2 periods, started half a period apart: on the plain
-    grid (the next point after the render) they lock onto alternate points and never share a
-    stamp; on the nested grids every exposure of the slower one is shared."""
-    def plain(now, last, period):
-        return (now // period + 1) * period
-    until = 400 * P
-    renders = (lambda i: 11 * P // 10, lambda i: 12 * P // 10)
-    old = [set(_exposures(s, r, until, plain)) for s, r in zip((0, P // 2 + P), renders)]
-    assert not old[0] & old[1]          # the defect this rule is for
-    new = [_exposures(s, r, until) for s, r in zip((0, P // 2 + P), renders)]
-    shared = set(new[0]) & set(new[1])
-    assert len(shared) >= len(new[1]) - 2, (new[0][:5], new[1][:5])
-    assert all(s % (2 * P) == 0 for s in new[1][1:])   # every other trigger, not slower
-
-
-def test_jittery_renders_share_most_exposures_and_slow_ones_are_bounded():
-    rng = np.random.default_rng(3)
-    jitter = [lambda i, r=rng.uniform(0.6, 1.4, 2000): int(r[i % 2000] * P) for _ in range(2)]
-    a, b = (_exposures(s, j, 1000 * P) for s, j in zip((0, 3 * P // 7), jitter))
-    assert len(set(a) & set(b)) >= 0.5 * min(len(a), len(b))
-    # A render far over the period: every 16th trigger at most, never an unbounded wait.
-    assert next_trigger_ns(100 * P, P, P) - 100 * P <= 16 * P
-    with pytest.raises(ValueError, match='period_ns'):
-        next_trigger_ns(0, 0, 0)

@@ -7,7 +7,8 @@ source "$ROOT/scripts/env.sh"
 cd "$ROOT"
 # Lint first (ruff.toml): a style error fails the suite like a failing test.
 ruff check --quiet . || { echo "lint failed: ruff check . (see above)"; exit 1; }
-# One after the other by default: on two cores, parallel workers load the machine enough to
-# delay real-time graph tests. SOFTARM_TEST_WORKERS=3 runs three pytest-xdist workers (every
-# test has its own ROS domain, test/helpers/ros_graph.py); later arguments win over these.
-exec python -m pytest -n "${SOFTARM_TEST_WORKERS:-0}" --dist worksteal "$@"
+# Two pytest-xdist workers by default (every test has its own ROS domain,
+# test/helpers/ros_graph.py): most graph tests wait on real time, so two of them share two
+# cores well (about 660 s against 930 s one after the other, on a 2-core machine).
+# SOFTARM_TEST_WORKERS=0 runs them one after the other; later arguments win over these.
+exec python -m pytest -n "${SOFTARM_TEST_WORKERS:-2}" --dist worksteal "$@"

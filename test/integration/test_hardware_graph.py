@@ -56,7 +56,11 @@ def test_hardware_sh_emulate_runs_the_whole_graph_without_a_simulator(tmp_path, 
         deadline = time.monotonic() + 60
         while len(seen) < 5 and time.monotonic() < deadline:
             time.sleep(0.1)
-    assert len(seen) >= 5, hw.text
+    # No world point: the nodes' own logs say why (the detector warns of cameras that never pair).
+    assert len(seen) >= 5, hw.text + ''.join(
+        f'\n--- {n}.log\n' + (tmp_path / 'run' / f'{n}.log').read_text()[-3000:]
+        for n in ('target_detector', 'camera_left', 'camera_right')
+        if (tmp_path / 'run' / f'{n}.log').is_file())
     model = mujoco.MjModel.from_xml_path(str(model_path('softarm')))
     errors = [np.linalg.norm(p - scene_markers(model, snap)['hand']) for p, snap in seen]
     assert np.median(errors) < 0.005, errors   # the vented arm hangs still: 5 mm

@@ -9,6 +9,6 @@ cd "$ROOT"
 ruff check --quiet . || { echo "lint failed: ruff check . (see above)"; exit 1; }
 # Two pytest-xdist workers by default (every test has its own ROS domain,
 # test/helpers/ros_graph.py): most graph tests wait on real time, so two of them share two
-# cores well (about 660 s against 930 s one after the other, on a 2-core machine).
+# cores well (a fresh clone: well under the time one after the other).
 # SOFTARM_TEST_WORKERS=0 runs them one after the other; later arguments win over these.
 exec python -m pytest -n "${SOFTARM_TEST_WORKERS:-2}" --dist worksteal "$@"

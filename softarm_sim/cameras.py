@@ -61,6 +61,20 @@ class Snapshot:
         return Snapshot(data.qpos.copy(), data.mocap_pos.copy(), data.mocap_quat.copy(), time_ns)
 
 
+def _sized_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
+    """A Renderer whose offscreen buffer is the image's own size. The model's `offwidth` x
+    `offheight` (1280 x 960, room for the largest image) would otherwise be allocated,
+    multisampled and cleared for every frame however small the image: the same pixels,
+    about 15 % more time per 640 x 480 frame on the software renderer."""
+    vis = model.vis.global_
+    saved = vis.offwidth, vis.offheight
+    vis.offwidth, vis.offheight = width, height   # read when the GL context is made
+    try:
+        return mujoco.Renderer(model, height=height, width=width)
+    finally:
+        vis.offwidth, vis.offheight = saved
+
+
 class SceneRenderer:
     """Renders snapshots of one model headless (EGL), with its own MjData.
 
@@ -88,8 +102,7 @@ class SceneRenderer:
         key = (height, width)
         renderer = self._renderers.get(key)
         if renderer is None:
-            renderer = mujoco.Renderer(self._model, height=height, width=width)
-            self._renderers[key] = renderer
+            renderer = self._renderers[key] = _sized_renderer(self._model, width, height)
         renderer.update_scene(data, camera=camera)
         return renderer.render()
 

@@ -113,3 +113,30 @@ def test_marker_interiors_have_the_documented_hsv(arm):
                 assert px[:, 2].min() >= 250
     finally:
         seg.close()
+
+
+def test_frames_sized_to_their_buffer_are_the_model_buffers_pixel_for_pixel():
+    """SceneRenderer renders into a buffer of the image's own size: the same pixels as a
+    Renderer on the model's larger offscreen buffer, at any size up to it, and the model
+    is left as it was."""
+    import mujoco
+
+    from softarm_sim.arms import model_path
+    from softarm_sim.cameras import SceneRenderer, Snapshot
+    model = mujoco.MjModel.from_xml_path(str(model_path('softarm')))
+    data = mujoco.MjData(model)
+    data.qpos[:] = np.random.default_rng(1).uniform(-0.4, 0.4, model.nq)
+    mujoco.mj_forward(model, data)
+    snap = Snapshot(data.qpos.copy(), data.mocap_pos.copy(), data.mocap_quat.copy(), 0)
+    ours = SceneRenderer(model)
+    try:
+        for w, h in ((640, 480), (320, 240), (model.vis.global_.offwidth, model.vis.global_.offheight)):
+            ref = mujoco.Renderer(model, height=h, width=w)
+            try:
+                ref.update_scene(data, camera='left')
+                assert np.array_equal(ours.render(snap, 'left', w, h), ref.render()), (w, h)
+            finally:
+                ref.close()
+        assert (model.vis.global_.offwidth, model.vis.global_.offheight) == (1280, 960)
+    finally:
+        ours.close()

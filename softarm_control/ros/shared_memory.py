@@ -9,6 +9,11 @@ leaves its whole segment. Fast DDS does not collect them itself; its CLI has
 `fastdds shm clean`, which the PyPI wheels do not ship. `remove_stale` does the same check:
 a lock file that nobody holds (a non-blocking exclusive `flock` succeeds) belongs to a dead
 owner, so it and the files it guards can go. A live participant's files are never touched.
+Nor are a young lock's: Fast DDS creates a lock file and only then flocks it
+(`RobustExclusiveLock::open_and_lock_file`), so a lock file seconds old and unheld may be a
+participant starting in another process (a parallel test, a second launch script); removing
+its files, or holding our probe lock as it takes its own, would crash it. A dead owner's
+lock is still there later, for the next clean.
 
 The launch scripts call it (`softarm shm-clean`) before they start a graph.
 """
@@ -18,12 +23,14 @@ from __future__ import annotations
 import fcntl
 import os
 import re
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ['SHM_DIR', 'StaleFiles', 'remove_stale']
 
 SHM_DIR = Path('/dev/shm')
+MIN_AGE_S = 10.0   # a lock file younger than this may be a participant starting: leave it
 
 # A segment's or a port's lock file; group 1 is the name of the file it guards.
 _LOCK = re.compile(r'(fastdds_(?:[0-9a-f]{16}|port\d+))_(?:el|sl)')
@@ -34,7 +41,7 @@ class StaleFiles:
     """What `remove_stale` found: files removed, their size, and lock files still held."""
     removed: int
     bytes: int
-    in_use: int
+    in_use: int      # held, or too young to judge
 
 
 def _held(lock: Path) -> bool:
@@ -59,11 +66,20 @@ def _remove(path: Path) -> int | None:
     return size
 
 
-def remove_stale(directory: Path = SHM_DIR) -> StaleFiles:
+def _young(lock: Path, min_age_s: float) -> bool:
+    """True if `lock` was made less than `min_age_s` ago (a lock file is never written)."""
+    try:
+        return time.time() - lock.stat().st_mtime < min_age_s
+    except OSError:         # gone meanwhile: nothing to judge, leave it alone
+        return True
+
+
+def remove_stale(directory: Path = SHM_DIR, min_age_s: float = MIN_AGE_S) -> StaleFiles:
     """Remove the Fast DDS files in `directory` whose owner is dead.
 
-    For each unheld lock file: the lock, the file it guards and, for a port, its mutex
-    (`sem.<port>_mutex`). A directory that does not exist holds nothing stale.
+    For each unheld lock file at least `min_age_s` old: the lock, the file it guards and,
+    for a port, its mutex (`sem.<port>_mutex`). A directory that does not exist holds
+    nothing stale.
     """
     try:
         names = os.listdir(directory)
@@ -75,7 +91,7 @@ def remove_stale(directory: Path = SHM_DIR) -> StaleFiles:
         if match is None:
             continue
         lock = directory / name
-        if _held(lock):
+        if _young(lock, min_age_s) or _held(lock):
             in_use += 1
             continue
         guarded = match.group(1)

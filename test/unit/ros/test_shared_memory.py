@@ -1,6 +1,8 @@
-"""Stale Fast DDS shared-memory files are removed; a live participant's are never touched."""
+"""Stale Fast DDS shared-memory files are removed; a live participant's are never touched,
+nor those of one still starting."""
 
 import fcntl
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -11,15 +13,23 @@ from softarm_control.ros.shared_memory import StaleFiles, remove_stale
 LIVE_SEGMENT, DEAD_SEGMENT = 'fastdds_0123456789abcdef', 'fastdds_fedcba9876543210'
 
 
+def _aged(path: Path, seconds: float = 60.0) -> None:
+    """Made `seconds` ago: what a dead owner's lock is by the time a clean runs."""
+    then = path.stat().st_mtime - seconds
+    os.utime(path, (then, then))
+
+
 def _segment(d: Path, name: str, size: int = 8192) -> None:
     (d / name).write_bytes(b'\1' * size)
     (d / f'{name}_el').touch()
+    _aged(d / f'{name}_el')
 
 
 def _port(d: Path, number: int) -> str:
     name = f'fastdds_port{number}'
     (d / name).write_bytes(b'\1' * 4096)
     (d / f'{name}_sl').touch()
+    _aged(d / f'{name}_sl')
     (d / f'sem.{name}_mutex').touch()
     return name
 
@@ -31,6 +41,7 @@ def test_only_files_whose_lock_nobody_holds_are_removed(tmp_path):
     _port(tmp_path, 7413)                                   # its owner is dead
     (tmp_path / 'lttng-ust-wait-6').touch()                 # not Fast DDS's: untouched
     (tmp_path / 'fastdds_0123_el').touch()                  # not a Fast DDS name: untouched
+    _aged(tmp_path / 'fastdds_0123_el')
     # the live owner: another process holding both locks as Fast DDS does
     holder = subprocess.Popen([sys.executable, '-c', (
         'import fcntl, sys\n'
@@ -60,6 +71,17 @@ def test_a_lock_held_in_this_process_counts_as_live(tmp_path):
         fcntl.flock(f, fcntl.LOCK_EX)
         assert remove_stale(tmp_path) == StaleFiles(removed=0, bytes=0, in_use=1)
     assert (tmp_path / LIVE_SEGMENT).exists()
+
+
+def test_a_lock_just_made_and_not_yet_taken_is_left_to_its_participant(tmp_path):
+    """Fast DDS opens (creates) a lock file, then flocks it: in between, an unheld lock
+    file seconds old is a participant starting, not a dead one."""
+    _segment(tmp_path, LIVE_SEGMENT)
+    os.utime(tmp_path / f'{LIVE_SEGMENT}_el')              # made just now
+    assert remove_stale(tmp_path) == StaleFiles(removed=0, bytes=0, in_use=1)
+    assert (tmp_path / LIVE_SEGMENT).exists() and (tmp_path / f'{LIVE_SEGMENT}_el').exists()
+    # the same file, unheld long after: its owner is dead
+    assert remove_stale(tmp_path, min_age_s=0.0).removed == 2
 
 
 def test_a_missing_directory_holds_nothing_stale(tmp_path):

@@ -62,12 +62,30 @@ class Script:
             try:
                 self.proc.wait(timeout=20)
             except subprocess.TimeoutExpired:
+                # Said in the text, for the test that then finds processes left: the script,
+                # not its nodes, did not stop (with what its process group was doing).
+                self.lines.append(f'[test] the script did not exit within 20 s of SIGINT: SIGKILL; '
+                                  f'its process group: {_group_states(self.proc.pid)}')
                 os.killpg(self.proc.pid, signal.SIGKILL)
         for pid in self.pids().values():      # whatever the script failed to stop
             try:
                 os.killpg(pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
+
+
+def _group_states(pgid: int) -> str:
+    """'pid comm state' of every process in group `pgid` (from /proc), for a failure text."""
+    out = []
+    for stat in Path('/proc').glob('[0-9]*/stat'):
+        try:
+            head, rest = stat.read_text().rsplit(')', 1)
+        except OSError:
+            continue
+        fields = rest.split()
+        if int(fields[2]) == pgid:
+            out.append(f'{stat.parent.name} {head.split("(", 1)[1]} {fields[0]}')
+    return '; '.join(sorted(out)) or 'none'
 
 
 def alive(pid: int) -> bool:

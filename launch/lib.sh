@@ -187,8 +187,18 @@ sa_report_failure() {  # NAME WHAT
 sa_reap() {
   local i="$1" pid="${SA_PIDS[$1]}" state rc
   [ -n "${SA_RC[$i]}" ] && return 0
-  state="$(awk '{print $3}' "/proc/$pid/stat" 2>/dev/null || echo gone)"
-  # Field 3 is the state after "(comm)"; comm has no spaces for our executables.
+  # Builtins only: a child here (it was awk) shares the script's process group, so the
+  # Ctrl-C meant for the script killed it too, its failure read as "gone", and `wait` then
+  # blocked on a live node that never got the SIGINT (a hang under load). The state is the
+  # field after "(comm)"; comm has no spaces for our executables.
+  # Gone only when its /proc entry is: a read that fails (interrupted, or it exited between
+  # the test and the read) leaves the state unknown, to be looked at again.
+  state=''
+  if [ -e "/proc/$pid/stat" ]; then
+    { read -r state < "/proc/$pid/stat"; } 2>/dev/null && { state="${state##*) }"; state="${state%% *}"; }
+  else
+    state=gone
+  fi
   if [ "$state" = Z ] || [ "$state" = gone ]; then
     rc=0; wait "$pid" 2>/dev/null || rc=$?
     SA_RC[$i]="$rc"

@@ -125,6 +125,7 @@ class ExperimentNode(Node):
         self._hand_px: dict[str, np.ndarray] = {}
         self._motor_count = 0
         self._babble_steps = 0                # the controller's babbling step reports
+        self._babble_last = 0                 # the last report babble() records
         self._step_seen: BabbleStepEvent | None = None   # reported, its pixels still to come
         # what was observed by stamp, to pair each babbling step with its view
         self._hand_at: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
@@ -307,9 +308,12 @@ class ExperimentNode(Node):
             self._heard['motor'] = time.monotonic()
             if self._babble_workspace is not None:
                 self._flush_step()             # the one before: its pixels had their time
-                self._step_seen = event
-                if not event.learned or self._seen_at(event.stamp_ns):
-                    self._flush_step()
+                # The controller babbles on until set_babble(False) reaches it: a report
+                # past the steps asked for is no step of this run's workspace.
+                if self._babble_steps <= self._babble_last:
+                    self._step_seen = event
+                    if not event.learned or self._seen_at(event.stamp_ns):
+                        self._flush_step()
             self._cv.notify_all()
 
     def _seen_at(self, stamp_ns: int) -> bool:
@@ -554,6 +558,7 @@ class ExperimentNode(Node):
     def babble(self, steps: int, workspace: WorkspaceTracker) -> int:
         with self._cv:
             start = self._babble_steps
+            self._babble_last = start + steps
             self._babble_workspace = workspace
         bar = Progress(steps, 'babbling')
         self.set_babble(True)

@@ -124,3 +124,20 @@ def test_a_target_the_arm_hides_is_looked_for_again_with_the_arm_out_of_the_way(
     node._await_answer(np.array([0.1, 0.2, 0.0]))
     assert [list(m.data) for m in sent] == [[0.5, 0.5, 0.5]]     # planar: mid-range
     assert any('moved to mid-range: seen then' in n for n in node._notes), node._notes
+
+
+def test_babbling_reports_past_the_steps_asked_for_are_not_recorded(node):
+    """The controller babbles on until set_babble(False) reaches it, so a report or two may
+    come after the last step asked for (a fresh-clone run had 301 rows for 300 steps): the
+    workspace records exactly the steps of the run."""
+    from softarm_control.experiment.procedure import WorkspaceTracker
+    from softarm_msgs.babble import BabbleStepEvent
+    tracker = WorkspaceTracker()
+    with node._cv:                       # what babble() sets before it switches babbling on
+        node._babble_last = node._babble_steps + 3
+        node._babble_workspace = tracker
+    for step in range(1, 6):             # not learned: each is recorded as it is reported
+        node._on_babble_step(convert.babble_step_to_msg(BabbleStepEvent(step, 0, False, False)))
+    node._flush_step()
+    assert tracker.next_step == 3
+    assert node._babble_steps == 5       # every report still counts as heard

@@ -79,6 +79,7 @@ class TargetDetectorNode(Node):
         self._started = time.monotonic()
         self._paired = self._started       # wall s of the newest complete stereo group
         self._dropped_seen = 0
+        self._triangulated: set[str] = set()   # objects with a world point so far
         self._warnings = ThrottledWarnings(self.get_logger())
         image_qos, state_qos = qos_profile(qos.IMAGE), qos_profile(qos.STATE)
         self._px_pubs = {(cam, obj): health(self).publisher(PointStamped, names.pixel_point(cam, obj),
@@ -181,6 +182,9 @@ class TargetDetectorNode(Node):
                            'calibration): no world point')
                 continue
             self._visual_pubs[obj].publish(convert.point_to_msg(tri.point, stamp_ns, names.WORLD_FRAME))
+            if obj not in self._triangulated:
+                self._triangulated.add(obj)
+                self.get_logger().info(f'{obj}: first world point ({len(seen)} cameras)')
 
     # --- health ----------------------------------------------------------------------------
 

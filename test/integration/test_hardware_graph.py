@@ -45,19 +45,26 @@ def test_hardware_sh_emulate_runs_the_whole_graph_without_a_simulator(tmp_path, 
         topics[names.image_raw(cam)] = (Image, qos.IMAGE)
         topics[names.pixel_point(cam, 'hand')] = (PointStamped, qos.STATE)
     with GraphProbe(domain) as probe:
+        # Subscribed first, long before the points are awaited: a subscription made late
+        # must not be what decides whether they come in time.
+        seen, pixels = [], {cam: 0 for cam in CAMERAS}
+        probe.node.create_subscription(
+            PointStamped, names.visual_point('hand'),
+            lambda m: seen.append((convert.point_from_msg(m)[0], read_scene(scene))), qos_profile(qos.STATE))
         probe.wait_for_messages(topics, timeout=60)
         # The bridge's subscription to pressure_command has no publisher to come with: under
         # load its discovery lagged the data topics' (a fresh-clone failure), so wait for it.
         listed = probe.wait_for_topics([names.PRESSURE_COMMAND], timeout=30, publisher=False)
-        seen = []
-        probe.node.create_subscription(
-            PointStamped, names.visual_point('hand'),
-            lambda m: seen.append((convert.point_from_msg(m)[0], read_scene(scene))), qos_profile(qos.STATE))
+        for cam in CAMERAS:
+            probe.node.create_subscription(
+                PointStamped, names.pixel_point(cam, 'hand'),
+                lambda m, c=cam: pixels.__setitem__(c, pixels[c] + 1), qos_profile(qos.STATE))
         deadline = time.monotonic() + 60
         while len(seen) < 5 and time.monotonic() < deadline:
             time.sleep(0.1)
-    # No world point: the nodes' own logs say why (the detector warns of cameras that never pair).
-    assert len(seen) >= 5, hw.text + ''.join(
+    # No world point: the nodes' own logs say why (the detector warns of cameras that never
+    # pair, and logs its first world point), and whether the pixel points still flowed.
+    assert len(seen) >= 5, f'hand pixel points meanwhile: {pixels}\n' + hw.text + ''.join(
         f'\n--- {n}.log\n' + (tmp_path / 'run' / f'{n}.log').read_text()[-3000:]
         for n in ('target_detector', 'camera_left', 'camera_right')
         if (tmp_path / 'run' / f'{n}.log').is_file())

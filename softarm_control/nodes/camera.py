@@ -58,6 +58,21 @@ def resolve(path: str) -> Path:
     return p if p.is_absolute() else config_dir() / p
 
 
+class _GridTrigger:
+    """A camera's trigger on the rig's shared wall-clock grid of 1 / rate_hz: `wait` sleeps
+    until the next exposure (`next_trigger_ns`), whose time `stamp_ns` stamps the frame."""
+
+    def __init__(self, rate_hz: float, stop: threading.Event) -> None:
+        self.period_ns = int(round(1e9 / rate_hz))
+        self.stamp_ns = 0
+        self._stop = stop
+
+    def wait(self) -> bool:
+        """Until the next exposure; False if stopped meanwhile."""
+        self.stamp_ns = next_trigger_ns(time.time_ns(), self.stamp_ns, self.period_ns)
+        return not self._stop.wait(max(0.0, (self.stamp_ns - time.time_ns()) * 1e-9))
+
+
 class _Emulated:
     """The subset of cv2.VideoCapture the capture loop uses, over an EmulatedCamera (RGB).
 
@@ -76,15 +91,15 @@ class _Emulated:
         except ValueError as exc:
             raise ConfigError(f'source emulated: {exc}') from None
         self.error = ''
-        self.period_ns = int(round(1e9 / cfg.rate_hz))
-        self.stamp_ns = 0
-        self._stop = stop
+        self.trigger = _GridTrigger(cfg.rate_hz, stop)
+
+    @property
+    def stamp_ns(self) -> int:
+        return self.trigger.stamp_ns
 
     def read(self) -> tuple[bool, np.ndarray | None]:
         from softarm_sim.emulated_camera import SceneFileError
-        trigger = next_trigger_ns(time.time_ns(), self.stamp_ns, self.period_ns)
-        self._stop.wait(max(0.0, (trigger - time.time_ns()) * 1e-9))
-        self.stamp_ns = trigger
+        self.trigger.wait()   # stopped meanwhile: the capture loop ends after this frame
         try:
             rgb, _ = self.camera.read()
         except SceneFileError as exc:   # the emulator not (yet, or no longer) running
@@ -170,13 +185,13 @@ class CameraNode(Node):
 
     def _capture_frames(self) -> None:
         next_t = time.monotonic()
-        grid = self.cfg.sync == 'grid' and not self.emulated   # emulated: its own trigger
-        period_ns, stamp_ns = int(round(1e9 * self.period)), 0
+        # A software trigger: read at the rig's next grid point, stamped with it (an
+        # emulated camera has its own).
+        trigger = _GridTrigger(self.cfg.rate_hz, self._stop) \
+            if self.cfg.sync == 'grid' and not self.emulated else None
         while not self._stop.is_set():
-            if grid:   # a software trigger: read at the rig's next grid point, stamped with it
-                stamp_ns = next_trigger_ns(time.time_ns(), stamp_ns, period_ns)
-                if self._stop.wait(max(0.0, (stamp_ns - time.time_ns()) * 1e-9)):
-                    return
+            if trigger is not None and not trigger.wait():
+                return
             ok, frame = self.cap.read()
             if not ok:
                 if self.is_file and self.cfg.loop and self.frames > 0:
@@ -195,12 +210,13 @@ class CameraNode(Node):
                 if self.emulated:
                     self._publish(frame, self.cap.stamp_ns)   # paced by its trigger
                     continue
-                self._publish(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB), stamp_ns if grid else None)
+                self._publish(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB),
+                              None if trigger is None else trigger.stamp_ns)
             except Exception:  # noqa: BLE001 - a publish racing the shutdown
                 if self._stop.is_set() or not self.context.ok():
                     return
                 raise
-            if self.period and not grid:
+            if self.period and trigger is None:
                 next_t += self.period
                 delay = next_t - time.monotonic()
                 if delay > 0:

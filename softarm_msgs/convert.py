@@ -182,6 +182,23 @@ def motor_to_msg(motor: np.ndarray) -> Float64MultiArray:
     return msg
 
 
+def answer_to_msg(motor: np.ndarray, stamp_ns: int) -> JointState:
+    """`sofm_controller/answer`: the (m,) command in [0, 1] the map sent for the target frame
+    stamped `stamp_ns` (`position`; no names, velocities or efforts)."""
+    arr = finite_array('answer.position', motor, (None,))
+    check_unit_interval('answer.position', arr)
+    return JointState(header=header(stamp_ns, ''), position=arr.tolist())
+
+
+def answer_from_msg(msg: JointState, n_motors: int) -> tuple[np.ndarray, int]:
+    """`sofm_controller/answer` -> ((n_motors,) command in [0, 1], stamp of the target frame
+    it answers, ns); a wrong length, NaN/inf, values outside [0, 1] or a bad stamp raise."""
+    stamp = valid_stamp_ns(msg.header.stamp, 'answer.header.stamp')
+    arr = finite_array('answer.position', msg.position, (n_motors,))
+    check_unit_interval('answer.position', arr)
+    return arr, stamp
+
+
 def motor_from_msg(msg: Float64MultiArray, n_motors: int, field: str = 'motor_command') -> np.ndarray:
     """`motor_command` / `joint_command` -> shape (n_motors,), normalized motor units in [0, 1]
     (paper eq. 3: 0 = agonist fully relaxed, 1 = fully contracted), one per joint in the order

@@ -53,6 +53,12 @@ CEREBELLAR_PRACTICE = 'cerebellar_corrector/practice'
 # diagnostic_msgs/DiagnosticStatus, qos.EVENTS: one message per corrected reach when it is done
 # (softarm_msgs.reach.ReachEvent, convert.reach_to_msg).
 SOFM_REACH = 'sofm_controller/reach'
+# sensor_msgs/JointState, qos.COMMAND: the map's answer to a target frame, the command it sent on
+# motor_command for it (position, motor units in [0, 1]) stamped with that frame's image stamp
+# (convert.answer_to_msg). motor_command carries no stamp (plain data, as a controller takes
+# it), so this is how a consumer knows which target a V_s answers: an answer to an older frame
+# may still be in flight when the target has moved.
+SOFM_ANSWER = 'sofm_controller/answer'
 # diagnostic_msgs/DiagnosticStatus, qos.EVENTS: one message per finished babbling step
 # (softarm_msgs.babble.BabbleStepEvent, convert.babble_step_to_msg).
 SOFM_BABBLE_STEP = 'sofm_controller/babble_step'

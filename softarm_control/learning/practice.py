@@ -142,12 +142,22 @@ class PracticeLoop:
 
     # --- inputs ---------------------------------------------------------------------------
 
-    def on_motor_command(self, v_s: np.ndarray, now_ns: int) -> None:
+    def on_motor_command(self, v_s: np.ndarray, now_ns: int, answers: np.ndarray | None = None,
+                         begin: bool = True) -> None:
         """V_s from the map. The first one after a new target starts that target's task (the
-        map answers every target frame, so it is the answer to the new target)."""
+        map answers every target frame). `answers`: the target r this V_s answers, when the
+        caller knows it (the map's stamped answer): one that answers another target than the
+        current one (sent before the target moved, still in flight) starts nothing. With
+        `begin` False, V_s is only held (the caller starts tasks from stamped answers)."""
         self.v_s = np.asarray(v_s, dtype=np.float64)
-        if self.session is None and self.target is not None:
-            self._begin(now_ns)
+        if not begin or self.session is not None or self.target is None:
+            return
+        # twice the task tolerance: a single frame's noise is not another target (the task's
+        # target is a mean of frames); an answer to the target before is far beyond it
+        if answers is not None and \
+                self.cb.delta(self.target, np.asarray(answers)) > 2 * self.cb.cfg.task_tolerance:
+            return
+        self._begin(now_ns)
 
     def on_target(self, r: np.ndarray, now_ns: int) -> None:
         """A target farther than the task tolerance from the current one in
@@ -497,7 +507,7 @@ class SimulatedGraph:
         seen = {obj: self.observer.observe(self.arm, obj) for obj in ('target', 'hand', 'wrist')}
         if seen['target'] is not None:
             loop.on_target(seen['target'], t)
-            loop.on_motor_command(self.reach(seen['target']), t)
+            loop.on_motor_command(self.reach(seen['target']), t, answers=seen['target'])
         if seen['hand'] is not None:
             loop.on_hand(seen['hand'], t)
         if seen['wrist'] is not None:

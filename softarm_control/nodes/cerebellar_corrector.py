@@ -14,6 +14,11 @@ Inputs
 - `joint_states`: encoders (the wrist axis through the kinematic model) and speeds (rest).
 - `sofm_controller/babbling` (std_msgs/Bool, latched, optional): while true, pass-through,
   with joint_states, the pixels and camera_info unsubscribed (nothing else to do).
+- `sofm_controller/answer` (sensor_msgs/JointState, optional): each V_s stamped with the target
+  frame it answers. Once one has come, tasks begin only from these, paired by stamp with that
+  frame's target view: a V_s still in flight from before the target moved (under load the map
+  lags a few frames) never starts the new target's task. Without them (a map node of one's
+  own), a V_s is paired with the newest view.
 
 Output: V_s + v_c (eq. 10) on `joint_command` (`planar`, `limb3d`) or as `pressure_command`
 (`softarm`: `softarm_msgs.convert.motor_to_pressures` with `stiffness_kpa`, `max_kpa`).
@@ -39,6 +44,7 @@ from __future__ import annotations
 
 import math
 import sys
+from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
@@ -87,6 +93,12 @@ class CerebellarCorrectorNode(Node):
         # camera, and then no frame would bring another V_s).
         self._view: np.ndarray | None = None
         self._answer: tuple[np.ndarray, np.ndarray] | None = None
+        # Stamped answers (sofm_controller/answer): target views and answers by image stamp,
+        # the newest few, until each answer meets its view (either may come first).
+        self._paired = False            # an answer has come: tasks begin from answers only
+        self._views: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._answers: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._answer_ns = -1            # stamp of the frame self._answer answers
         self._loop: PracticeLoop | None = None
         self._axis: WristAxisModel | None = None
         self._cb = self._initial_cerebellum()
@@ -103,6 +115,7 @@ class CerebellarCorrectorNode(Node):
         self._skip_pub = health(self).publisher(Empty, names.CAMERA_SKIP_SETTLE, command_qos)
         self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor,
                                  command_qos)
+        self.create_subscription(JointState, names.SOFM_ANSWER, self._on_answer, command_qos)
         self.create_subscription(Bool, names.SOFM_BABBLING, self._on_babbling,
                                  qos_profile(qos.LATCHED))
         for cam in cfg.cameras:
@@ -248,6 +261,8 @@ class CerebellarCorrectorNode(Node):
             self._senses = []
             self._pixels = {obj: {} for obj in names.OBJECTS}
             self._view = None
+            self._views.clear()
+            self._answers.clear()
 
     # --- callbacks -----------------------------------------------------------------------
 
@@ -269,6 +284,9 @@ class CerebellarCorrectorNode(Node):
         r = self._visual(obj)
         if obj == 'target' and r is not None:
             self._view = r
+            stamp = self._pixels[obj][self.cfg.cameras[0]][1]
+            _remember(self._views, stamp, r)
+            self._pair(stamp)
         loop = self._loop
         if r is None or loop is None or not self._active():
             return
@@ -316,7 +334,7 @@ class CerebellarCorrectorNode(Node):
             self._warnings.ignoring(names.MOTOR_COMMAND, exc)
             return
         self._v_s = v_s
-        if not self._babbling and self._view is not None:
+        if not self._babbling and self._view is not None and not self._paired:
             self._answer = (self._view, v_s)
         if not self._active():
             self._send(v_s)             # pass-through, unchanged
@@ -325,11 +343,41 @@ class CerebellarCorrectorNode(Node):
         if loop is None:
             self._send(v_s)
             return
-        if loop.target is None and self._view is not None:
+        if not self._paired and loop.target is None and self._view is not None:
             loop.on_target(self._view, self._now_ns())   # the view this V_s answers
-        loop.on_motor_command(v_s, self._now_ns())
+        loop.on_motor_command(v_s, self._now_ns(), begin=not self._paired)
         if loop.session is None:
             self._send(v_s)             # no target seen: nothing to practise
+        self._update_tick_timer()
+
+    def _on_answer(self, msg: JointState) -> None:
+        n = self._v_s.size if self._v_s is not None else len(msg.position)
+        try:
+            v_s, stamp = convert.answer_from_msg(msg, n)
+        except MessageError as exc:
+            self._warnings.ignoring(names.SOFM_ANSWER, exc)
+            return
+        self._paired = True
+        if self._v_s is None:
+            self._v_s = v_s             # the number of motors, for the loop
+        _remember(self._answers, stamp, v_s)
+        self._pair(stamp)
+
+    def _pair(self, stamp: int) -> None:
+        """The answer and the target view of frame `stamp`, once both are here: the newest
+        such pair is what switching on begins from; practising, it may begin a task."""
+        r, v_s = self._views.get(stamp), self._answers.get(stamp)
+        if r is None or v_s is None or self._babbling:
+            return
+        del self._answers[stamp]
+        if stamp > self._answer_ns:
+            self._answer, self._answer_ns = (r, v_s), stamp
+        loop = self._ensure_loop() if self._active() else None
+        if loop is None:
+            return
+        if loop.target is None:
+            loop.on_target(r, self._now_ns())           # the view this V_s answers
+        loop.on_motor_command(v_s, self._now_ns(), answers=r)
         self._update_tick_timer()
 
     def _on_babbling(self, msg: Bool) -> None:
@@ -455,6 +503,17 @@ class CerebellarCorrectorNode(Node):
         # (test/unit/ros/test_executor.py: the EventsExecutor honours the reset).
         if self._last_msg is not None:
             self._pub.publish(self._last_msg)
+
+
+#: stamped views and answers kept for pairing: a few seconds of frames
+_PAIRING_FRAMES = 64
+
+
+def _remember(store: OrderedDict[int, np.ndarray], stamp: int, value: np.ndarray) -> None:
+    store[stamp] = value
+    store.move_to_end(stamp)
+    while len(store) > _PAIRING_FRAMES:
+        store.popitem(last=False)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -75,6 +75,7 @@ from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_msgs import names, qos
 from softarm_msgs.babble import BabbleStepEvent
 from softarm_msgs.convert import (
+    answer_from_msg,
     babble_step_from_msg,
     joint_state_from_msg,
     motor_to_msg,
@@ -124,6 +125,7 @@ class ExperimentNode(Node):
         self._target_px_ns: dict[str, int] = {}
         self._hand_px: dict[str, np.ndarray] = {}
         self._motor_count = 0
+        self._answered_ns = -1                # newest target frame the map answered (stamp)
         self._babble_steps = 0                # the controller's babbling step reports
         self._babble_last = 0                 # the last report babble() records
         self._step_seen: BabbleStepEvent | None = None   # reported, its pixels still to come
@@ -166,6 +168,7 @@ class ExperimentNode(Node):
             self.create_subscription(PointStamped, names.sim_point('hand'), self._on_hand, state)
             self._set_target = health(self).publisher(PointStamped, names.SIM_SET_TARGET, command)
         self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor, command)
+        self.create_subscription(JointState, names.SOFM_ANSWER, self._on_answer, command)
         final = names.command_topic(self.cfg.arm)
         self.create_subscription(Float64MultiArray, final, self._on_final_command, command)
         self._babble_srv = self.create_client(SetBool, names.SOFM_SET_BABBLE)
@@ -293,6 +296,18 @@ class ExperimentNode(Node):
     def _on_motor(self, _msg: Float64MultiArray) -> None:
         with self._cv:
             self._motor_count += 1
+            self._heard['motor'] = time.monotonic()
+            self._cv.notify_all()
+
+    def _on_answer(self, msg: JointState) -> None:
+        """sofm_controller/answer: the map answered the target frame of this stamp."""
+        try:
+            _, stamp = answer_from_msg(msg, len(msg.position))
+        except MessageError as exc:
+            self._warnings.ignoring(names.SOFM_ANSWER, exc)
+            return
+        with self._cv:
+            self._answered_ns = max(self._answered_ns, stamp)
             self._heard['motor'] = time.monotonic()
             self._cv.notify_all()
 
@@ -672,11 +687,9 @@ class ExperimentNode(Node):
                                + ('seen then' if seen else 'still not seen'))
         elif not seen:
             self._notes.append(f'target {target.tolist()} not seen by every camera in time')
-        # Two answers after that frame: the first may still be the answer to an older frame
-        # that was in flight; the second answers a frame that shows the new target.
-        with self._cv:
-            seen_count = self._motor_count
-        self._wait(lambda: self._motor_count >= seen_count + 2, 'the map answering the target',
+        # The map's answer to a frame that shows it (stamped: motor_command is not, and an
+        # answer to an older frame may still be in flight after the target frame came).
+        self._wait(lambda: self._answered_ns >= placed_ns, 'the map answering the target',
                    sim_timeout_s=self.cfg.reach_timeout_s, watch=('motor',))
         return placed_ns
 

@@ -29,7 +29,9 @@ Modes (service `sofm_controller/set_babble`, std_srvs/SetBool: true = babble, fa
 - the mode on `sofm_controller/babbling` (std_msgs/Bool, latched, at start and on every
   set_babble): the corrector passes V_s through while it is true.
 - reach: answer the newest complete set of `camera/<cam>/target_px` (every camera, the same
-  image stamp) with V_s on `motor_command` (paper eq. 3).
+  image stamp) with V_s on `motor_command` (paper eq. 3), and with the same command stamped
+  with that frame's image stamp on `sofm_controller/answer` (sensor_msgs/JointState,
+  `convert.answer_to_msg`): which target a V_s answers, as motor_command carries no stamp.
 - corrected reach (`corrected`, service `sofm_controller/set_corrected`; the map needs local
   linear maps, `map.llm`): a new target (farther than `target_tolerance` in r from the
   current one) starts a `learning.reaching.CorrectedReach`: V_s plus the local linear term,
@@ -154,6 +156,7 @@ class SofmControllerNode(Node):
         self._joint_pub = health(self).publisher(Float64MultiArray, names.JOINT_COMMAND,
                                                 command_qos) if cfg.direct_output else None
         self._trigger_pub = health(self).publisher(Empty, names.CAMERA_TRIGGER, command_qos)
+        self._answer_pub = health(self).publisher(JointState, names.SOFM_ANSWER, command_qos)
         self._reach_pub = health(self).publisher(DiagnosticStatus, names.SOFM_REACH,
                                                 qos_profile(qos.EVENTS))
         self._babble_pub = health(self).publisher(DiagnosticStatus, names.SOFM_BABBLE_STEP,
@@ -279,12 +282,16 @@ class SofmControllerNode(Node):
         self._answered_stamp = stamp
         if not self._corrected:
             theta = self._theta if smap.config.reach_posture_weight > 0 else None
-            self._publish(smap.reach(r, theta, linear=False))
+            command = smap.reach(r, theta, linear=False)
+            self._publish(command)
         elif self._reach is not None and \
                 np.linalg.norm(r - self._reach.r_target) <= self.cfg.target_tolerance:
-            self._publish(self._reach.command)     # the same target: the current answer
+            command = self._reach.command           # the same target: the current answer
+            self._publish(command)
         else:
-            self._start_reach(smap, r)
+            command = self._start_reach(smap, r)
+        # which frame that command answers (motor_command has no stamp)
+        self._answer_pub.publish(convert.answer_to_msg(command, stamp))
 
     def _on_captured(self, msg: Header) -> None:
         """camera/captured: the simulator took a triggered capture stamped header.stamp. A
@@ -475,14 +482,16 @@ class SofmControllerNode(Node):
 
     # --- corrected reaching --------------------------------------------------------------------
 
-    def _start_reach(self, smap: SensoryMotorMap, r_target: np.ndarray) -> None:
+    def _start_reach(self, smap: SensoryMotorMap, r_target: np.ndarray) -> np.ndarray:
+        """Begin the corrected reach of `r_target`; returns the command sent."""
         try:
             reach = CorrectedReach(smap, r_target, self._theta, self.cfg.corrections,
                                    self.cfg.correction_tolerance, self.cfg.correction_keep_best)
         except ValueError as exc:        # a map without local linear maps
             self._warnings.warn('corrected', f'no corrected reach: {exc}; answering V_s')
-            self._publish(smap.reach(r_target, None, linear=False))
-            return
+            command = smap.reach(r_target, None, linear=False)
+            self._publish(command)
+            return command
         self._reach, self._reaches = reach, self._reaches + 1
         self._reach_started = self._now_ns()
         if reach.done:
@@ -490,6 +499,7 @@ class SofmControllerNode(Node):
             self._report_reach()
         else:
             self._send_step(reach.command, self._now_ns())
+        return reach.command
 
     def _correct(self, r_hand: np.ndarray | None, theta: np.ndarray | None) -> None:
         reach = self._reach

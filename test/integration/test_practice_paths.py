@@ -102,7 +102,7 @@ class NodePath:
         assert self.node._on_enable(SetBool.Request(data=False), SetBool.Response()).success
         if target is not None:
             self.on_target(target, t)
-            self.on_motor_command(v_s, t)
+            self.on_motor_command(v_s, t, answers=target)
         assert self.node._on_enable(SetBool.Request(data=True), SetBool.Response()).success
 
     def on_joint_states(self, position, velocity, t) -> None:
@@ -110,9 +110,13 @@ class NodePath:
         self.node._on_joint_states(convert.joint_state_to_msg(
             self.arm.joint_names, position, velocity, t))
 
-    def on_motor_command(self, v_s, t) -> None:
+    def on_motor_command(self, v_s, t, answers=None) -> None:
+        """V_s on motor_command; with `answers` (the target r of the frame stamped t) also
+        the map's stamped answer, as sofm_controller sends both."""
         self.t = t
         self.node._on_motor(convert.motor_to_msg(v_s))
+        if answers is not None:
+            self.node._on_answer(convert.answer_to_msg(v_s, t))
 
     def _pixels(self, obj: str, r, t) -> None:
         self.t = t

@@ -138,6 +138,29 @@ def test_only_a_target_that_stays_moved_is_a_new_task():
     np.testing.assert_array_equal(loop.target, far)
 
 
+def test_an_answer_to_the_target_before_begins_no_task_of_the_moved_one():
+    """Under load the map lags: once the target has moved, a V_s that answers the target
+    before may still arrive. Given what each V_s answers, the loop begins the moved target's
+    task only from an answer to it; a V_s given without `answers` (begin=False) is only held."""
+    loop = PracticeLoop(_fake_cb(), None, MovementConfig(), 10, rest=RestDetector())
+    old_v, new_v = np.full(3, 0.5), np.full(3, 0.3)
+    old_r, new_r = A @ old_v + 0.1, A @ new_v + 0.1
+    loop.on_target(old_r, 0)
+    loop.on_motor_command(old_v, 0, answers=old_r)
+    assert loop.tasks == 1
+    for k in range(TARGET_MOVED_FRAMES):
+        loop.on_target(new_r, 1 + k)
+    assert loop.session is None                      # moved: the next answer to it begins
+    loop.on_motor_command(old_v, 10, answers=old_r)  # in flight from before the move
+    loop.on_motor_command(old_v, 11, begin=False)
+    assert loop.session is None and loop.tasks == 1
+    np.testing.assert_array_equal(loop.v_s, old_v)   # held (passed through), not practised
+    loop.on_motor_command(new_v, 12, answers=new_r + 0.001)   # a noisy frame of the new one
+    assert loop.tasks == 2
+    np.testing.assert_array_equal(loop.session.v_s, new_v)
+    np.testing.assert_array_equal(loop.session.target, new_r)
+
+
 def test_noisy_target_frames_refine_the_task_and_never_restart_it():
     """Target frames scattered about the target by noise like the SoftArm's triangulated
     depth (about half the task tolerance along one axis) keep one task for half an hour of

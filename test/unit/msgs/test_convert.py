@@ -133,6 +133,26 @@ def test_motor_errors():
         cv.motor_from_msg(msg, 3)
 
 
+@given(arrays(np.float64, st.integers(1, 8), elements=st.floats(0, 1)),
+       st.integers(0, 2**62))
+def test_answer_round_trip(v, stamp_ns):
+    msg = cv.answer_to_msg(v, stamp_ns)
+    got, stamp = cv.answer_from_msg(msg, v.size)
+    np.testing.assert_array_equal(got, v)
+    assert stamp == stamp_ns
+
+
+def test_answer_errors():
+    with pytest.raises(MessageError, match=r'answer.position\[0\] = -0.1 is outside'):
+        cv.answer_to_msg([-0.1, 0.5], 7)
+    msg = cv.answer_to_msg([0.5, 0.5, 0.5], 7)
+    with pytest.raises(MessageError, match='answer.position'):
+        cv.answer_from_msg(msg, 4)
+    msg.header.stamp.nanosec = 1_000_000_000
+    with pytest.raises(MessageError, match='answer.header.stamp'):
+        cv.answer_from_msg(msg, 3)
+
+
 def plain(data) -> Float64MultiArray:
     """A command as `ros2 topic pub ... "{data: [...]}"` sends it: empty layout."""
     return Float64MultiArray(data=[float(x) for x in data])

@@ -44,6 +44,13 @@ rest detection sees the whole hold). Lock-step, the physics runs through the set
 pace it again from the rest on, so it never runs on far past the rest its consumer waits for.
 The criterion is `softarm_core.settle.SettleWait`, which the in-process stand-in runs too.
 
+Idle (lock-step): an arm at rest (`MujocoArm.is_still`) for `idle_after_s` of simulated time
+with no new command since (`command(..., changed=False)` is a hold: the same command again)
+and no wait pending shows the same picture frame after frame; rendering those flat out kept a
+core busy while every consumer was busy elsewhere (nodes starting, the experiment between
+stages). Then it runs in real time, frames at the camera rate; a new command, or the arm
+moving, and it runs as fast as it can again.
+
 Commands, target placement and resets go through `with_arm`, which runs a function on the
 arm under the lock the physics thread steps under. Stamps stay monotonic across resets.
 Nothing here ever waits for a consumer of the states or frames (only for the render
@@ -96,6 +103,7 @@ class RunnerStats:
     physics_s: float = 0.0     # wall time spent stepping the physics
     render_s: float = 0.0      # wall time spent rendering
     lag_resets: int = 0        # times the pacer gave up catching up (more than 0.5 s behind)
+    idle_periods: int = 0      # lock-step: times it went to real time, idle (see the module)
 
     @property
     def real_time_factor(self) -> float:
@@ -115,7 +123,7 @@ class SimRunner:
     def __init__(self, arm: MujocoArm, *, speed_factor: float = 1.0,
                  state_rate_hz: float = 200.0, camera_rate_hz: float = 10.0,
                  publish_cameras: bool = True, trigger_hold_s: float = 1.0,
-                 trigger_state_rate_hz: float = 10.0,
+                 trigger_state_rate_hz: float = 10.0, idle_after_s: float = 1.0,
                  on_state: Callable[[ArmState], None] | None = None,
                  on_frames: Callable[[int, dict[str, np.ndarray]], None] | None = None,
                  on_capture: Callable[[int], None] | None = None) -> None:
@@ -123,6 +131,11 @@ class SimRunner:
             raise ValueError(f'speed_factor {speed_factor} must be >= 0')
         if min(state_rate_hz, camera_rate_hz, trigger_state_rate_hz) <= 0:
             raise ValueError('state_rate_hz, camera_rate_hz and trigger_state_rate_hz must be > 0')
+        if not idle_after_s > 0:
+            raise ValueError(f'idle_after_s {idle_after_s} must be > 0')
+        self._idle_after_ns = int(idle_after_s * 1e9)
+        self._woken_ns = 0        # stamp of the last new command (idle counts from then on)
+        self.idle = False         # lock-step, at rest and idle: running in real time
         self.arm = arm
         self.speed_factor = speed_factor
         self.lockstep = speed_factor == 0
@@ -164,11 +177,14 @@ class SimRunner:
         with self._lock:
             return fn(self.arm)
 
-    def command(self, fn: Callable[[MujocoArm], T]) -> T:
+    def command(self, fn: Callable[[MujocoArm], T], changed: bool = True) -> T:
         """Run fn(arm) (a command) between physics steps; a pending capture waits for the
-        rest after the first command since its request."""
+        rest after the first command since its request. `changed` False: the same command
+        as the one before (a drive's hold), which does not end idling."""
         with self._lock:
             result = fn(self.arm)
+            if changed:
+                self._woken_ns, self.idle = self.stamp_ns, False
             if self._capture is not None:
                 self._capture.commanded(self.stamp_ns)
             return result
@@ -177,6 +193,7 @@ class SimRunner:
         with self._lock:
             self._offset_ns += self.arm.time_ns
             self.arm.reset(seed)
+            self._woken_ns = self.stamp_ns
 
     def request_capture(self) -> bool:
         """Frames of the next state at rest (see the module docstring). False if cameras
@@ -247,6 +264,7 @@ class SimRunner:
         last_speed = self.speed_factor
         sim_start = sim0 = self.stamp_ns          # (wall0, sim0): the pacing anchor
         next_frame_ns = sim0
+        still_since: int | None = None      # lock-step: stamp the arm has been still since
         n = 0
         while not self._stop.is_set():
             snapshot, captured, capture_taken = None, False, False
@@ -277,6 +295,13 @@ class SimRunner:
                             stats.capture_timeouts += ready is None
                 triggered = capture is not None or \
                     t0 - self._last_request_wall < self.trigger_hold_s
+                if self.lockstep:
+                    still_since = (still_since if still_since is not None else stamp) \
+                        if arm.is_still() else None
+                    idle = capture is None and still_since is not None and \
+                        stamp - max(still_since, self._woken_ns) >= self._idle_after_ns
+                    stats.idle_periods += idle and not self.idle
+                    self.idle = idle
                 if captured or (self.publish_cameras and stamp >= next_frame_ns
                                 and not triggered):
                     snapshot = Snapshot.of(arm.data, stamp)
@@ -312,9 +337,11 @@ class SimRunner:
             stats.sim_time_s = (stamp - sim_start) / 1e9
             stats.wall_time_s = now - first_wall
             # Lock-step in trigger mode, unless a commanded movement is to be captured, nobody
-            # waits for anything the physics could make: real time, not a spinning core.
+            # waits for anything the physics could make: real time, not a spinning core. Idle
+            # (still, no new command): the same.
             moving = capture is not None and not captured and capture.commanded_ns is not None
-            speed = self.speed_factor or (1.0 if triggered and not moving else 0.0)
+            speed = self.speed_factor or \
+                (1.0 if (triggered and not moving) or self.idle else 0.0)
             if speed != last_speed:
                 wall0, sim0, last_speed = now, stamp, speed
             if speed > 0:

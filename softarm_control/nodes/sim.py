@@ -21,7 +21,9 @@ every frame). `camera/trigger` (std_msgs/Empty) asks for a capture: the frames o
 rest after the next command, published with that state (and `camera/captured`, std_msgs/Header
 with its stamp, before its frames); `camera/skip_settle` (std_msgs/Empty)
 for no frames while the arm settles after the next command, the first again of the state at
-rest (see `softarm_sim.sim_runner`).
+rest (see `softarm_sim.sim_runner`). An arm at rest with no new command (a repeated one is a
+hold) for a second of simulated time shows nothing new: then it runs in real time until the
+next command or movement (idle; `idle_periods` in diagnostics counts these).
 """
 
 from __future__ import annotations
@@ -95,6 +97,7 @@ class SimNode(Node):
         self.create_service(Trigger, names.SIM_RESET, self._on_reset)
         self.create_service(Trigger, names.SIM_RANDOM_TARGET, self._on_random_target)
 
+        self._last_command: np.ndarray | None = None
         self.runner = SimRunner(self.arm, speed_factor=cfg.speed_factor,
                                 state_rate_hz=cfg.joint_state_rate_hz,
                                 camera_rate_hz=cfg.camera_rate_hz,
@@ -125,16 +128,24 @@ class SimNode(Node):
     def _on_joint_command(self, msg: Float64MultiArray) -> None:
         try:
             motor = convert.motor_from_msg(msg, self.arm.n_motors, field='joint_command')
-            self.runner.command(lambda arm: arm.apply_motor(motor))
+            self.runner.command(lambda arm: arm.apply_motor(motor), self._changed(motor))
         except MessageError as exc:
             self._reject(names.JOINT_COMMAND, exc)
 
     def _on_pressures(self, msg: Float64MultiArray) -> None:
         try:
             pressures = convert.pressures_from_msg(msg, self.arm.n_motors)
-            self.runner.command(lambda arm: arm.apply_pressures(pressures))
+            self.runner.command(lambda arm: arm.apply_pressures(pressures),
+                                self._changed(pressures))
         except MessageError as exc:
             self._reject(names.PRESSURE_COMMAND, exc)
+
+    def _changed(self, command: np.ndarray) -> bool:
+        """Whether `command` differs from the last one (a repeat is a drive's hold: it does
+        not wake an idle lock-step simulator)."""
+        changed = self._last_command is None or not np.array_equal(command, self._last_command)
+        self._last_command = command
+        return changed
 
     def _on_set_target(self, msg: PointStamped) -> None:
         try:
@@ -227,6 +238,7 @@ class SimNode(Node):
             'render_s': f'{s.render_s:.3f}',
             'ms_per_camera_frame': f'{s.ms_per_camera_frame(n_cams):.1f}',
             'pacer_lag_resets': str(s.lag_resets),
+            'idle_periods': str(s.idle_periods),
             'commands_rejected': str(self._rejected.total),
             **published,
         }

@@ -189,6 +189,33 @@ def test_a_request_no_command_follows_times_out_and_periodic_frames_come_back():
     assert len(frames) >= seen + 3, 'no periodic frames after the timed-out capture'
 
 
+def test_an_arm_at_rest_with_no_new_command_runs_in_real_time_until_the_next_command():
+    """Lock-step, an idle arm (still, no new command) shows the same picture frame after
+    frame: real time then, not a busy core. A hold (the same command again) keeps it idle;
+    a new command runs it flat out again, until it is idle at its new rest."""
+    arm, runner, states, frames, lock = _recorded_planar(idle_after_s=0.5)
+    runner.start()
+    try:
+        deadline = time.monotonic() + 30
+        _wait(lambda: runner.idle, deadline)
+        assert runner.idle and runner.stats.idle_periods == 1
+        sim0, wall0 = runner.stamp_ns, time.monotonic()
+        time.sleep(0.3)
+        runner.command(lambda a: None, changed=False)          # a hold
+        time.sleep(0.3)
+        # paced: never faster than real time, however idle the machine (a sleep can only
+        # be longer); flat out it is many times faster
+        assert (runner.stamp_ns - sim0) / 1e9 < 1.5 * (time.monotonic() - wall0)
+        assert runner.idle and runner.stats.idle_periods == 1
+        runner.command(lambda a: a.apply_motor(np.full(a.n_motors, 0.8)))
+        assert not runner.idle
+        _wait(lambda: runner.stats.idle_periods == 2, deadline)
+    finally:
+        runner.stop()
+    assert runner.error is None, runner.error
+    assert runner.stats.idle_periods == 2 and runner.idle
+
+
 def test_a_settle_skip_renders_nothing_until_the_arm_rests_then_frames_at_the_rate():
     """The practice's rests: no frame of the settling arm; the first frame after the command
     shows the arm at rest, where the command took it; the camera rate then resumes."""
@@ -299,3 +326,5 @@ def test_speed_factor_paces_simulated_time():
 def test_bad_runner_parameters():
     with pytest.raises(ValueError, match='speed_factor'):
         SimRunner(make_arm('planar'), speed_factor=-1.0)
+    with pytest.raises(ValueError, match='idle_after_s'):
+        SimRunner(make_arm('planar'), speed_factor=0.0, idle_after_s=0.0)

@@ -49,7 +49,10 @@ with no new command since (`command(..., changed=False)` is a hold: the same com
 and no wait pending shows the same picture frame after frame; rendering those flat out kept a
 core busy while every consumer was busy elsewhere (nodes starting, the experiment between
 stages). Then it runs in real time, frames at the camera rate; a new command, or the arm
-moving, and it runs as fast as it can again.
+moving, and it runs as fast as it can again. `idle_after_s` (5 s) is longer than any wait
+of a consumer for a rest of its own (settle timeouts of 3 s): the practice's rest detection
+reads noisy encoders and may wait out its timeout on an arm the physics calls still; idle
+after 1 s, those waits went at real time and a SoftArm practice iteration took 3 s, not 1.
 
 Commands, target placement and resets go through `with_arm`, which runs a function on the
 arm under the lock the physics thread steps under. Stamps stay monotonic across resets.
@@ -123,7 +126,7 @@ class SimRunner:
     def __init__(self, arm: MujocoArm, *, speed_factor: float = 1.0,
                  state_rate_hz: float = 200.0, camera_rate_hz: float = 10.0,
                  publish_cameras: bool = True, trigger_hold_s: float = 1.0,
-                 trigger_state_rate_hz: float = 10.0, idle_after_s: float = 1.0,
+                 trigger_state_rate_hz: float = 10.0, idle_after_s: float = 5.0,
                  on_state: Callable[[ArmState], None] | None = None,
                  on_frames: Callable[[int, dict[str, np.ndarray]], None] | None = None,
                  on_capture: Callable[[int], None] | None = None) -> None:

@@ -22,7 +22,7 @@ rest after the next command, published with that state (and `camera/captured`, s
 with its stamp, before its frames); `camera/skip_settle` (std_msgs/Empty)
 for no frames while the arm settles after the next command, the first again of the state at
 rest (see `softarm_sim.sim_runner`). An arm at rest with no new command (a repeated one is a
-hold) for a second of simulated time shows nothing new: then it runs in real time until the
+hold) for 5 s of simulated time shows nothing new: then it runs in real time until the
 next command or movement (idle; `idle_periods` in diagnostics counts these).
 """
 

@@ -812,14 +812,30 @@ class ExperimentNode(Node):
     # --- the procedure -----------------------------------------------------------------------
 
     def _discover_cameras(self) -> list[str]:
-        """Cameras whose target_px the detector publishes (the graph, not a config copy)."""
+        """Cameras whose target_px the detector publishes (the graph, not a config copy).
+        Discovery comes topic by topic: the first seen was once one camera of two (the
+        practice then looked for the target in the left camera alone). So it waits until it
+        sees every camera of the map's order, or, without one, a set unchanged for a second;
+        at the deadline, it goes on with what it sees and says which are missing."""
+        expected = set(self._map_cameras() or [])
         deadline = time.monotonic() + self.cfg.service_timeout_s
+        seen: list[str] = []
+        since = time.monotonic()
         while time.monotonic() < deadline:
             cams = sorted({t.split('/')[2] for t, _ in self.get_topic_names_and_types()
                            if t.startswith('/camera/') and t.endswith('/target_px')})
-            if cams:
+            if cams and expected <= set(cams):
+                return cams
+            if cams != seen:
+                seen, since = cams, time.monotonic()
+            elif cams and not expected and time.monotonic() - since >= 1.0:
                 return cams
             time.sleep(0.2)
+        if seen:
+            self.get_logger().warning(
+                f'cameras {sorted(expected - set(seen))} of the map publish no target_px '
+                f'after {self.cfg.service_timeout_s:g} s: going on with {seen}')
+            return seen
         raise GraphError('no camera/<cam>/target_px topic: is target_detector running?')
 
     def _map_cameras(self) -> list[str] | None:

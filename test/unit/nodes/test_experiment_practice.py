@@ -141,3 +141,28 @@ def test_babbling_reports_past_the_steps_asked_for_are_not_recorded(node):
     node._flush_step()
     assert tracker.next_step == 3
     assert node._babble_steps == 5       # every report still counts as heard
+
+
+def test_cameras_are_those_of_the_map_once_discovery_shows_them_all(node, monkeypatch):
+    """Discovery shows topics one by one: a demo's practice once began with cameras ['left']
+    of ['left', 'right']. The experiment waits until every camera of the map's order
+    publishes target_px; at its deadline it goes on with those it sees, saying which not."""
+    monkeypatch.setattr(node, '_map_cameras', lambda: ['left', 'right'])
+    topic = 'geometry_msgs/msg/PointStamped'
+    looks = [[('/camera/left/target_px', [topic])]] * 3 + \
+        [[('/camera/left/target_px', [topic]), ('/camera/right/target_px', [topic])]]
+    calls: list[int] = []
+
+    def topics():
+        calls.append(1)
+        return looks[min(len(calls), len(looks)) - 1]
+    monkeypatch.setattr(node, 'get_topic_names_and_types', topics)
+    monkeypatch.setattr('time.sleep', lambda s: None)
+    assert node._discover_cameras() == ['left', 'right'] and len(calls) == 4
+    # the right camera never comes: the left one, at the deadline, with a warning
+    warned: list[str] = []
+    monkeypatch.setattr(node.get_logger(), 'warning', warned.append)
+    monkeypatch.setattr(node, 'get_topic_names_and_types', lambda: looks[0])
+    node.cfg.service_timeout_s = 0.05
+    assert node._discover_cameras() == ['left']
+    assert warned and "['right']" in warned[0]

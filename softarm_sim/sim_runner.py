@@ -79,6 +79,10 @@ from softarm_sim.cameras import SceneRenderer, Snapshot
 
 T = TypeVar('T')
 
+#: lock-step: states between two looks at whether the arm is still, for idling (25 states of
+#: 4 ms: every 0.1 s of simulated time, against an idle_after_s of seconds)
+IDLE_CHECK_EVERY = 25
+
 
 @dataclass(frozen=True)
 class ArmState:
@@ -280,8 +284,13 @@ class SimRunner:
                 # movement, most are neither: hundreds per capture).
                 state: ArmState | None = None
                 capture, rest_began = self._capture, None
+                # The settle criterion's sample, taken once: at every state for a pending
+                # wait, every IDLE_CHECK_EVERY-th for idling (one per state was 9 % of the
+                # SoftArm simulator's time while babbling, py-spy)
+                still = arm.is_still() if capture is not None or \
+                    (self.lockstep and n % IDLE_CHECK_EVERY == 0) else None
                 if capture is not None:
-                    ready = capture.ready(stamp, arm.is_still(), hold_ns, timeout_ns)
+                    ready = capture.ready(stamp, still, hold_ns, timeout_ns)
                     if capture.still_since_ns == stamp:
                         self._still_state = state = self._state_now(stamp)
                     if ready is not False:
@@ -298,9 +307,9 @@ class SimRunner:
                             stats.capture_timeouts += ready is None
                 triggered = capture is not None or \
                     t0 - self._last_request_wall < self.trigger_hold_s
-                if self.lockstep:
+                if self.lockstep and still is not None:
                     still_since = (still_since if still_since is not None else stamp) \
-                        if arm.is_still() else None
+                        if still else None
                     idle = capture is None and still_since is not None and \
                         stamp - max(still_since, self._woken_ns) >= self._idle_after_ns
                     stats.idle_periods += idle and not self.idle

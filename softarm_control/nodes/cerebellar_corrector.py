@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import math
 import sys
-from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +59,7 @@ from std_srvs.srv import SetBool
 
 from softarm_control.learning.cerebellum import Cerebellum
 from softarm_control.learning.movement import ServoPostureCommand
+from softarm_control.learning.pairing import remember
 from softarm_control.learning.practice import PracticeLoop
 from softarm_control.learning.task_memory import MemoryFileError, attach_to_map_file, load_memory
 from softarm_control.learning.wrist_geometry import WristAxisModel, WristGeometry
@@ -96,8 +96,8 @@ class CerebellarCorrectorNode(Node):
         # Stamped answers (sofm_controller/answer): target views and answers by image stamp,
         # the newest few, until each answer meets its view (either may come first).
         self._paired = False            # an answer has come: tasks begin from answers only
-        self._views: OrderedDict[int, np.ndarray] = OrderedDict()
-        self._answers: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._views: dict[int, np.ndarray] = {}
+        self._answers: dict[int, np.ndarray] = {}
         self._answer_ns = -1            # stamp of the frame self._answer answers
         self._loop: PracticeLoop | None = None
         self._axis: WristAxisModel | None = None
@@ -285,7 +285,7 @@ class CerebellarCorrectorNode(Node):
         if obj == 'target' and r is not None:
             self._view = r
             stamp = self._pixels[obj][self.cfg.cameras[0]][1]
-            _remember(self._views, stamp, r)
+            remember(self._views, stamp, r, _PAIRING_FRAMES)
             self._pair(stamp)
         loop = self._loop
         if r is None or loop is None or not self._active():
@@ -360,7 +360,7 @@ class CerebellarCorrectorNode(Node):
         self._paired = True
         if self._v_s is None:
             self._v_s = v_s             # the number of motors, for the loop
-        _remember(self._answers, stamp, v_s)
+        remember(self._answers, stamp, v_s, _PAIRING_FRAMES)
         self._pair(stamp)
 
     def _pair(self, stamp: int) -> None:
@@ -507,13 +507,6 @@ class CerebellarCorrectorNode(Node):
 
 #: stamped views and answers kept for pairing: a few seconds of frames
 _PAIRING_FRAMES = 64
-
-
-def _remember(store: OrderedDict[int, np.ndarray], stamp: int, value: np.ndarray) -> None:
-    store[stamp] = value
-    store.move_to_end(stamp)
-    while len(store) > _PAIRING_FRAMES:
-        store.popitem(last=False)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -143,6 +143,7 @@ class SimRunner:
         self._idle_after_ns = int(idle_after_s * 1e9)
         self._woken_ns = 0        # stamp of the last new command (idle counts from then on)
         self.idle = False         # lock-step, at rest and idle: running in real time
+        self.pace = speed_factor  # the pace in effect: simulated / wall time, 0 flat out
         self.arm = arm
         self.speed_factor = speed_factor
         self.lockstep = speed_factor == 0
@@ -356,6 +357,7 @@ class SimRunner:
                 (1.0 if (triggered and not moving) or self.idle else 0.0)
             if speed != last_speed:
                 wall0, sim0, last_speed = now, stamp, speed
+            self.pace = speed
             if speed > 0:
                 ahead = wall0 + (stamp - sim0) / 1e9 / speed - now
                 if ahead > 0:

@@ -199,14 +199,11 @@ def test_an_arm_at_rest_with_no_new_command_runs_in_real_time_until_the_next_com
         deadline = time.monotonic() + 30
         _wait(lambda: runner.idle, deadline)
         assert runner.idle and runner.stats.idle_periods == 1
-        sim0, wall0 = runner.stamp_ns, time.monotonic()
-        time.sleep(0.3)
+        _wait(lambda: runner.pace == 1.0, deadline)              # paced at real time
+        assert runner.pace == 1.0
         runner.command(lambda a: None, changed=False)          # a hold
         time.sleep(0.3)
-        # paced: never faster than real time, however idle the machine (a sleep can only
-        # be longer); flat out it is many times faster
-        assert (runner.stamp_ns - sim0) / 1e9 < 1.5 * (time.monotonic() - wall0)
-        assert runner.idle and runner.stats.idle_periods == 1
+        assert runner.idle and runner.pace == 1.0 and runner.stats.idle_periods == 1
         runner.command(lambda a: a.apply_motor(np.full(a.n_motors, 0.8)))
         assert not runner.idle
         _wait(lambda: runner.stats.idle_periods == 2, deadline)

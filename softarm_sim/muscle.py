@@ -31,6 +31,7 @@ lengths m, angles rad, time s.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -156,20 +157,42 @@ class MusclePairs:
         self._friction_gain = (geometry.pulley_radius_m * cfg.braid_friction
                                * self._newton_per_kpa[:, 0])          # N m per kPa of total
         self._alpha: dict[float, float] = {}
-        self.pressure_kpa = np.zeros((self.n, 2))
-        self.command_kpa = np.zeros((self.n, 2))
-        self.friction_state = np.zeros(self.n)
-        self._theta = geometry.centre_rad.copy()
+        # `torque` runs in plain floats, one joint after the other: on (J, 2) arrays every
+        # numpy call costs a microsecond or more whatever its size, and the per-step path
+        # was most of the SoftArm simulator's time (30 us a step in numpy, 8 in floats).
+        # The state is kept as lists; the array attributes below are views made on demand.
+        self._per_joint = [tuple(float(v[j]) for v in (
+            gain, self._eps0[:, 0], geometry.centre_rad, self._newton_per_kpa[:, 0],
+            geometry.pulley_radius_m, self._friction_gain)) for j in range(self.n)]
+        self._p: list[list[float]] = [[0.0, 0.0] for _ in range(self.n)]
+        self._c: list[list[float]] = [[0.0, 0.0] for _ in range(self.n)]
+        self._z: list[float] = [0.0] * self.n
+        self._theta: list[float] = [float(t) for t in geometry.centre_rad]
+
+    @property
+    def pressure_kpa(self) -> np.ndarray:
+        """(J, 2) chamber pressures (agonist, antagonist), kPa gauge (a copy)."""
+        return np.array(self._p)
+
+    @property
+    def command_kpa(self) -> np.ndarray:
+        """(J, 2) chamber set points, kPa gauge (a copy)."""
+        return np.array(self._c)
+
+    @property
+    def friction_state(self) -> np.ndarray:
+        """(J,) Dahl state z in [-1, 1] (a copy)."""
+        return np.array(self._z)
 
     def reset(self, pressure_kpa: np.ndarray, theta: np.ndarray) -> None:
         """Chambers at `pressure_kpa` (J, 2) (also the command), friction relaxed, at theta."""
-        self.pressure_kpa = np.array(pressure_kpa, dtype=np.float64)
-        self.command_kpa = self.pressure_kpa.copy()
-        self.friction_state = np.zeros(self.n)
-        self._theta = np.array(theta, dtype=np.float64)
+        self._p = np.array(pressure_kpa, dtype=np.float64).reshape(self.n, 2).tolist()
+        self._c = [list(p) for p in self._p]
+        self._z = [0.0] * self.n
+        self._theta = np.array(theta, dtype=np.float64).reshape(self.n).tolist()
 
     def command(self, pressure_kpa: np.ndarray) -> None:
-        self.command_kpa = np.array(pressure_kpa, dtype=np.float64)
+        self._c = np.array(pressure_kpa, dtype=np.float64).reshape(self.n, 2).tolist()
 
     def contractions(self, theta: np.ndarray) -> np.ndarray:
         """(J, 2) contraction of (agonist, antagonist) at angles theta (J,)."""
@@ -198,20 +221,35 @@ class MusclePairs:
         """(J,) N m of the braid friction (Dahl) at the current friction state."""
         return -self._friction_gain * pressure_kpa.sum(axis=1) * self.friction_state
 
-    def torque(self, theta: np.ndarray, dt: float) -> np.ndarray:
-        """Advance the chambers and the friction state by dt to angles theta; (J,) N m."""
+    def torque(self, theta: np.ndarray, dt: float) -> list[float]:
+        """Advance the chambers and the friction state by dt to angles theta (J,); the (J,)
+        joint torques, N m, as a list (what `MjData.ctrl` takes). The same laws as
+        `step_pressure`, `dahl_step`, `static_torque` and `friction_torque`, in floats."""
         alpha = self._alpha.get(dt)
         if alpha is None:
-            alpha = self._alpha.setdefault(dt, 1.0 - np.exp(-dt / self.cfg.time_constant_s))
-        # step_pressure, inlined: first order, rate limit, supply range
-        limit = self.cfg.max_rate_kpa_s * dt
-        p = self.pressure_kpa + np.clip((self.command_kpa - self.pressure_kpa) * alpha,
-                                        -limit, limit)
-        self.pressure_kpa = p = np.clip(p, 0.0, self.cfg.max_kpa)
-        self.friction_state = dahl_step(self.friction_state, theta - self._theta,
-                                        self.cfg.dahl_sigma)
-        self._theta = theta.copy()
-        return self.static_torque(p, theta) + self.friction_torque(p)
+            alpha = self._alpha.setdefault(dt, 1.0 - math.exp(-dt / self.cfg.time_constant_s))
+        limit, top = self.cfg.max_rate_kpa_s * dt, self.cfg.max_kpa
+        a, b, k, eps_max, sigma = self._a, self._b, self._k, self._eps_max, self.cfg.dahl_sigma
+        angles = theta.tolist()
+        out = []
+        for j, (gain, eps0, centre, n_per_kpa, pulley, friction) in enumerate(self._per_joint):
+            p, c = self._p[j], self._c[j]
+            for i in (0, 1):     # step_pressure: first order, rate limit, supply range
+                change = min(max((c[i] - p[i]) * alpha, -limit), limit)
+                p[i] = min(max(p[i] + change, 0.0), top)
+            moved = angles[j] - self._theta[j]
+            if moved != 0.0:     # dahl_step (no motion: the state stays)
+                direction = 1.0 if moved > 0.0 else -1.0
+                self._z[j] = direction + (self._z[j] - direction) * math.exp(-sigma * abs(moved))
+            x = gain * (angles[j] - centre)
+            force = []
+            for eps, pressure in ((eps0 + x, p[0]), (eps0 - x, p[1])):
+                shape = a * (1.0 - k * eps) ** 2 - b if eps < eps_max else 0.0
+                force.append(n_per_kpa * pressure * shape if shape > 0.0 else 0.0)
+            out.append(pulley * (force[0] - force[1]) - friction * (p[0] + p[1]) * self._z[j])
+        self._theta = angles
+        return out
 
     def pressures_settled(self, tol_kpa: float = 1.0) -> bool:
-        return bool(np.all(np.abs(self.pressure_kpa - self.command_kpa) < tol_kpa))
+        return all(abs(p - c) < tol_kpa for pj, cj in zip(self._p, self._c, strict=True)
+                   for p, c in zip(pj, cj, strict=True))

@@ -147,3 +147,34 @@ def test_the_per_step_path_agrees_with_the_documented_laws():
         pairs.torque(np.zeros(1), 0.002)
         expected = step_pressure(expected, np.array([[450.0, 0.0]]), 0.002, cfg)
     np.testing.assert_allclose(pairs.pressure_kpa, expected, rtol=1e-12)
+
+
+def test_the_per_step_torque_is_the_documented_laws_composed_on_every_joint():
+    """`torque` (plain floats, joint by joint) against the array laws it inlines, step by
+    step over random commands and motion of three different pairs, past the force's cut-off
+    and the supply limits: pressures, friction state and torques agree."""
+    cfg = PneumaticsConfig()
+    geometry = PairGeometry(np.array([0.015, 0.012, 0.01]), np.array([0.30, 0.25, 0.2]),
+                            np.array([0.0686, 0.05, 0.04]), np.array([0.14, 0.1, 0.05]),
+                            np.array([0.0, 0.2, -0.3]))
+    pairs = MusclePairs(geometry, cfg)
+    rng = np.random.default_rng(3)
+    theta = rng.uniform(-0.5, 0.5, 3)
+    pressure = rng.uniform(0, 500, (3, 2))
+    z = np.zeros(3)
+    pairs.reset(pressure, theta)
+    for step in range(400):
+        if step % 50 == 0:     # commands beyond the supply range are clipped by the chambers
+            command = rng.uniform(-100, 700, (3, 2))
+            pairs.command(command)
+        new = theta + rng.normal(0, 0.01, 3) * (step % 7 != 0)   # some steps without motion
+        if step == 200:
+            new = new + np.array([2.5, -2.5, 0.0])     # past eps_max: the muscle goes slack
+        tau = pairs.torque(new, 0.002)
+        pressure = step_pressure(pressure, command, 0.002, cfg)
+        z = dahl_step(z, new - theta, cfg.dahl_sigma)
+        theta = new
+        np.testing.assert_allclose(pairs.pressure_kpa, pressure, rtol=1e-12)
+        np.testing.assert_allclose(pairs.friction_state, z, rtol=1e-12, atol=1e-15)
+        expected = pairs.static_torque(pressure, theta) + pairs.friction_torque(pressure)
+        np.testing.assert_allclose(tau, expected, rtol=1e-12, atol=1e-12)

@@ -187,10 +187,12 @@ class ExperimentNode(Node):
         self._notes: list[str] = []
         self._results: ExperimentResults | None = None   # so far (see _checkpoint)
         self._jobs: list[tuple[Callable[[], object], list, threading.Event]] = []
-        # The worker wakes the executor for its jobs through a guard condition (a 100 Hz poll
-        # kept an idle node busy). A slow wall-clock timer stays as a net (a sim-time timer
-        # never fires once /clock stops, and the waiting worker would wait for ever).
-        self._jobs_ready = self.create_guard_condition(self._run_jobs)
+        # The worker hands its jobs to the executor as tasks (`Executor.create_task`, which
+        # both of rclpy's executors take from any thread and run at once: a 100 Hz poll kept
+        # an idle node busy). No guard condition: the EventsExecutor takes none, and on the
+        # Python executor the node cost a quarter of a core while the corrector practised.
+        # A slow wall-clock timer stays as a net (jobs asked for before the node is added to
+        # its executor; a sim-time timer never fires once /clock stops).
         self._jobs_net = self.create_timer(0.5, self._run_jobs,
                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.finished = threading.Event()   # set when the experiment ended (runtime.run)
@@ -403,7 +405,9 @@ class ExperimentNode(Node):
         box: list[object] = []
         with self._cv:
             self._jobs.append((fn, box, done))
-        self._jobs_ready.trigger()
+        executor = self.executor
+        if executor is not None:
+            executor.create_task(self._run_jobs)
         deadline = time.monotonic() + self.cfg.stall_timeout_s
         while not done.wait(0.05):
             if self._stop.is_set() or not rclpy.ok(context=self.context):

@@ -328,9 +328,10 @@ EXECUTORS = ('events', 'single')
 
 def make_executor(node: Node, threads: int = 1) -> Executor:
     """The executor for `node`: MultiThreadedExecutor for threads > 1; SingleThreadedExecutor
-    for a node with guard conditions (the EventsExecutor does not take them: the experiment's
-    worker wakes its executor through one) or with SOFTARM_EXECUTOR=single; else the
-    EventsExecutor. ConfigError naming the variable for a value not in EXECUTORS."""
+    for a node with guard conditions (the EventsExecutor does not take them; a thread of the
+    node's own wakes either executor with `create_task`, as the experiment's worker does) or
+    with SOFTARM_EXECUTOR=single; else the EventsExecutor. ConfigError naming the variable
+    for a value not in EXECUTORS."""
     kind = os.environ.get(EXECUTOR_ENV, '') or EXECUTORS[0]
     if kind not in EXECUTORS:
         raise ConfigError(f'{EXECUTOR_ENV}={kind!r}: expected one of {", ".join(EXECUTORS)}')

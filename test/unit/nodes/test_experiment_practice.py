@@ -1,6 +1,6 @@
 """The experiment node in-process (no graph: its worker thread is off).
 
-- A job of the worker runs in the executor's thread, woken by a guard condition.
+- A job of the worker runs in the executor's thread, woken by the task it hands over.
 - It follows the corrector's practice reports of the task it started. The reports arrive through
 its subscription callback, as DDS hands them over. The case: a report of a task the corrector
 began before the stage was switched off for this target arrives late, after the node began
@@ -37,24 +37,42 @@ def node(monkeypatch):
         rclpy.shutdown()
 
 
-def test_a_job_runs_in_the_executor_thread_woken_by_its_guard_condition(node):
+@pytest.mark.parametrize('kind', ['events', 'single'])
+def test_a_job_runs_in_the_executor_thread_woken_by_its_task(node, kind, monkeypatch):
     """The worker's job wakes the executor at once (no 100 Hz poll): with the slow net timer
-    off, the guard condition alone runs it, in the executor's thread."""
+    off, the task it hands over (Executor.create_task) alone runs it, in the executor's
+    thread, on the executor `run` spins the node with (the EventsExecutor by default, which
+    takes no guard condition) and on rclpy's Python one. Spun as `run` spins it (short
+    spin_once), so no shutdown from another thread is needed."""
     import threading
 
-    from rclpy.executors import SingleThreadedExecutor
+    from softarm_control.ros.runtime import EXECUTOR_ENV, make_executor
+    monkeypatch.setenv(EXECUTOR_ENV, kind)
     node._jobs_net.cancel()
     node.cfg.stall_timeout_s = 10.0          # a job that never runs fails the test, bounded
-    executor = SingleThreadedExecutor(context=node.context)
+    executor = make_executor(node)
+    assert (type(executor).__name__ == 'EventsExecutor') == (kind == 'events')
     executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+
+    spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
     try:
         assert node._in_executor(threading.get_ident) == spinner.ident
-        assert node._in_executor(lambda: 7) == 7      # and again: the guard re-arms
+        assert node._in_executor(lambda: 7) == 7      # and again
+        # the worker's subscriptions are made and destroyed there, and the executor takes them
+        sub = node._subscribe(type(convert.practice_to_msg(_event('started', 1))), 'probe',
+                              lambda _m: None)
+        node._unsubscribe(sub)
     finally:
-        executor.shutdown(timeout_sec=2.0)
-        spinner.join(timeout=2.0)
+        stop.set()
+        spinner.join(timeout=5.0)
+    assert not spinner.is_alive()
+    executor.remove_node(node)
 
 
 def _event(kind: str, task: int, iteration: int = 0, reached: bool = False) -> PracticeEvent:

@@ -52,7 +52,7 @@ def test_a_node_spins_on_the_events_executor_unless_it_has_guards_or_is_told(con
     monkeypatch.setenv(EXECUTOR_ENV, 'single')
     assert isinstance(make_executor(node), SingleThreadedExecutor)
     monkeypatch.delenv(EXECUTOR_ENV)
-    # the EventsExecutor does not take guard conditions (the experiment wakes through one)
+    # the EventsExecutor does not take guard conditions: a node with one gets the Python one
     guarded = Node('guarded', context=context)
     guarded.create_guard_condition(lambda: None)
     assert isinstance(make_executor(guarded), SingleThreadedExecutor)

@@ -190,7 +190,8 @@ class ExperimentNode(Node):
         # The worker hands its jobs to the executor as tasks (`Executor.create_task`, which
         # both of rclpy's executors take from any thread and run at once: a 100 Hz poll kept
         # an idle node busy). No guard condition: the EventsExecutor takes none, and on the
-        # Python executor the node cost a quarter of a core while the corrector practised.
+        # Python executor, which rebuilds its wait set for every message, the node took 17 %
+        # of a core while the corrector practised (6 % on the EventsExecutor).
         # A slow wall-clock timer stays as a net (jobs asked for before the node is added to
         # its executor; a sim-time timer never fires once /clock stops).
         self._jobs_net = self.create_timer(0.5, self._run_jobs,

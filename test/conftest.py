@@ -14,6 +14,7 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 from helpers.launch_script import Script  # noqa: E402
 from helpers.ros_graph import RosGraph, release_domains  # noqa: E402
+from helpers.schedule import spread  # noqa: E402
 from softarm_control.ros.runtime import use_large_frame_transport  # noqa: E402
 from softarm_control.ros.shared_memory import remove_stale  # noqa: E402
 
@@ -24,6 +25,14 @@ use_large_frame_transport()
 settings.register_profile('softarm', deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile('softarm')
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """On several xdist workers, the `heavy` tests first and spread over the workers' shares
+    (test/helpers/schedule.py); one after the other, the files' order."""
+    workers = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1'))
+    costs = [m.args[0] if (m := item.get_closest_marker('heavy')) else None for item in items]
+    items[:] = spread(items, costs, workers)
 
 
 @pytest.fixture(autouse=True)

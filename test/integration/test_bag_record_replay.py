@@ -143,6 +143,7 @@ class RawListener:
         return self.got
 
 
+@pytest.mark.heavy(15)
 @pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
 def test_record_then_replay_round_trip(ros_graph: RosGraph, tmp_path: Path, storage: str):
     bag = tmp_path / 'session'

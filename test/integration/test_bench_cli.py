@@ -27,6 +27,7 @@ def _numbers(obj, path=''):
         yield path, obj
 
 
+@pytest.mark.heavy(85)
 def test_quick_writes_report_json_and_plots(tmp_path: Path) -> None:
     out = tmp_path / 'bench'
     proc = subprocess.run([sys.executable, '-m', 'softarm_control.cli.main', 'bench', '--quick',

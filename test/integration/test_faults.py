@@ -68,6 +68,7 @@ def _babbling(script: Script) -> dict[str, int]:
     return script.pids()
 
 
+@pytest.mark.heavy(20)
 @pytest.mark.parametrize('node', [*GRAPH, 'experiment'])
 def test_a_node_killed_mid_run_stops_the_graph_named_with_the_results_so_far(
         node, demo, tmp_path):
@@ -86,6 +87,7 @@ def test_a_node_killed_mid_run_stops_the_graph_named_with_the_results_so_far(
         assert any(n.startswith('run stopped') for n in results['notes']), results['notes']
 
 
+@pytest.mark.heavy(45)
 def test_a_detector_stopped_for_5_s_is_warned_about_and_the_run_goes_on(demo, tmp_path):
     script = demo(steps=30)
     pids = _babbling(script)
@@ -102,6 +104,7 @@ def test_a_detector_stopped_for_5_s_is_warned_about_and_the_run_goes_on(demo, tm
     assert json.loads((tmp_path / 'run' / 'results.json').read_text())['complete'] is True
 
 
+@pytest.mark.heavy(40)
 def test_simulated_time_stopping_fails_the_experiment_with_the_reason(demo, tmp_path):
     script = demo(steps=3000)
     pids = _babbling(script)
@@ -137,6 +140,7 @@ SUBSCRIBER = textwrap.dedent('''
 ''')
 
 
+@pytest.mark.heavy(20)
 def test_twenty_killed_subscribers_leave_the_simulator_publishing(ros_graph: RosGraph,
                                                                    tmp_path: Path):
     params = tmp_path / 'small.yaml'

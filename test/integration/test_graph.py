@@ -52,7 +52,8 @@ def _flowing_topics(arm: str) -> dict[str, tuple[type, object]]:
     return topics
 
 
-@pytest.mark.parametrize('arm', ['planar', 'softarm'])
+@pytest.mark.parametrize('arm', [pytest.param('planar', marks=pytest.mark.heavy(75)),
+                                 pytest.param('softarm', marks=pytest.mark.heavy(140))])
 def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cleanup):
     small = tmp_path / 'small.yaml'
     small.write_text(SMALL)

@@ -33,6 +33,7 @@ pytestmark = pytest.mark.integration
 CAMERAS = ('left', 'right')
 
 
+@pytest.mark.heavy(40)
 def test_hardware_sh_emulate_runs_the_whole_graph_without_a_simulator(tmp_path, script_cleanup):
     domain = next_domain_id()
     scene = tmp_path / 'run' / 'scene'
@@ -86,6 +87,7 @@ cerebellar_corrector:
 """
 
 
+@pytest.mark.heavy(120)
 def test_demo_hardware_emulate_is_scored_by_the_cameras(tmp_path, script_cleanup):
     """demo.sh --hardware --emulate, small: virtual targets, camera scores in results.json,
     and the emulator's ground truth beside them agreeing with the cameras per reach."""

@@ -120,6 +120,7 @@ def _start(graph, name: str, exe: list[str], *ros_args: str, tag: str) -> None:
     graph.start(*args, *ros_args, name=f'{name}{tag}')
 
 
+@pytest.mark.heavy(25)
 def test_every_nodes_parameter_dump_is_a_file_it_accepts_again(ros_graph, tmp_path):
     cases = node_cases(tmp_path)
     for name, exe, params_file, overrides in cases:

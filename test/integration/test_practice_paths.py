@@ -203,6 +203,7 @@ def _params(extent: float, tmp_path, variant: str | None = None):
 
 
 # the default reading, and the one that learns a Jacobian from the views it is given
+@pytest.mark.heavy(15)
 @pytest.mark.parametrize('variant', ['bipolar_best', 'jacobian_best'])
 def test_node_and_in_process_practice_are_one_class_with_identical_outcomes(setup, tmp_path,
                                                                             variant):

@@ -53,6 +53,7 @@ def view(tmp_path):
         script.kill()
 
 
+@pytest.mark.heavy(25)
 def test_the_live_view_shows_frames_detections_the_unfolding_map_and_the_arm(view):
     client = view
     image_t, detections_t, lattice_t = (f'/camera/{CAM}/{c}' for c in

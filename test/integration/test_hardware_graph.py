@@ -87,12 +87,39 @@ cerebellar_corrector:
 """
 
 
+def _half_size_cameras(tmp_path) -> str:
+    """Parameter sections for the emulated cameras at 320 x 240 (the two cameras rendering
+    640 x 480 frames were most of this test's CPU): each with config/emulated's calibration
+    scaled to that size as a 2 x 2 binned sensor sees it (f / 2, (c + 0.5) / 2 - 0.5 in
+    pixel-index coordinates; distortion is in normalized coordinates, so it stays)."""
+    import dataclasses
+
+    from softarm_control.vision.calibration import calibration_to_yaml, load_calibration
+    from softarm_core.paths import config_dir
+    text = ''
+    for cam in CAMERAS:
+        cal = load_calibration(config_dir() / 'emulated' / f'{cam}_calibration.yaml')
+        scale = np.diag([0.5, 0.5, 1.0])
+        shift = np.array([[0.0, 0.0, -0.25], [0.0, 0.0, -0.25], [0.0, 0.0, 0.0]])
+        k = scale @ cal.k + shift
+        projection = cal.projection.copy()
+        projection[:, :3] = scale @ cal.projection[:, :3] + shift
+        half = dataclasses.replace(cal, width=cal.width // 2, height=cal.height // 2, k=k,
+                                   projection=projection)
+        path = tmp_path / f'{cam}_calibration_320.yaml'
+        path.write_text(calibration_to_yaml(half))
+        text += (f'camera_{cam}:\n  ros__parameters:\n    width: {half.width}\n'
+                 f'    height: {half.height}\n    calibration_file: {path}\n')
+    return text
+
+
 @pytest.mark.heavy(120)
 def test_demo_hardware_emulate_is_scored_by_the_cameras(tmp_path, script_cleanup):
-    """demo.sh --hardware --emulate, small: virtual targets, camera scores in results.json,
-    and the emulator's ground truth beside them agreeing with the cameras per reach."""
+    """demo.sh --hardware --emulate, small (320 x 240 frames): virtual targets, camera scores
+    in results.json, and the emulator's ground truth beside them agreeing with the cameras per
+    reach."""
     small = tmp_path / 'small.yaml'
-    small.write_text(SMALL_PRACTICE)
+    small.write_text(SMALL_PRACTICE + _half_size_cameras(tmp_path))
     run_dir = tmp_path / 'run'
     demo = Script(['launch/demo.sh', '--hardware', '--emulate', '--steps', '20', '--targets', '2',
                    '--params', str(small), '--run-dir', str(run_dir)], script_env(next_domain_id()))

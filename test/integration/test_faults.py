@@ -8,7 +8,8 @@
   stopped simulator with its SIGINT instead of waiting out the grace period.
 - Twenty subscribers, four at a time, SIGKILLed while the simulator publishes images and
   joint_states to them: the simulator keeps publishing.
-Small: 320x240 frames, one target, three practice movements; each in its own ROS domain.
+Small: 320x240 frames, one target, three practice movements; each in its own ROS domain. The
+runs stopped in their babbling go at real time (`--speed 1`), the one that finishes at 4.
 """
 
 from __future__ import annotations
@@ -45,15 +46,19 @@ SMALL = small_params(3, f"""experiment:
 def demo(tmp_path):
     started: list[Script] = []
 
-    def start(steps: int) -> Script:
+    def start(steps: int, speed: float) -> Script:
         small = tmp_path / 'small.yaml'
         small.write_text(SMALL)
         env = {**os.environ, 'ROS_DOMAIN_ID': str(next_domain_id()), 'PYTHONUNBUFFERED': '1'}
         # --grace 20: a stopped experiment writes its results so far (with plots) before it
-        # exits, which takes longer than 5 s on a loaded machine; a SIGKILL then loses the note
+        # exits, which takes longer than 5 s on a loaded machine; a SIGKILL then loses the note.
+        # `speed`: a run stopped in its babbling goes at real time (1), hardware-like: at 4 the
+        # simulator rendered 40 frames a wall second for the detector and the map to take, all
+        # through start-up, for a fault that only needs the graph babbling (the five kills:
+        # 157 -> 84 CPU-s alone); a run that must finish goes at 4.
         script = Script(['launch/demo.sh', '--steps', str(steps), '--targets', '1',
-                         '--seed', '3', '--speed', '4', '--grace', '20', '--params', str(small),
-                         '--run-dir', str(tmp_path / 'run')], env)
+                         '--seed', '3', '--speed', str(speed), '--grace', '20',
+                         '--params', str(small), '--run-dir', str(tmp_path / 'run')], env)
         started.append(script)
         return script
 
@@ -72,7 +77,7 @@ def _babbling(script: Script) -> dict[str, int]:
 @pytest.mark.parametrize('node', [*GRAPH, 'experiment'])
 def test_a_node_killed_mid_run_stops_the_graph_named_with_the_results_so_far(
         node, demo, tmp_path):
-    script = demo(steps=3000)
+    script = demo(steps=3000, speed=1)
     pids = _babbling(script)
     os.kill(pids[node], signal.SIGKILL)
     code = script.wait(timeout=60)
@@ -89,7 +94,7 @@ def test_a_node_killed_mid_run_stops_the_graph_named_with_the_results_so_far(
 
 @pytest.mark.heavy(45)
 def test_a_detector_stopped_for_5_s_is_warned_about_and_the_run_goes_on(demo, tmp_path):
-    script = demo(steps=30)
+    script = demo(steps=30, speed=4)
     pids = _babbling(script)
     os.kill(pids['target_detector'], signal.SIGSTOP)
     try:
@@ -104,9 +109,9 @@ def test_a_detector_stopped_for_5_s_is_warned_about_and_the_run_goes_on(demo, tm
     assert json.loads((tmp_path / 'run' / 'results.json').read_text())['complete'] is True
 
 
-@pytest.mark.heavy(40)
+@pytest.mark.heavy(25)
 def test_simulated_time_stopping_fails_the_experiment_with_the_reason(demo, tmp_path):
-    script = demo(steps=3000)
+    script = demo(steps=3000, speed=1)
     pids = _babbling(script)
     os.kill(pids['softarm_sim'], signal.SIGSTOP)     # alive, but /clock and everything stop
     code = script.wait(timeout=STALL_S + 60)

@@ -1,4 +1,4 @@
-"""Pneumatic McKibben muscles (rubbertuators) in agonist/antagonist pairs: pure numpy.
+"""Pneumatic McKibben muscles (rubbertuators) in agonist/antagonist pairs: pure Python and numpy.
 
 Per DOF j two muscles pull on a pulley of radius R_j. At joint angle theta the contractions
 (shortening / resting length, 1) are

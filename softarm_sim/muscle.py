@@ -160,7 +160,7 @@ class MusclePairs:
         # `torque` runs in plain floats, one joint after the other: on (J, 2) arrays every
         # numpy call costs a microsecond or more whatever its size, and the per-step path
         # was most of the SoftArm simulator's time (30 us a step in numpy, 8 in floats).
-        # The state is kept as lists; the array attributes below are views made on demand.
+        # The state is kept as lists; the array attributes below are copies made on demand.
         self._per_joint = [tuple(float(v[j]) for v in (
             gain, self._eps0[:, 0], geometry.centre_rad, self._newton_per_kpa[:, 0],
             geometry.pulley_radius_m, self._friction_gain)) for j in range(self.n)]

@@ -96,16 +96,18 @@ def _half_size_cameras(tmp_path) -> str:
 
     from softarm_control.vision.calibration import calibration_to_yaml, load_calibration
     from softarm_core.paths import config_dir
+    def binned(m: np.ndarray) -> np.ndarray:
+        """K (3, 3) or P (3, 4) of the binned sensor: pixel rows halved, c shifted."""
+        out = m.copy()
+        out[:2] *= 0.5
+        out[:2, 2] -= 0.25
+        return out
+
     text = ''
     for cam in CAMERAS:
         cal = load_calibration(config_dir() / 'emulated' / f'{cam}_calibration.yaml')
-        scale = np.diag([0.5, 0.5, 1.0])
-        shift = np.array([[0.0, 0.0, -0.25], [0.0, 0.0, -0.25], [0.0, 0.0, 0.0]])
-        k = scale @ cal.k + shift
-        projection = cal.projection.copy()
-        projection[:, :3] = scale @ cal.projection[:, :3] + shift
-        half = dataclasses.replace(cal, width=cal.width // 2, height=cal.height // 2, k=k,
-                                   projection=projection)
+        half = dataclasses.replace(cal, width=cal.width // 2, height=cal.height // 2,
+                                   k=binned(cal.k), projection=binned(cal.projection))
         path = tmp_path / f'{cam}_calibration_320.yaml'
         path.write_text(calibration_to_yaml(half))
         text += (f'camera_{cam}:\n  ros__parameters:\n    width: {half.width}\n'

@@ -51,8 +51,10 @@ core busy while every consumer was busy elsewhere (nodes starting, the experimen
 stages). Then it runs in real time, frames at the camera rate; a new command, or the arm
 moving, and it runs as fast as it can again. `idle_after_s` (5 s) is longer than any wait
 of a consumer for a rest of its own (settle timeouts of 3 s): the practice's rest detection
-reads noisy encoders and may wait out its timeout on an arm the physics calls still; idle
-after 1 s, those waits went at real time and a SoftArm practice iteration took 3 s, not 1.
+reads noisy encoders and may wait out its timeout on an arm the physics calls still, and
+those waits must not go at real time (with idle after 1 s, one SoftArm demo, killed before
+its end, had practice iterations of 3 s on two targets; the idle pace was not confirmed as
+the cause: bench/results/idle-2026-12-21/README.md).
 
 Commands, target placement and resets go through `with_arm`, which runs a function on the
 arm under the lock the physics thread steps under. Stamps stay monotonic across resets.

@@ -356,7 +356,7 @@ class CerebellumConfig:
 class Cerebellum:
     """The set C, its task memory and the correction rule of one variant.
 
-    n_motors: m. extent: the workspace extent in the units distances are measured in
+    n_motors: m. extent: the workspace extent in the units of the distances
     (delta-hat and the task tolerance are fractions of it). scale: (n_r,) multiplier from r
     to pixels (None = 1). n_views: cameras concatenated in an observation (delta is the RMS
     over them). metric: optional r -> point (e.g. triangulated world position, (3,), or None

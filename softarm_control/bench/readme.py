@@ -62,7 +62,10 @@ def section(results: dict[str, Any], path: str) -> str:
              + ', median iterations |',
              '|---|---|---|' + '---|' * len(_METHODS) + '---|']
     order = {'planar': 0, 'limb3d': 1, 'softarm': 2}
-    for key in sorted(results.get('accuracy', {}), key=lambda k: (order.get(k.split('/')[0], 9), k)):
+    # per arm the product's path first: rendered cameras, then the idealized stand-in
+    lead = {'rendered': 0, 'projected': 1}
+    for key in sorted(results.get('accuracy', {}),
+                      key=lambda k: (order.get(k.split('/')[0], 9), lead.get(k.split('/')[1], 9), k)):
         acc = results['accuracy'][key]
         arm, vision = key.split('/')
         ckey = _cerebellar_key(acc)

@@ -48,7 +48,10 @@ Idle (lock-step): an arm at rest (`MujocoArm.is_still`) for `idle_after_s` of si
 with no new command since (`command(..., changed=False)` is a hold: the same command again)
 and no wait pending shows the same picture frame after frame; rendering those flat out kept a
 core busy while every consumer was busy elsewhere (nodes starting, the experiment between
-stages). Then it runs in real time, frames at the camera rate; a new command, or the arm
+stages). Then it runs in real time, frames at the camera rate and states (so /clock) at
+`idle_state_rate_hz` of simulated time (10 Hz, with the frames), not at the state rate: the
+same state again, which every node with use_sim_time took at 250 Hz, 6-10 % of a core each
+(`python -m softarm_control.bench.graph`, idle). A new command, or the arm
 moving, and it runs as fast as it can again. `idle_after_s` (5 s) is longer than any wait
 of a consumer for a rest of its own (settle timeouts of 3 s): the practice's rest detection
 reads noisy encoders and may wait out its timeout on an arm the physics calls still, and
@@ -133,13 +136,15 @@ class SimRunner:
                  state_rate_hz: float = 200.0, camera_rate_hz: float = 10.0,
                  publish_cameras: bool = True, trigger_hold_s: float = 1.0,
                  trigger_state_rate_hz: float = 10.0, idle_after_s: float = 5.0,
+                 idle_state_rate_hz: float = 10.0,
                  on_state: Callable[[ArmState], None] | None = None,
                  on_frames: Callable[[int, dict[str, np.ndarray]], None] | None = None,
                  on_capture: Callable[[int], None] | None = None) -> None:
         if speed_factor < 0:
             raise ValueError(f'speed_factor {speed_factor} must be >= 0')
-        if min(state_rate_hz, camera_rate_hz, trigger_state_rate_hz) <= 0:
-            raise ValueError('state_rate_hz, camera_rate_hz and trigger_state_rate_hz must be > 0')
+        if min(state_rate_hz, camera_rate_hz, trigger_state_rate_hz, idle_state_rate_hz) <= 0:
+            raise ValueError('state_rate_hz, camera_rate_hz, trigger_state_rate_hz and '
+                             'idle_state_rate_hz must be > 0')
         if not idle_after_s > 0:
             raise ValueError(f'idle_after_s {idle_after_s} must be > 0')
         self._idle_after_ns = int(idle_after_s * 1e9)
@@ -156,6 +161,9 @@ class SimRunner:
         # above real time, states are thinned so their wall rate stays at most state_rate_hz
         self._state_wall_period_s = 1.0 / state_rate_hz
         self._trigger_state_wall_period_s = 1.0 / trigger_state_rate_hz
+        # idle (real time), states in simulated time: the same state again, and every node
+        # with use_sim_time pays for each /clock (about 0.25 ms of rclpy's a message)
+        self._idle_state_period_ns = int(round(1e9 / idle_state_rate_hz))
         self._every_nth_state = 1 if self.lockstep else max(1, math.ceil(speed_factor))
         self.on_state = on_state or (lambda state: None)
         self.on_frames = on_frames or (lambda stamp, frames: None)
@@ -274,6 +282,7 @@ class SimRunner:
         last_speed = self.speed_factor
         sim_start = sim0 = self.stamp_ns          # (wall0, sim0): the pacing anchor
         next_frame_ns = sim0
+        next_idle_state_ns = 0              # idle: the next state due (simulated time)
         still_since: int | None = None      # lock-step: stamp the arm has been still since
         n = 0
         while not self._stop.is_set():
@@ -324,7 +333,9 @@ class SimRunner:
                         next_frame_ns = max(next_frame_ns + self.camera_period_ns, stamp)
                 n += 1
                 now = time.monotonic()
-                if self.lockstep:
+                if self.lockstep and self.idle:
+                    due = stamp >= next_idle_state_ns
+                elif self.lockstep:
                     period = self._trigger_state_wall_period_s if triggered \
                         else self._state_wall_period_s
                     due = now - last_state_wall >= period
@@ -337,6 +348,7 @@ class SimRunner:
             if state is not None and (due or snapshot is not None):
                 self._emit_state(state)
                 last_state_wall = now
+                next_idle_state_ns = stamp + self._idle_state_period_ns
             else:
                 stats.states_skipped += 1
             if snapshot is not None:

@@ -213,6 +213,33 @@ def test_an_arm_at_rest_with_no_new_command_runs_in_real_time_until_the_next_com
     assert runner.stats.idle_periods == 2 and runner.idle
 
 
+def test_idle_states_come_at_the_idle_rate_of_simulated_time_not_the_state_rate():
+    """Idle, the same state again: states (so /clock) at idle_state_rate_hz of simulated
+    time, with the frames, not at the 250 Hz state rate; a new command ends it."""
+    seen: list[tuple[int, bool]] = []
+    arm = make_arm('planar')
+    runner = SimRunner(arm, speed_factor=0.0, state_rate_hz=250.0, camera_rate_hz=10.0,
+                       idle_after_s=0.5, idle_state_rate_hz=5.0,
+                       on_state=lambda s: seen.append((s.stamp_ns, runner.idle)))
+    runner.start()
+    try:
+        deadline = time.monotonic() + 30
+        _wait(lambda: sum(idle for _, idle in seen) >= 8, deadline)
+        runner.command(lambda a: a.apply_motor(np.full(a.n_motors, 0.8)))
+        _wait(lambda: not seen[-1][1] and len(seen) > 5, deadline)
+    finally:
+        runner.stop()
+    assert runner.error is None, runner.error
+    idle = np.array([s for s, i in seen if i])
+    # each idle state a frame's (10 Hz) or the idle rate's; never the state rate's 4 ms
+    gaps = np.diff(idle)
+    assert len(idle) >= 8 and np.all(gaps >= 100_000_000 - 4_000_000), gaps
+    busy = np.array([s for s, i in seen if not i])
+    assert np.min(np.diff(busy)) == 4_000_000       # flat out before: every state period
+    with pytest.raises(ValueError, match='idle_state_rate_hz'):
+        SimRunner(make_arm('planar'), speed_factor=0.0, idle_state_rate_hz=0.0)
+
+
 def test_a_settle_skip_renders_nothing_until_the_arm_rests_then_frames_at_the_rate():
     """The practice's rests: no frame of the settling arm; the first frame after the command
     shows the arm at rest, where the command took it; the camera rate then resumes."""
@@ -297,13 +324,14 @@ def test_commands_move_the_arm_and_reset_keeps_time_monotonic():
     arm = make_arm('planar')
     runner = SimRunner(arm, speed_factor=0.0, publish_cameras=False, on_state=states.append)
     runner.with_arm(lambda a: a.apply_motor(np.array([1.0, 0.0, 1.0])))
-    _run(runner, lambda: len(states) >= 300)
+    # (the arm at rest soon idles: states then come at 10 Hz, so wait for the posture)
+    _run(runner, lambda: len(states) > 10 and states[-1].position[0] > 1.4)
     assert states[-1].position[0] > 1.4                 # shoulder went to its upper limit
     before = runner.stamp_ns
     runner.reset()
     assert runner.stamp_ns == before
     n = len(states)
-    _run(runner, lambda: len(states) >= n + 50)
+    _run(runner, lambda: len(states) > n + 2 and abs(states[-1].position[0]) < 0.2)
     stamps = np.array([s.stamp_ns for s in states])
     assert np.all(np.diff(stamps) > 0)
     assert abs(states[-1].position[0]) < 0.2             # back home, servo goal reset

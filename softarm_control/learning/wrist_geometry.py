@@ -19,7 +19,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from softarm_control.learning.cerebellum import signed_wrist_angle
@@ -40,6 +39,10 @@ class WristAxisModel:
 
     def __init__(self, model_file: str | Path, joint_names: Sequence[str],
                  wrist_joint: str = '') -> None:
+        # imported here, not at the top: the cerebellar_corrector node imports this module,
+        # and only a practice loads the model (mujoco was 0.6 s of the node's start-up)
+        import mujoco
+        self._kinematics = mujoco.mj_kinematics
         self.model = mujoco.MjModel.from_xml_path(str(model_file))
         self.data = mujoco.MjData(self.model)
         self.joint_names = tuple(joint_names)
@@ -56,7 +59,7 @@ class WristAxisModel:
             raise ValueError(f'joint angles: expected shape ({len(self.joint_names)},), '
                              f'got {q.shape}')
         self.data.qpos[self._qadr] = q
-        mujoco.mj_kinematics(self.model, self.data)
+        self._kinematics(self.model, self.data)
         return self.data.xaxis[self._wrist].copy()
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -19,11 +20,11 @@ def test_committed_readme_matches_its_results_json():
 def test_a_changed_figure_inside_or_outside_the_block_fails():
     text = (ROOT / 'README.md').read_text()
     block, path, start, stop = readme.block(text)
-    results = json.loads((ROOT / path).read_text())
-    first = next(iter(results['accuracy'].values()))['rows']['basic']['mean_pct']
-    shown = f'{first:.3g} %'
-    assert shown in block
-    edited = text[:start] + block.replace(shown, f'{first * 0.9:.3g} %', 1) + text[stop:]
+    # the first row's basic map cell: a mean (one seed) or a mean ± sd (several)
+    cell = re.search(r'\| (\d+(?:\.\d+)?)((?: ± [\d.]+)? % \()', block)
+    assert cell, block
+    changed = f'| {float(cell.group(1)) * 0.9:.3g}{cell.group(2)}'
+    edited = text[:start] + block.replace(cell.group(0), changed, 1) + text[stop:]
     assert any('differs' in p for p in readme.problems(edited, ROOT))
     outside = text[:start] + 'The demo reached 0.42 % here.\n' + text[start:]
     assert any('0.42 %' in p for p in readme.problems(outside, ROOT))

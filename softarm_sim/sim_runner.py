@@ -50,9 +50,9 @@ and no wait pending shows the same picture frame after frame; rendering those fl
 core busy while every consumer was busy elsewhere (nodes starting, the experiment between
 stages). Then it runs in real time, frames at the camera rate and states (so /clock) at
 `idle_state_rate_hz` of simulated time (10 Hz, with the frames), not at the state rate: the
-same state again, which every node with use_sim_time took at 250 Hz, 6-10 % of a core each
-(`python -m softarm_control.bench.graph`, idle). A new command, or the arm
-moving, and it runs as fast as it can again. `idle_after_s` (5 s) is longer than any wait
+same state again, which every node with use_sim_time handled at 250 Hz (the graph section
+of `softarm bench` prints every node's CPU share idle). A new command, or the arm moving, and
+it runs as fast as it can again. `idle_after_s` (5 s) is longer than any wait
 of a consumer for a rest of its own (settle timeouts of 3 s): the practice's rest detection
 reads noisy encoders and may wait out its timeout on an arm the physics calls still, and
 those waits must not go at real time (with idle after 1 s, one SoftArm demo, killed before
@@ -162,7 +162,7 @@ class SimRunner:
         self._state_wall_period_s = 1.0 / state_rate_hz
         self._trigger_state_wall_period_s = 1.0 / trigger_state_rate_hz
         # idle (real time), states in simulated time: the same state again, and every node
-        # with use_sim_time pays for each /clock (about 0.25 ms of rclpy's a message)
+        # with use_sim_time pays rclpy's handling of each /clock
         self._idle_state_period_ns = int(round(1e9 / idle_state_rate_hz))
         self._every_nth_state = 1 if self.lockstep else max(1, math.ceil(speed_factor))
         self.on_state = on_state or (lambda state: None)

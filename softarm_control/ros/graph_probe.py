@@ -23,9 +23,6 @@ from rclpy.parameter import parameter_value_to_python
 from softarm_control.ros.runtime import qos_profile
 from softarm_msgs.qos import STATE, QosSpec
 
-#: How long a wait on a latched topic gives one subscription before it makes a new one.
-LATCHED_RESUBSCRIBE_S = 3.0
-
 
 class GraphTimeout(TimeoutError):
     """What was waited for did not happen in time; the text says what."""
@@ -113,13 +110,7 @@ class GraphProbe:
 
     def wait_for_message(self, topic: str, msg_type: type, timeout: float = 10.0,
                          qos: QosSpec = STATE, condition=None) -> Any:
-        """The first message on `topic` (that satisfies `condition(msg)`, if given).
-
-        On a latched topic the subscription is made anew every `LATCHED_RESUBSCRIBE_S` until
-        the bound: Fast DDS now and then fails to hand a transient-local sample to a
-        late-joining reader (eProsima/Fast-DDS#3822; seen once in CI on robot_description,
-        never reproduced here), and a new reader is a new match, which is sent the history
-        again. A topic that was never latched still times out: nothing is re-sent to it."""
+        """The first message on `topic` (that satisfies `condition(msg)`, if given)."""
         event = threading.Event()
         box: list[Any] = []
 
@@ -128,18 +119,13 @@ class GraphProbe:
                 box.append(msg)
                 event.set()
 
-        deadline = time.monotonic() + timeout
-        attempt = LATCHED_RESUBSCRIBE_S if qos.latched else timeout
-        while True:
-            sub = self.node.create_subscription(msg_type, topic, on_msg, qos_profile(qos))
-            try:
-                left = deadline - time.monotonic()
-                if event.wait(min(attempt, max(left, 0.0))):
-                    return box[0]
-            finally:
-                self.node.destroy_subscription(sub)
-            if time.monotonic() >= deadline:
+        sub = self.node.create_subscription(msg_type, topic, on_msg, qos_profile(qos))
+        try:
+            if not event.wait(timeout):
                 raise GraphTimeout(f'no message on {topic} within {timeout:.0f} s')
+        finally:
+            self.node.destroy_subscription(sub)
+        return box[0]
 
     def wait_for_messages(self, topics: dict[str, tuple[type, QosSpec]],
                           timeout: float = 30.0) -> dict[str, Any]:

@@ -16,6 +16,7 @@ from typing import Any
 import rclpy
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.context import Context
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
@@ -37,16 +38,38 @@ class GraphProbe:
         self.node = Node(name, context=self.context)
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
+        self.error: BaseException | None = None
+        self._closing = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
     def _spin(self) -> None:
-        try:
-            self._executor.spin()
-        except Exception:  # noqa: BLE001 - context shut down under the executor
-            pass
+        """Spin until closed. The callers create and destroy subscriptions from their own
+        thread; when one is destroyed just as the executor adds it (or its QoS event
+        handlers) to a wait set, rclpy raises InvalidHandle out of `spin`. That is a race,
+        not an end: the next wait set is built without it. It used to end this thread
+        silently, leaving a probe alive but deaf: CI stop 34's wait for robot_description
+        timed out, and a graph test's probe never heard the practice reports (test
+        test/unit/ros/test_graph_probe.py)."""
+        while True:
+            try:
+                self._executor.spin()
+                return
+            except InvalidHandle:
+                continue
+            except Exception as exc:  # noqa: BLE001 - kept for the waits to name it
+                if self.context.ok() and not self._closing.is_set():
+                    self.error = exc
+                return
+
+    def _ended(self) -> str:
+        """'' while the executor runs; else why the probe hears nothing any more."""
+        if self._thread.is_alive():
+            return ''
+        return f' (the probe\'s executor ended: {self.error!r})'
 
     def close(self) -> None:
+        self._closing.set()
         self._executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
@@ -122,7 +145,7 @@ class GraphProbe:
         sub = self.node.create_subscription(msg_type, topic, on_msg, qos_profile(qos))
         try:
             if not event.wait(timeout):
-                raise GraphTimeout(f'no message on {topic} within {timeout:.0f} s')
+                raise GraphTimeout(f'no message on {topic} within {timeout:.0f} s{self._ended()}')
         finally:
             self.node.destroy_subscription(sub)
         return box[0]
@@ -145,7 +168,7 @@ class GraphProbe:
         try:
             if not done.wait(timeout):
                 missing = sorted(set(topics) - set(got))
-                raise GraphTimeout(f'no message within {timeout:.0f} s on: {missing}')
+                raise GraphTimeout(f'no message within {timeout:.0f} s on: {missing}{self._ended()}')
         finally:
             for sub in subs:
                 self.node.destroy_subscription(sub)

@@ -100,6 +100,8 @@ class Stopped(Exception):
 
 #: How often a waiting worker looks again (the high-rate callbacks do not wake it).
 POLL_S = 0.02
+#: Frames of a camera with the hand and without the placed target: that camera does not see it.
+UNSEEN_AFTER_FRAMES = 3
 
 
 class ExperimentNode(Node):
@@ -678,15 +680,33 @@ class ExperimentNode(Node):
         def shown() -> bool:
             return all(self._target_px_ns.get(c, -1) >= placed_ns for c in cams)
 
-        seen = self._wait(shown, 'seeing the placed target (camera/*/target_px)',
-                          sim_timeout_s=self.cfg.reach_timeout_s)
+        def hidden(since_ns: int) -> bool:
+            # A camera whose detector has found the hand in UNSEEN_AFTER_FRAMES frames since
+            # `since_ns`, and the target in none of them, does not see the target: no need to
+            # sit out reach_timeout_s of simulated time, twice (the SoftArm's arm often hides
+            # the target from one of its cameras). Virtual targets (hardware) are not in the
+            # frames: they wait as before.
+            if self._by_cameras:
+                return False
+            return any(self._target_px_ns.get(c, -1) < placed_ns and sum(
+                1 for stamp, views in self._hand_px_at.items()
+                if stamp >= since_ns and c in views) >= UNSEEN_AFTER_FRAMES for c in cams)
+
+        self._wait(lambda: shown() or hidden(placed_ns),
+                   'seeing the placed target (camera/*/target_px)',
+                   sim_timeout_s=self.cfg.reach_timeout_s)
+        seen = shown()
         if not seen and not self._by_cameras:
             # The arm, where the last reach left it, may hide the target from a camera (the
             # map answers only a target every camera sees): out of the way, and look again.
             self._motor_pub.publish(motor_to_msg(self._home_command()))
             self._await_settled('moving out of the cameras\' view')
-            seen = self._wait(shown, 'seeing the placed target with the arm out of the way',
-                              sim_timeout_s=self.cfg.reach_timeout_s)
+            with self._cv:
+                moved_ns = self._now_ns
+            self._wait(lambda: shown() or hidden(moved_ns),
+                       'seeing the placed target with the arm out of the way',
+                       sim_timeout_s=self.cfg.reach_timeout_s)
+            seen = shown()
             self._notes.append(f'target {target.tolist()} not seen by every camera with the '
                                'arm where it was; moved to mid-range: '
                                + ('seen then' if seen else 'still not seen'))

@@ -133,15 +133,45 @@ def test_a_dependency_not_heard_yet_is_not_called_stopped(node, monkeypatch):
 
 def test_a_target_the_arm_hides_is_looked_for_again_with_the_arm_out_of_the_way(
         node, monkeypatch):
+    """Unseen is known from the frames, not sat out: the detector found the hand in
+    UNSEEN_AFTER_FRAMES frames since the target was placed and the target in none. Then the
+    arm moves to mid-range, and only frames after that count."""
+    from softarm_control.learning.pairing import remember_view
+    from softarm_control.nodes.experiment import UNSEEN_AFTER_FRAMES
+    cam = "overhead"
+    node._cameras = [cam]              # known once its camera_info came
     sent: list = []
-    answers = iter([False, True, True])         # unseen; seen once moved; the map answers
-    monkeypatch.setattr(node, '_place_target', lambda t: 0)
-    monkeypatch.setattr(node, '_wait', lambda *a, **k: next(answers))
-    monkeypatch.setattr(node, '_await_settled', lambda what: (True, 0))
+    waited: list[str] = []
+
+    def hand_frames(*stamps: int) -> None:
+        for stamp in stamps:
+            remember_view(node._hand_px_at, stamp, cam, np.zeros(2))
+
+    def wait(ready, what, **_kw):
+        waited.append(what)
+        if len(waited) == 1:           # placed at 100: frames with the hand, not the target
+            hand_frames(50)                                # before the target was placed
+            hand_frames(*range(110, 100 + 10 * UNSEEN_AFTER_FRAMES, 10))
+            assert not ready(), 'unseen after fewer frames than UNSEEN_AFTER_FRAMES'
+            hand_frames(100 + 10 * UNSEEN_AFTER_FRAMES)
+        elif len(waited) == 2:         # moved at 500: the frames before do not count
+            assert not ready()
+            node._target_px_ns[cam] = 510
+        return ready()
+
+    def settled(_what):
+        node._now_ns = 500
+        return True, 500
+
+    monkeypatch.setattr(node, '_place_target', lambda t: 100)
+    monkeypatch.setattr(node, '_wait', wait)
+    monkeypatch.setattr(node, '_await_settled', settled)
     monkeypatch.setattr(node._motor_pub, 'publish', sent.append)
+    node._answered_ns = 600
     node._await_answer(np.array([0.1, 0.2, 0.0]))
     assert [list(m.data) for m in sent] == [[0.5, 0.5, 0.5]]     # planar: mid-range
     assert any('moved to mid-range: seen then' in n for n in node._notes), node._notes
+    assert len(waited) == 3, waited       # seeing, seeing once moved, the map answering
 
 
 def test_babbling_reports_past_the_steps_asked_for_are_not_recorded(node):

@@ -1,8 +1,9 @@
 """The whole graph as users run it: launch/sim.sh and launch/demo.sh, real processes over DDS.
 
-- demo.sh on `planar` and `softarm` with small sizes (300 babbling steps, 3 targets, at most
-  20 practice movements each, 320x240 frames) at its default pace (speed_factor 0: lock-step
-  cameras, babbling on the camera trigger) and the cameras in the loop: every topic
+- demo.sh on `planar` and `softarm` with small sizes (SIZES: 300 and 200 babbling steps, 3
+  and 2 targets, at most 20 and 12 practice movements each; 320x240 frames) at its default
+  pace (speed_factor 0: lock-step cameras, babbling on the camera trigger) and the cameras in
+  the loop: every topic
   of the contract flows (watched by a probe in the script's ROS domain), the corrector's
   practice reports flow while it practises and every practised target ends with an outcome
   report, reach error with the trained map beats the untrained map and the cerebellar stage
@@ -36,8 +37,9 @@ from softarm_msgs import names, qos
 pytestmark = pytest.mark.integration
 
 CAMERAS = {'planar': ['overhead'], 'softarm': ['left', 'right']}
-SMALL = small_params(20)      # at most 20 practice movements per target
-STEPS, TARGETS = 300, 3
+# (babbling steps, targets, practice movements per target at most): the SoftArm's rendering
+# of two cameras and its practice were over half of the suite's largest test
+SIZES = {'planar': (300, 3, 20), 'softarm': (200, 2, 12)}
 
 
 def _flowing_topics(arm: str) -> dict[str, tuple[type, object]]:
@@ -53,14 +55,15 @@ def _flowing_topics(arm: str) -> dict[str, tuple[type, object]]:
 
 
 @pytest.mark.parametrize('arm', [pytest.param('planar', marks=pytest.mark.heavy(75)),
-                                 pytest.param('softarm', marks=pytest.mark.heavy(140))])
+                                 pytest.param('softarm', marks=pytest.mark.heavy(100))])
 def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cleanup):
+    steps, targets, iterations = SIZES[arm]
     small = tmp_path / 'small.yaml'
-    small.write_text(SMALL)
+    small.write_text(small_params(iterations))
     domain = next_domain_id()
     run_dir = tmp_path / 'run'
-    demo = Script(['launch/demo.sh', '--arm', arm, '--steps', str(STEPS), '--targets',
-                   str(TARGETS), '--seed', '3', '--params', str(small),
+    demo = Script(['launch/demo.sh', '--arm', arm, '--steps', str(steps), '--targets',
+                   str(targets), '--seed', '3', '--params', str(small),
                    '--run-dir', str(run_dir)], script_env(domain))
     script_cleanup.append(demo)
     demo.wait_for_line(r'started experiment', timeout=120)
@@ -89,17 +92,17 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
     table = (run_dir / 'results.md').read_text()
     practice = '\n'.join(line for line in (run_dir / 'cerebellar_corrector.log').read_text()
                          .splitlines() if 'task' in line)
-    assert s['untrained']['scored_targets'] == s['basic']['scored_targets'] == TARGETS, table
+    assert s['untrained']['scored_targets'] == s['basic']['scored_targets'] == targets, table
     # every practice ended with the corrector's outcome report (none fell silent)
     assert not [n for n in results['notes'] if 'practice of target' in n], results['notes']
     assert all(t['practice_success'] is not None for t in results['targets']), results['targets']
     assert s['basic']['mean_error_pct'] < s['untrained']['mean_error_pct'], table
     # The corrected stage ran through the map's own reach reports: every target reached with
     # visually guided corrections (a report each, corrections made), and scored.
-    assert s['corrected']['scored_targets'] == TARGETS, table
+    assert s['corrected']['scored_targets'] == targets, table
     reports = re.findall(r'reach \d+ done after (\d+) correction',
                          (run_dir / 'sofm_controller.log').read_text())
-    assert len(reports) >= TARGETS and any(int(k) > 0 for k in reports), reports
+    assert len(reports) >= targets and any(int(k) > 0 for k in reports), reports
     assert s['cerebellar']['mean_error_pct'] < s['basic']['mean_error_pct'], \
         f'{table}\ncorrector:\n{practice}'
     for name in ('results.md', 'map.npz', 'lattice.png', 'errors.png', 'learning_curve.png'):
@@ -109,7 +112,7 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
     # come before those pixels do; babbling ahead, the next command comes before both).
     rows = [line.split(',') for line in
             (run_dir / 'babble_workspace.csv').read_text().splitlines()]
-    assert [int(r[0]) for r in rows] == list(range(STEPS)), rows[:3]
+    assert [int(r[0]) for r in rows] == list(range(steps)), rows[:3]
     updates = int(re.findall(r'babbling: \d+ steps, (\d+) updates',
                              (run_dir / 'sofm_controller.log').read_text())[-1])
     with_pixels = sum(len(r) > 4 for r in rows)

@@ -115,7 +115,7 @@ def _half_size_cameras(tmp_path) -> str:
     return text
 
 
-@pytest.mark.heavy(120)
+@pytest.mark.heavy(70)
 def test_demo_hardware_emulate_is_scored_by_the_cameras(tmp_path, script_cleanup):
     """demo.sh --hardware --emulate, small (320 x 240 frames): virtual targets, camera scores
     in results.json, and the emulator's ground truth beside them agreeing with the cameras per
@@ -123,7 +123,10 @@ def test_demo_hardware_emulate_is_scored_by_the_cameras(tmp_path, script_cleanup
     small = tmp_path / 'small.yaml'
     small.write_text(SMALL_PRACTICE + _half_size_cameras(tmp_path))
     run_dir = tmp_path / 'run'
-    demo = Script(['launch/demo.sh', '--hardware', '--emulate', '--steps', '20', '--targets', '2',
+    # One target: the cameras' score and the emulator's truth are compared per reach of each
+    # stage; a second target added three reaches and a practice, at the real time of the
+    # hardware path.
+    demo = Script(['launch/demo.sh', '--hardware', '--emulate', '--steps', '20', '--targets', '1',
                    '--params', str(small), '--run-dir', str(run_dir)], script_env(next_domain_id()))
     script_cleanup.append(demo)
     assert demo.wait(timeout=600) == 0, demo.text
@@ -132,7 +135,7 @@ def test_demo_hardware_emulate_is_scored_by_the_cameras(tmp_path, script_cleanup
     assert results['scored_by'] == 'cameras' and results['complete']
     truth = results['ground_truth']
     s = results['summary']
-    assert s['basic']['scored_targets'] == 2 and s['cerebellar']['scored_targets'] == 2
+    assert s['basic']['scored_targets'] == 1 and s['cerebellar']['scored_targets'] == 1
     assert s['basic']['mean_error_pct'] < s['untrained']['mean_error_pct']
     for stage in ('untrained', 'basic', 'cerebellar'):
         cams = [t[f'{stage}_m'] for t in results['targets']]

@@ -157,11 +157,12 @@ def correction_curve(ctx: Context, smap: SensoryMotorMap, targets: np.ndarray, e
                      k_max: int, progress: bool) -> dict[str, Any]:
     """Ground-truth error after K = 0 .. k_max visually guided corrections, per K.
 
-    One reach with K = k_max, tolerance 0 and no keep_best per target: its first K + 1
-    commands are those a reach with K corrections sends (the chain does not depend on K),
-    so the truth after each movement is the error for that K (up to the pixel noise of the
-    views and where the previous reach left the arm). A reach that ends early (hand out of
-    view) keeps its last position for the larger K, as the reach with that K would.
+    One reach with K = k_max, tolerance 0 and no keep_best (with the config's secant) per
+    target: its first K + 1 commands are those a reach with K corrections sends (the chain
+    does not depend on K), so the truth after each movement is the error for that K (up to
+    the pixel noise of the views and where the previous reach left the arm). A reach that
+    ends early (hand out of view) keeps its last position for the larger K, as the reach
+    with that K would.
     """
     ctx.arm.reset()
     hands: list[list[np.ndarray]] = []
@@ -169,7 +170,8 @@ def correction_curve(ctx: Context, smap: SensoryMotorMap, targets: np.ndarray, e
     def reach(r: np.ndarray) -> None:
         seen: list[np.ndarray] = []
         reach_with_map(ctx.arm, smap, ctx.observer, r, k_max,
-                       at_rest=lambda: seen.append(ctx.arm.marker_positions()['hand']))
+                       at_rest=lambda: seen.append(ctx.arm.marker_positions()['hand']),
+                       secant=ctx.config.correction_secant)
         hands.append(seen + [seen[-1]] * (k_max + 1 - len(seen)))
 
     scores = score_reaches(ctx.arm, ctx.observer, targets, extent_m, reach, progress=progress,

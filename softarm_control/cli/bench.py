@@ -257,7 +257,8 @@ def run_accuracy(arm: str, vision: str, vs: VisionSizes, seed: int, best_variant
              'babble_s': babble_s, 'babble_ms_per_step': 1e3 * babble_s / record_steps,
              'cerebellar_s': time.monotonic() - t1, 'rows': rows,
              'default_variant': load_corrector_config(arm).cerebellum.variant,
-             'keep_best': ctx.config.correction_keep_best}
+             'keep_best': ctx.config.correction_keep_best,
+             'secant': ctx.config.correction_secant}
     if corrections is not None:
         entry['correction_curve'] = corrections
     return entry, curve

@@ -60,7 +60,8 @@ def configured_reach(ctx: Context, smap: SensoryMotorMap,
     controller config, as the node reaches (for `score_reaches`)."""
     cfg = ctx.config
     return lambda r: reach_with_map(ctx.arm, smap, ctx.observer, r, corrections,
-                                    cfg.correction_tolerance, cfg.correction_keep_best)
+                                    cfg.correction_tolerance, cfg.correction_keep_best,
+                                    secant=cfg.correction_secant)
 
 
 def train_map(args: argparse.Namespace, ctx: Context) -> tuple[SensoryMotorMap, BabbleResult]:
@@ -153,6 +154,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='view the K-th correction too and go back to the command seen '
                              'closest to the target (default: correction_keep_best of the '
                              'config)')
+    parser.add_argument('--secant', action=argparse.BooleanOptionalAction, default=None,
+                        help='one A per reach, refined by each viewed correction (Broyden) '
+                             '(default: correction_secant of the config)')
     parser.add_argument('--vision', choices=VISION_MODES, default='projected')
     parser.add_argument('--pixel-noise', type=float, default=0.5,
                         help='std of pixel noise of the projected vision, px')
@@ -187,6 +191,8 @@ def _overridden_config(args: argparse.Namespace) -> SofmControllerConfig:
     cfg = dataclasses.replace(cfg, map=map_cfg)
     if args.keep_best is not None:
         cfg = dataclasses.replace(cfg, correction_keep_best=args.keep_best)
+    if args.secant is not None:
+        cfg = dataclasses.replace(cfg, correction_secant=args.secant)
     return cfg
 
 
@@ -240,7 +246,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     result = {'arm': args.arm, 'stage': args.stage, 'map': args.map,
               'corrections': args.corrections,
-              'keep_best': ctx.config.correction_keep_best, 'vision': args.vision,
+              'keep_best': ctx.config.correction_keep_best,
+              'secant': ctx.config.correction_secant, 'vision': args.vision,
               'seed': args.seed,
               **result, 'wall_s': time.monotonic() - start,
               'map_config': dataclasses.asdict(ctx.config.map)}

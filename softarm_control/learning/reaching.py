@@ -40,10 +40,18 @@ class CorrectedReach:
     then it is viewed too, and when an earlier command was seen closer to the target (a
     correction that diverged, or a blind one), the reach ends by going back to the best one
     seen (one more movement, not viewed). The trace then holds that last command as well.
+
+    `secant`: the corrections of one reach share one A, the first correction's A_c, refined
+    after every viewed correction so that it maps the hand's observed displacement onto the
+    command change that made it (Broyden's update of an inverse Jacobian,
+    A += (du - A dr) dr^T / |dr|^2). A map's A_c averages the neighbourhood it was learned
+    in; a reach whose corrections shrink the error by a fixed factor each (a step too short
+    in a direction) gets the step that direction needs from its own movements.
     """
 
     def __init__(self, smap: SensoryMotorMap, r_target: np.ndarray, theta: np.ndarray | None,
-                 corrections: int = 0, tolerance: float = 0.0, keep_best: bool = False) -> None:
+                 corrections: int = 0, tolerance: float = 0.0, keep_best: bool = False,
+                 secant: bool = False) -> None:
         if corrections < 0:
             raise ValueError(f'corrections: {corrections} must be >= 0')
         if tolerance < 0:
@@ -55,6 +63,8 @@ class CorrectedReach:
         self.corrections = corrections
         self.tolerance = tolerance
         self.keep_best = keep_best
+        self.secant = secant
+        self._inverse: np.ndarray | None = None   # secant: this reach's A (m, n_r)
         posture = theta if smap.config.reach_posture_weight > 0 else None
         self.command = smap.reach(self.r_target, posture)
         self.trace = ReachTrace(motors=[self.command])
@@ -92,11 +102,31 @@ class CorrectedReach:
         if r_hand is None or self.made >= self.corrections:   # blind, or the K-th viewed
             self.done = True
             return self._back_to_best(error)
-        self.command = self.smap.correct(self.command, self.r_target, r_hand, theta)
+        if self.secant:
+            self.command = np.clip(self.command + self._secant_inverse(r_hand, theta)
+                                   @ (self.r_target - self.trace.observed[-1]), 0.0, 1.0)
+        else:
+            self.command = self.smap.correct(self.command, self.r_target, r_hand, theta)
         self.trace.motors.append(self.command)
         # the last correction needs no view, unless it is to be compared with the others
         self.done = not self.keep_best and self.made >= self.corrections
         return True
+
+    def _secant_inverse(self, r_hand: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """This reach's A: the map's A_c at the first correction; then, after each viewed
+        correction (the view before it seen too), Broyden's update with the commands sent
+        (saturated, as the arm got them) and the hand's observed displacement."""
+        if self._inverse is None:
+            self._inverse = self.smap.correction_jacobian(r_hand, theta)
+            return self._inverse
+        before = self.trace.observed[-2]
+        if before is not None:
+            du = self.trace.motors[-1] - self.trace.motors[-2]
+            dr = self.trace.observed[-1] - before
+            moved = float(dr @ dr)
+            if moved > 0.0:
+                self._inverse += np.outer(du - self._inverse @ dr, dr) / moved
+        return self._inverse
 
     def _back_to_best(self, error: float) -> bool:
         """keep_best: send the command seen closest to the target if it beats the last one."""
@@ -119,12 +149,13 @@ def move(arm: Arm, u: np.ndarray) -> None:
 
 def reach_with_map(arm: Arm, smap: SensoryMotorMap, observer: Observer, r_target: np.ndarray,
                    corrections: int = 0, tolerance: float = 0.0, keep_best: bool = False,
-                   at_rest: Callable[[], None] | None = None) -> ReachTrace:
+                   at_rest: Callable[[], None] | None = None,
+                   secant: bool = False) -> ReachTrace:
     """Move `arm` to the visual target r_target (n_r,) with `CorrectedReach`; returns what
     was commanded and seen. `at_rest` is called after every movement (the bench reads the
     ground truth there)."""
     reach = CorrectedReach(smap, r_target, arm.joint_angles(), corrections, tolerance,
-                           keep_best)
+                           keep_best, secant)
     while True:
         move(arm, reach.command)
         if at_rest is not None:

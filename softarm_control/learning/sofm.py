@@ -348,12 +348,17 @@ class SensoryMotorMap:
         c is the winner on the full input of where the arm is now ([r_hand, theta]), so the
         Jacobian is the one learned for the current posture branch.
         """
+        step = self.correction_jacobian(r_hand, theta) @ (
+            self._check('r_target', r_target, self.dims.n_visual)
+            - np.asarray(r_hand, dtype=np.float64))
+        return np.clip(self._check('u', u, self.dims.n_motors) + step, 0.0, 1.0)
+
+    def correction_jacobian(self, r_hand: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """A_c (m, n_r) of a correction from where the arm is now: c is the winner on the
+        full input [r_hand, theta] (a copy: a caller may refine it)."""
         if self.jacobians is None:
             raise ValueError('corrections need local linear maps (map.llm: true)')
-        c = self.winner(self.input_vector(r_hand, theta))
-        step = self.jacobians[c] @ (self._check('r_target', r_target, self.dims.n_visual)
-                                    - np.asarray(r_hand, dtype=np.float64))
-        return np.clip(self._check('u', u, self.dims.n_motors) + step, 0.0, 1.0)
+        return self.jacobians[self.winner(self.input_vector(r_hand, theta))].copy()
 
     # --- persistence -------------------------------------------------------------------------
 

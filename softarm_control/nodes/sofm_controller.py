@@ -486,7 +486,8 @@ class SofmControllerNode(Node):
         """Begin the corrected reach of `r_target`; returns the command sent."""
         try:
             reach = CorrectedReach(smap, r_target, self._theta, self.cfg.corrections,
-                                   self.cfg.correction_tolerance, self.cfg.correction_keep_best)
+                                   self.cfg.correction_tolerance, self.cfg.correction_keep_best,
+                                   self.cfg.correction_secant)
         except ValueError as exc:        # a map without local linear maps
             self._warnings.warn('corrected', f'no corrected reach: {exc}; answering V_s')
             command = smap.reach(r_target, None, linear=False)

@@ -57,6 +57,9 @@ class SofmControllerConfig:
     # the last correction is viewed too, and the reach goes back to the command seen closest
     # to the target when a correction made it worse (learning.reaching.CorrectedReach)
     correction_keep_best: bool = True
+    # one A per reach, refined by each viewed correction's own movement (Broyden; see
+    # learning.reaching.CorrectedReach), instead of the map's A_c at every correction
+    correction_secant: bool = False
     target_tolerance: float = 0.005
 
     def validate(self) -> None:

@@ -102,3 +102,56 @@ def test_keep_best_keeps_a_last_command_that_is_best_and_returns_when_blind(trai
     plain = CorrectedReach(trained, r, theta, corrections=3)
     assert plain.observe(r + 0.02, theta) is True
     assert plain.observe(None, theta) is False and plain.done            # without: stays
+
+
+class _LinearWorld:
+    """A map whose every neuron has A_c = gain * J^-1 for a world r = J u + r0 (2-D, 2-D):
+    corrections with it shrink the error by (1 - gain) each, along the same direction."""
+
+    def __init__(self, gain: float) -> None:
+        from types import SimpleNamespace
+        self.J = np.array([[0.8, 0.3], [-0.2, 0.6]])
+        self.r0 = np.array([0.1, 0.2])
+        self.A = gain * np.linalg.inv(self.J)
+        self.jacobians = self.A[None]
+        self.config = SimpleNamespace(reach_posture_weight=0.0)
+
+    def hand(self, u: np.ndarray) -> np.ndarray:
+        return self.J @ u + self.r0
+
+    def reach(self, r_target, posture=None):
+        return np.array([0.5, 0.5])
+
+    def correction_jacobian(self, r_hand, theta):
+        return self.A.copy()
+
+    def correct(self, u, r_target, r_hand, theta):
+        return np.clip(u + self.A @ (r_target - r_hand), 0.0, 1.0)
+
+
+def _errors(world: _LinearWorld, secant: bool, corrections: int = 4) -> list[float]:
+    r_target = world.hand(np.array([0.62, 0.41]))
+    reach = CorrectedReach(world, r_target, None, corrections, secant=secant)
+    errors = []
+    while True:
+        hand = world.hand(reach.command)
+        errors.append(float(np.linalg.norm(r_target - hand)))
+        if reach.done or not reach.observe(hand, np.zeros(2)):
+            return errors
+
+
+def test_the_secant_update_gives_a_short_step_the_length_its_own_movement_shows():
+    world = _LinearWorld(gain=0.5)
+    plain, secant = _errors(world, secant=False), _errors(world, secant=True)
+    # the map's A_c alone halves the error with every correction
+    np.testing.assert_allclose(np.array(plain[1:]) / plain[:-1], 0.5, rtol=1e-9)
+    # the first correction is the same; the second, with A refined by the first movement
+    # (the residual lies along it), lands on the target
+    assert secant[:2] == pytest.approx(plain[:2])
+    assert secant[2] < 1e-9 * secant[0] and max(secant[2:]) < 1e-9 * secant[0]
+
+
+def test_the_secant_update_leaves_an_exact_jacobian_exact():
+    world = _LinearWorld(gain=1.0)
+    errors = _errors(world, secant=True)
+    assert errors[1] < 1e-12 and max(errors[1:]) < 1e-12

@@ -3,6 +3,8 @@
     arm: planar
 sofm_controller:
   ros__parameters:
+    correction_secant: true   # the corrections' A refined by their own movements (Broyden):
+                               # bench/results/secant-2026-12-21
     cameras: [overhead]
     map:
       lattice: [20, 20]

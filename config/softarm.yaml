@@ -45,6 +45,8 @@ target_detector:
       centroid: ellipse        # ellipse (robust to occluding links) | moments
 sofm_controller:
   ros__parameters:
+    correction_secant: false   # not refined: the pneumatic arm came no closer with it
+                               # (bench/results/secant-2026-12-21)
     cameras: [left, right]     # order of r (2 normalized pixel coordinates per camera)
     map:                       # softarm_control.learning.sofm.MapConfig
       lattice: [14, 14, 12]    # a 3-D lattice for the 3-D workspace: the best basic map of

@@ -29,6 +29,7 @@ def test_small_planar_run_writes_json_and_map(tmp_path, capsys):
         assert key in result, key
     assert result['steps'] == 150 and result['neurons'] == 36 and result['scored_targets'] == 10
     assert result['keep_best'] is True                 # the config's correction_keep_best
+    assert isinstance(result['secant'], bool)          # and its correction_secant
     assert 0 < result['mean_error_pct'] < 100
     assert 'mean_error_pct' in capsys.readouterr().out
     smap = SensoryMotorMap.load(map_file, arm='planar')
@@ -51,6 +52,17 @@ def test_keep_best_follows_the_config_unless_overridden():
     assert experiment_cli.make_context(parse()).config.correction_keep_best is True
     ctx = experiment_cli.make_context(parse('--no-keep-best'))
     assert ctx.config.correction_keep_best is False
+
+
+def test_secant_follows_the_config_unless_overridden():
+    from softarm_control.params.sofm_controller import load_controller_config
+    for arm in ('planar', 'softarm'):
+        default = load_controller_config(arm).correction_secant
+        assert experiment_cli.make_context(parse('--arm', arm)).config.correction_secant \
+            is default
+        flag = '--no-secant' if default else '--secant'
+        assert experiment_cli.make_context(parse('--arm', arm, flag)).config \
+            .correction_secant is not default
 
 
 def test_stages_table_is_extensible():

@@ -102,11 +102,8 @@ class CorrectedReach:
         if r_hand is None or self.made >= self.corrections:   # blind, or the K-th viewed
             self.done = True
             return self._back_to_best(error)
-        if self.secant:
-            self.command = np.clip(self.command + self._secant_inverse(r_hand, theta)
-                                   @ (self.r_target - self.trace.observed[-1]), 0.0, 1.0)
-        else:
-            self.command = self.smap.correct(self.command, self.r_target, r_hand, theta)
+        jacobian = self._secant_inverse(r_hand, theta) if self.secant else None
+        self.command = self.smap.correct(self.command, self.r_target, r_hand, theta, jacobian)
         self.trace.motors.append(self.command)
         # the last correction needs no view, unless it is to be compared with the others
         self.done = not self.keep_best and self.made >= self.corrections

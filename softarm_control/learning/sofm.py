@@ -342,13 +342,16 @@ class SensoryMotorMap:
         return np.clip(u, 0.0, 1.0)
 
     def correct(self, u: np.ndarray, r_target: np.ndarray, r_hand: np.ndarray,
-                theta: np.ndarray) -> np.ndarray:
+                theta: np.ndarray, jacobian: np.ndarray | None = None) -> np.ndarray:
         """A visually guided fine movement: u + A_c (r_target - r_hand), saturated.
 
         c is the winner on the full input of where the arm is now ([r_hand, theta]), so the
-        Jacobian is the one learned for the current posture branch.
+        Jacobian is the one learned for the current posture branch. `jacobian` (m, n_r), if
+        given, is used instead of A_c (a reach's own refined estimate).
         """
-        step = self.correction_jacobian(r_hand, theta) @ (
+        if jacobian is None:
+            jacobian = self.correction_jacobian(r_hand, theta)
+        step = jacobian @ (
             self._check('r_target', r_target, self.dims.n_visual)
             - np.asarray(r_hand, dtype=np.float64))
         return np.clip(self._check('u', u, self.dims.n_motors) + step, 0.0, 1.0)

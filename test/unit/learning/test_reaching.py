@@ -125,8 +125,9 @@ class _LinearWorld:
     def correction_jacobian(self, r_hand, theta):
         return self.A.copy()
 
-    def correct(self, u, r_target, r_hand, theta):
-        return np.clip(u + self.A @ (r_target - r_hand), 0.0, 1.0)
+    def correct(self, u, r_target, r_hand, theta, jacobian=None):
+        jacobian = self.A if jacobian is None else jacobian
+        return np.clip(u + jacobian @ (r_target - r_hand), 0.0, 1.0)
 
 
 def _errors(world: _LinearWorld, secant: bool, corrections: int = 4) -> list[float]:

@@ -35,14 +35,12 @@ def test_subscriptions_made_and_destroyed_from_another_thread_leave_the_probe_li
     probe.node.create_subscription(String, '/busy', heard.append, qos_profile(STATE))
     for k in range(20):     # a longer wait-set build: a wider window for the race
         probe.node.create_subscription(String, f'/idle{k}', lambda m: None, qos_profile(STATE))
-    deadline = time.monotonic() + 60
-    for i in range(1500):
+    for i in range(1500):       # bounded by its count, not by a clock
         subs = [probe.node.create_subscription(String, f'/churn{k}', lambda m: None,
                                                qos_profile(STATE)) for k in range(4)]
         pub.publish(String(data=str(i)))
         for sub in subs:
             probe.node.destroy_subscription(sub)
-        assert time.monotonic() < deadline
     # the first subscription still hears (published until it does: a bound, not a timing)
     deadline = time.monotonic() + 10
     while not any(m.data == 'still there' for m in heard):

@@ -134,15 +134,40 @@ SUBSCRIBER = textwrap.dedent('''
     node = rclpy.create_node('listener')
     got = set()
     def seen(what):
-        got.add(what)
-        if len(got) == 2:
-            print('got both', flush=True)
+        if what not in got:     # once each: the log stays short enough to read
+            got.add(what)
+            print(f'got {what}', flush=True)
+            if len(got) == 2:
+                print('got both', flush=True)
     node.create_subscription(Image, names.image_raw('overhead'), lambda m: seen('image'),
                              qos_profile(qos.IMAGE))
     node.create_subscription(JointState, names.JOINT_STATES, lambda m: seen('joints'),
                              qos_profile(qos.STATE))
     rclpy.spin(node)
 ''')
+
+
+def _listener_profile(directory: Path, k: int) -> Path:
+    """A Fast DDS profile giving listener `k` a participant id no earlier listener had.
+
+    Fast DDS gives a new participant the lowest free id, so a new listener would take the
+    shared-memory port of one just killed. Opening it, it finds the port a zombie and
+    replaces its segment, while the simulator, which had been writing to that port, goes on
+    writing to the segment it has mapped, which nobody reads any more: the new listener
+    hears nothing, ever (eProsima/Fast-DDS#4728 and #4737 describe it; seen here under load,
+    3 of 4 listeners of a batch silent for 150 s). That is a fault of a restarted
+    subscriber's own transport, not of the simulator, which this test is about; the ids
+    20 + k % 90 keep the ports in the domain's range (participant id below 120).
+    """
+    path = directory / f'listener{k}.xml'
+    path.write_text(textwrap.dedent(f'''\
+        <profiles xmlns="http://www.eprosima.com">
+          <participant profile_name="listener" is_default_profile="true">
+            <rtps><participantID>{20 + k % 90}</participantID></rtps>
+          </participant>
+        </profiles>
+        '''))
+    return path
 
 
 @pytest.mark.heavy(20)
@@ -158,8 +183,10 @@ def test_twenty_killed_subscribers_leave_the_simulator_publishing(ros_graph: Ros
     total, at_once = int(os.environ.get('SOFTARM_KILLED_SUBSCRIBERS', '20')), 4
     for first in range(0, total, at_once):
         batch = [f'listener{k}' for k in range(first, min(first + at_once, total))]
-        for name in batch:
-            ros_graph.start(sys.executable, '-c', SUBSCRIBER, name=name)
+        for k, name in enumerate(batch, start=first):
+            ros_graph.start(sys.executable, '-c', SUBSCRIBER, name=name,
+                            env={'FASTDDS_DEFAULT_PROFILES_FILE':
+                                 str(_listener_profile(tmp_path, k))})
         deadline = time.monotonic() + 30
         while not all('got both' in ros_graph.log(name) for name in batch):
             ros_graph.assert_alive()

@@ -151,12 +151,12 @@ def _listener_profile(directory: Path, k: int) -> Path:
     """A Fast DDS profile giving listener `k` a participant id no earlier listener had.
 
     Fast DDS gives a new participant the lowest free id, so a new listener would take the
-    shared-memory port of one just killed. Opening it, it finds the port a zombie and
-    replaces its segment, while the simulator, which had been writing to that port, goes on
-    writing to the segment it has mapped, which nobody reads any more: the new listener
-    hears nothing, ever (eProsima/Fast-DDS#4728 and #4737 describe it; seen here under load,
-    3 of 4 listeners of a batch silent for 150 s). That is a fault of a restarted
-    subscriber's own transport, not of the simulator, which this test is about; the ids
+    shared-memory port of one just killed. With the machine loaded, some such listeners
+    heard nothing, ever (3 of 4 of a batch silent for 150 s), and none did once each had an
+    id of its own. Our reading, not proven: the new listener finds the port a zombie and
+    replaces its segment while the simulator goes on writing to the segment it has mapped
+    (the zombie reset eProsima/Fast-DDS#4728 describes). Either way it is the restarted
+    subscriber's own transport, not the simulator, which this test is about; the ids
     20 + k % 90 keep the ports in the domain's range (participant id below 120).
     """
     path = directory / f'listener{k}.xml'

@@ -157,7 +157,9 @@ def _listener_profile(directory: Path, k: int) -> Path:
     replaces its segment while the simulator goes on writing to the segment it has mapped
     (the zombie reset eProsima/Fast-DDS#4728 describes). Either way it is the restarted
     subscriber's own transport, not the simulator, which this test is about; the ids
-    20 + k % 90 keep the ports in the domain's range (participant id below 120).
+    20 + k % 90 keep the ports in the domain's range (participant id below 120). Past 90
+    listeners (SOFTARM_KILLED_SUBSCRIBERS=200) an id comes round again, some 20 batches
+    after its first listener was killed.
     """
     path = directory / f'listener{k}.xml'
     path.write_text(textwrap.dedent(f'''\

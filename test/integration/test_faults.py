@@ -143,6 +143,7 @@ SUBSCRIBER = textwrap.dedent('''
                              qos_profile(qos.IMAGE))
     node.create_subscription(JointState, names.JOINT_STATES, lambda m: seen('joints'),
                              qos_profile(qos.STATE))
+    print('subscribed', flush=True)
     rclpy.spin(node)
 ''')
 
@@ -189,10 +190,22 @@ def test_twenty_killed_subscribers_leave_the_simulator_publishing(ros_graph: Ros
             ros_graph.start(sys.executable, '-c', SUBSCRIBER, name=name,
                             env={'FASTDDS_DEFAULT_PROFILES_FILE':
                                  str(_listener_profile(tmp_path, k))})
-        deadline = time.monotonic() + 30
+        # 30 s to hear both from when a listener has subscribed; its start-up (Python, rclpy)
+        # has a bound of its own, so that a slow start on a loaded machine is not taken for
+        # silence (the suite with three busy processes beside it: once, a whole batch had
+        # heard nothing 30 s after it was started, whether subscribed by then or not unknown).
+        started, subscribed = time.monotonic(), {}
         while not all('got both' in ros_graph.log(name) for name in batch):
             ros_graph.assert_alive()
-            assert time.monotonic() < deadline, ros_graph.logs()
+            now = time.monotonic()
+            for name in batch:
+                if name not in subscribed and 'subscribed' in ros_graph.log(name):
+                    subscribed[name] = now
+            assert len(subscribed) == len(batch) or now < started + 120, \
+                f'listeners not subscribed within 120 s of their start\n{ros_graph.logs()}'
+            assert all(now < t + 30 for name, t in subscribed.items()
+                       if 'got both' not in ros_graph.log(name)), \
+                f'a listener heard nothing within 30 s of subscribing\n{ros_graph.logs()}'
             time.sleep(0.05)
         for name in batch:      # killed while the simulator publishes to them
             ros_graph.stop(name, sig=signal.SIGKILL)

@@ -148,31 +148,6 @@ SUBSCRIBER = textwrap.dedent('''
 ''')
 
 
-def _listener_profile(directory: Path, k: int) -> Path:
-    """A Fast DDS profile giving listener `k` a participant id no earlier listener had.
-
-    Fast DDS gives a new participant the lowest free id, so a new listener would take the
-    shared-memory port of one just killed. With the machine loaded, some such listeners
-    heard nothing, ever (3 of 4 of a batch silent for 150 s), and none did once each had an
-    id of its own. Our reading, not proven: the new listener finds the port a zombie and
-    replaces its segment while the simulator goes on writing to the segment it has mapped
-    (the zombie reset eProsima/Fast-DDS#4728 describes). Either way it is the restarted
-    subscriber's own transport, not the simulator, which this test is about; the ids
-    20 + k % 90 keep the ports in the domain's range (participant id below 120). Past 90
-    listeners (SOFTARM_KILLED_SUBSCRIBERS=200) an id comes round again, some 20 batches
-    after its first listener was killed.
-    """
-    path = directory / f'listener{k}.xml'
-    path.write_text(textwrap.dedent(f'''\
-        <profiles xmlns="http://www.eprosima.com">
-          <participant profile_name="listener" is_default_profile="true">
-            <rtps><participantID>{20 + k % 90}</participantID></rtps>
-          </participant>
-        </profiles>
-        '''))
-    return path
-
-
 @pytest.mark.heavy(20)
 def test_twenty_killed_subscribers_leave_the_simulator_publishing(ros_graph: RosGraph,
                                                                    tmp_path: Path):
@@ -186,10 +161,11 @@ def test_twenty_killed_subscribers_leave_the_simulator_publishing(ros_graph: Ros
     total, at_once = int(os.environ.get('SOFTARM_KILLED_SUBSCRIBERS', '20')), 4
     for first in range(0, total, at_once):
         batch = [f'listener{k}' for k in range(first, min(first + at_once, total))]
-        for k, name in enumerate(batch, start=first):
-            ros_graph.start(sys.executable, '-c', SUBSCRIBER, name=name,
-                            env={'FASTDDS_DEFAULT_PROFILES_FILE':
-                                 str(_listener_profile(tmp_path, k))})
+        # Fast DDS picks their participant ids (the lowest free: a killed listener's). Ids
+        # of their own were tried: a whole batch of four then heard nothing in 2 of 6 suite
+        # runs (bench/results/shm-restart-2026-12-21/README.md).
+        for name in batch:
+            ros_graph.start(sys.executable, '-c', SUBSCRIBER, name=name)
         # 30 s to hear both from when a listener has subscribed; its start-up (Python, rclpy)
         # has a bound of its own, so that a slow start on a loaded machine is not taken for
         # silence (the suite with three busy processes beside it: once, a whole batch had

@@ -3,7 +3,8 @@
     python bench/results/shm-restart-2026-12-21/restart.py ROUNDS [fixed]
 
 With scripts/env.sh sourced. Fast DDS picks each subscriber's participant id, as it does for
-any process; `fixed` gives each one of its own, as test_faults' killed subscribers do.
+any process; `fixed` gives each one of its own (tried in test_faults, then dropped:
+see this directory's README).
 """
 
 from __future__ import annotations
@@ -17,11 +18,23 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[3]
 sys.path[:0] = [str(ROOT / 'test'), str(ROOT / 'test' / 'integration')]
 
-from test_faults import SMALL, SUBSCRIBER, _listener_profile  # noqa: E402
+from test_faults import SMALL, SUBSCRIBER  # noqa: E402
 
 from helpers.ros_graph import RosGraph  # noqa: E402
 from softarm_core.paths import arm_config  # noqa: E402
 from softarm_msgs import names  # noqa: E402
+
+
+def _listener_profile(directory: Path, k: int) -> Path:
+    """A Fast DDS profile giving subscriber `k` the participant id 20 + k % 90 (below 120,
+    so its ports stay in the domain's range)."""
+    path = directory / f'listener{k}.xml'
+    path.write_text('<profiles xmlns="http://www.eprosima.com">\n'
+                    '  <participant profile_name="listener" is_default_profile="true">\n'
+                    f'    <rtps><participantID>{20 + k % 90}</participantID></rtps>\n'
+                    '  </participant>\n'
+                    '</profiles>\n')
+    return path
 
 
 def main(rounds: int, fixed: bool) -> int:

@@ -171,16 +171,19 @@ def test_twenty_killed_subscribers_leave_the_simulator_publishing(ros_graph: Ros
         # silence (the suite with three busy processes beside it: once, a whole batch had
         # heard nothing 30 s after it was started, whether subscribed by then or not unknown).
         started, subscribed = time.monotonic(), {}
-        while not all('got both' in ros_graph.log(name) for name in batch):
+        while True:
+            logs = {name: ros_graph.log(name) for name in batch}    # each read once a round
+            silent = [name for name in batch if 'got both' not in logs[name]]
+            if not silent:
+                break
             ros_graph.assert_alive()
             now = time.monotonic()
             for name in batch:
-                if name not in subscribed and 'subscribed' in ros_graph.log(name):
+                if name not in subscribed and 'subscribed' in logs[name]:
                     subscribed[name] = now
             assert len(subscribed) == len(batch) or now < started + 120, \
                 f'listeners not subscribed within 120 s of their start\n{ros_graph.logs()}'
-            assert all(now < t + 30 for name, t in subscribed.items()
-                       if 'got both' not in ros_graph.log(name)), \
+            assert all(now < subscribed[name] + 30 for name in silent if name in subscribed), \
                 f'a listener heard nothing within 30 s of subscribing\n{ros_graph.logs()}'
             time.sleep(0.05)
         for name in batch:      # killed while the simulator publishes to them

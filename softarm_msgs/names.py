@@ -39,6 +39,7 @@ SIM_RANDOM_TARGET = 'sim/random_target'                # Trigger: target to a ra
 SOFM_SET_BABBLE = 'sofm_controller/set_babble'         # SetBool: true = babble, false = reach
 SOFM_SAVE = 'sofm_controller/save'                     # Trigger: save the map to its `map_file`
 SOFM_LOAD = 'sofm_controller/load'                     # Trigger: load the map from its `map_file`
+SOFM_NEW_MAP = 'sofm_controller/new_map'               # Trigger: a fresh, untrained map
 # SetBool: true = reach with visually guided corrections (parameters corrections, tolerance)
 SOFM_SET_CORRECTED = 'sofm_controller/set_corrected'
 CEREBELLAR_ENABLE = 'cerebellar_corrector/enable'      # SetBool: cerebellar stage on / off

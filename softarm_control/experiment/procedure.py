@@ -507,7 +507,8 @@ class GraphPort(Protocol):
     def set_cerebellar(self, on: bool) -> None: ...
 
     def prime_map(self) -> None:
-        """Have the controller create its (untrained) map, for the baseline."""
+        """Have the controller make a fresh, untrained map, for the baseline (no babbling
+        step: nothing learned)."""
 
     def babble(self, steps: int, workspace: WorkspaceTracker) -> int:
         """Switch the map to babbling for `steps` movements and back to reaching, feeding

@@ -176,6 +176,7 @@ class ExperimentNode(Node):
         self._babble_srv = self.create_client(SetBool, names.SOFM_SET_BABBLE)
         self._enable_srv = self.create_client(SetBool, names.CEREBELLAR_ENABLE)
         self._save_srv = self.create_client(Trigger, names.SOFM_SAVE)
+        self._new_map_srv = self.create_client(Trigger, names.SOFM_NEW_MAP)
         self._corrected_srv = self.create_client(SetBool, names.SOFM_SET_CORRECTED)
         self.create_subscription(DiagnosticStatus, names.SOFM_REACH, self._on_reach_report,
                                  qos_profile(qos.EVENTS))
@@ -565,17 +566,11 @@ class ExperimentNode(Node):
         self.get_logger().info(f'{CORRECTOR_NODE}: {what}')
 
     def prime_map(self) -> None:
-        """sofm_controller makes its map on its first babbling step: one random command,
-        then back to reach before that step can settle and be learned (it learns only from
-        a camera frame after the arm has settled)."""
-        with self._cv:
-            start = self._motor_count
-        self.set_babble(True)
-        try:
-            self._wait(lambda: self._motor_count > start, 'the controller making its map',
-                       watch=('motor',))
-        finally:
-            self.set_babble(False)
+        """sofm_controller makes a fresh, untrained map (`new_map`), with no babbling step:
+        a step commanded to make the map, with the camera trigger and a fast simulator, was
+        settled and learned before babbling was switched off again (4 steps in one CI run:
+        the 'untrained' map and every stage after it differed from run to run)."""
+        self._call(self._new_map_srv, Trigger.Request(), 'a new untrained map')
 
     def babble(self, steps: int, workspace: WorkspaceTracker) -> int:
         with self._cv:

@@ -53,7 +53,11 @@ map's visual prototypes w_j^r in each camera's pixels, lattice-shaped (the live 
 the map unfolding over the image).
 
 Services `sofm_controller/save` and `sofm_controller/load` (std_srvs/Trigger) write / read
-`map_file`; a `map_file` that exists at start is loaded. With `autosave_every` N > 0 the map
+`map_file`; a `map_file` that exists at start is loaded. `sofm_controller/new_map`
+(std_srvs/Trigger) drops the map in memory and the babbling session and makes a fresh,
+untrained map (at once, or at the first joint_states if the joint count is not known yet;
+`map_file` is untouched): the untrained baseline, without a babbling step that a fast
+simulator may settle and the map learn before babbling is switched off again. With `autosave_every` N > 0 the map
 is saved to `map_file` after every N babbling steps, with the babbling session (RNG state,
 counts; `learning.babbling.BabbleSession`): a node restarted after a crash with the same
 parameters loads it and babbles on from the last autosave, with the commands, step count and
@@ -137,6 +141,7 @@ class SofmControllerNode(Node):
         self._reach: CorrectedReach | None = None
         self._reaches = 0
         self._reach_started = 0
+        self._map_asked = False                # new_map before the joint count was known
         if cfg.map_file and Path(cfg.map_file).is_file():
             # An existing map_file is where an interrupted session left off (autosave): the
             # map, its schedules' step count, the babbling RNG and counts all continue.
@@ -186,6 +191,7 @@ class SofmControllerNode(Node):
         self.create_timer(0.05, self._check_trigger, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_service(Trigger, names.SOFM_SAVE, self._on_save)
         self.create_service(Trigger, names.SOFM_LOAD, self._on_load)
+        self.create_service(Trigger, names.SOFM_NEW_MAP, self._on_new_map)
         self.get_logger().info(
             f'{cfg.arm}: mode {cfg.mode}, cameras {list(cfg.cameras)}, lattice '
             f'{list(cfg.map.lattice)}, direct_output {cfg.direct_output}, corrected reach '
@@ -376,6 +382,9 @@ class SofmControllerNode(Node):
             self._warnings.ignoring(names.JOINT_STATES, exc)
             return
         self._joint_names = names_
+        if self._map_asked:
+            self._map_asked = False
+            self._ensure_map()
         self._theta = position
         self._theta_ns = convert.stamp_to_ns(msg.header.stamp)
         remember(self._theta_at, self._theta_ns, position)
@@ -597,6 +606,22 @@ class SofmControllerNode(Node):
         except (MapFileError, OSError) as exc:
             response.success, response.message = False, str(exc)
             self.get_logger().error(f'save failed: {exc}')
+        return response
+
+    def _on_new_map(self, _request: Trigger.Request, response: Trigger.Response):
+        if self._babbling:
+            response.success = False
+            response.message = 'babbling: switch to reach (set_babble false) before a new map'
+            self.get_logger().error(f'new map refused: {response.message}')
+            return response
+        self._drop_views()
+        self._step, self._reach, self._map = None, None, None
+        self._session = BabbleSession(self.cfg.babble_seed)
+        self._map_asked = self._ensure_map() is None
+        response.success = True
+        response.message = ('a new map at the first joint_states (the joint count is not '
+                            'known yet)' if self._map_asked else self._describe())
+        self.get_logger().info(f'new_map: {response.message}')
         return response
 
     def _on_load(self, _request: Trigger.Request, response: Trigger.Response):

@@ -80,6 +80,10 @@ def test_babble_save_load_reach_over_dds(ros_graph, tmp_path):
     mode = probe.wait_for_message(names.SOFM_BABBLING, Bool, timeout=10, qos=qos.LATCHED)
     assert mode is not None and mode.data is True
 
+    # no new map while babbling: a clear refusal, and babbling goes on
+    refused = probe.call(names.SOFM_NEW_MAP, Trigger, timeout=10)
+    assert not refused.success and 'babbling' in refused.message, refused.message
+
     # reach mode (learning stops), save: the answers to the target come from the saved map
     reply = probe.call(names.SOFM_SET_BABBLE, SetBool, SetBool.Request(data=False), timeout=10)
     assert reply.success and 'reach' in reply.message
@@ -104,6 +108,12 @@ def test_babble_save_load_reach_over_dds(ros_graph, tmp_path):
     map_file.write_bytes(b'broken')
     bad = probe.call(names.SOFM_LOAD, Trigger, timeout=10)
     assert not bad.success and 'not a map file' in bad.message
+    # a fresh, untrained map (the experiment's baseline): nothing learned, as saved
+    fresh = probe.call(names.SOFM_NEW_MAP, Trigger, timeout=10)
+    assert fresh.success and '0 steps learned' in fresh.message, fresh.message
+    saved = probe.call(names.SOFM_SAVE, Trigger, timeout=10)
+    assert saved.success, saved.message
+    assert SensoryMotorMap.load(map_file, arm='planar').t == 0
     ros_graph.assert_alive()
 
 

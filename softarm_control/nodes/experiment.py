@@ -653,10 +653,19 @@ class ExperimentNode(Node):
         return out
 
     def reach_corrected(self, target: np.ndarray) -> ReachOutcome:
-        """As `reach`, then until the map reports the corrected reach of this target done
-        (a report of a reach begun after the target was placed), bounded in sim time."""
-        placed_ns = self._await_answer(np.asarray(target, dtype=np.float64))
-        done = self._wait(lambda: any(e.started_ns >= placed_ns for e in self._reach_reports),
+        """Place the target with the corrected reach off (the map answers it with V_s), then
+        switch it on: the map begins a corrected reach of this target at its next frame, and
+        the first reach report after that is this target's, bounded in sim time; score where
+        the arm settles. With the reach left on, a target equal to the one before (one
+        target, both stages) was 'the same target' of the reach begun for the basic stage's
+        last frame, before the placement: no new reach, no report it could match, 30 s of
+        waiting (demo.sh --hardware --emulate, 1 target)."""
+        self.set_corrected(False)
+        self._await_answer(np.asarray(target, dtype=np.float64))
+        with self._cv:
+            first = len(self._reach_reports)
+        self.set_corrected(True)
+        done = self._wait(lambda: len(self._reach_reports) > first,
                           f'the corrected reach ({names.SOFM_REACH})',
                           sim_timeout_s=self.cfg.corrected_timeout_s, watch=('motor',))
         if not done:

@@ -100,6 +100,7 @@ def test_demo_over_the_graph_learns_and_leaves_nothing(arm, tmp_path, script_cle
     # The corrected stage ran through the map's own reach reports: every target reached with
     # visually guided corrections (a report each, corrections made), and scored.
     assert s['corrected']['scored_targets'] == targets, table
+    assert not [n for n in results['notes'] if 'corrected reach of' in n], results['notes']
     reports = re.findall(r'reach \d+ done after (\d+) correction',
                          (run_dir / 'sofm_controller.log').read_text())
     assert len(reports) >= targets and any(int(k) > 0 for k in reports), reports

@@ -137,6 +137,11 @@ def test_demo_hardware_emulate_is_scored_by_the_cameras(tmp_path, script_cleanup
     s = results['summary']
     assert s['basic']['scored_targets'] == 1 and s['cerebellar']['scored_targets'] == 1
     assert s['basic']['mean_error_pct'] < s['untrained']['mean_error_pct']
+    # the corrected reach of the one target (the basic stage's too) was reported, not waited
+    # out: with the reach left on, the stale reach of the basic stage's last frame was 'the
+    # same target', and the stage sat out its 30 s timeout
+    assert s['corrected']['scored_targets'] == 1
+    assert not [n for n in results['notes'] if 'corrected reach of' in n], results['notes']
     for stage in ('untrained', 'basic', 'cerebellar'):
         cams = [t[f'{stage}_m'] for t in results['targets']]
         # the same reach, by the cameras and by the emulator's truth: triangulation error only

@@ -31,7 +31,10 @@ periodic frame while a capture is pending nor until `trigger_hold_s` of wall tim
 last request, so every frame a triggering consumer gets after its request is its capture.
 Lock-step, nothing is rendered during a movement then: the physics runs through it, and
 states go out only with the captures and at most `trigger_state_rate_hz` per wall second
-(the consumers of the trigger need the rest, not the way there; /clock stays alive); while
+(the consumers of the trigger need the rest, not the way there; /clock stays alive), and
+/clock at most `trigger_state_rate_hz` per wall second as well: a capture's state has
+`clock` False unless one is due (its consumers pair it by its stamp; the nodes' clocks
+may lag it by up to that period); while
 no commanded capture is pending (the consumer deciding, a command in flight) it runs in
 real time.
 
@@ -72,7 +75,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TypeVar
 
 import numpy as np
@@ -91,13 +94,15 @@ IDLE_CHECK_EVERY = 25
 
 @dataclass(frozen=True)
 class ArmState:
-    """One published state: encoder angles, velocities, efforts (m,), ground-truth markers."""
+    """One published state: encoder angles, velocities, efforts (m,), ground-truth markers.
+    `clock`: whether this state also advances /clock (see the module docstring)."""
 
     stamp_ns: int
     position: np.ndarray
     velocity: np.ndarray
     effort: np.ndarray
     markers: dict[str, np.ndarray]
+    clock: bool = True
 
 
 @dataclass
@@ -278,7 +283,7 @@ class SimRunner:
     def _physics(self) -> None:
         arm, stats, cfg = self.arm, self.stats, self.arm.config
         hold_ns, timeout_ns = int(cfg.settle_hold_s * 1e9), int(cfg.settle_timeout_s * 1e9)
-        first_wall = wall0 = last_state_wall = time.monotonic()
+        first_wall = wall0 = last_state_wall = last_clock_wall = time.monotonic()
         last_speed = self.speed_factor
         sim_start = sim0 = self.stamp_ns          # (wall0, sim0): the pacing anchor
         next_frame_ns = sim0
@@ -346,6 +351,14 @@ class SimRunner:
             if rest_began is not None and rest_began.stamp_ns > self._emitted_ns:
                 self._emit_state(rest_began)
             if state is not None and (due or snapshot is not None):
+                if self.lockstep and triggered:
+                    # /clock at most trigger_state_rate_hz a wall second here too: a capture's
+                    # state (one per babbling step, 25 a second) without it, for every node
+                    # with use_sim_time pays rclpy's handling of each /clock
+                    if now - last_clock_wall >= self._trigger_state_wall_period_s:
+                        last_clock_wall = now
+                    else:
+                        state = replace(state, clock=False)
                 self._emit_state(state)
                 last_state_wall = now
                 next_idle_state_ns = stamp + self._idle_state_period_ns

@@ -17,7 +17,8 @@ and never reach the physics.
 `speed_factor` 0 runs as fast as the compute allows, in lock-step with the cameras (the
 physics waits for each frame's render and publish: frames are never behind), with
 joint_states, sim/* and clock at most `joint_state_rate_hz` per wall second (and with
-every frame). `camera/trigger` (std_msgs/Empty) asks for a capture: the frames of the state at
+every frame; babbling on the trigger, clock at most 10 per wall second: see
+`softarm_sim.sim_runner`). `camera/trigger` (std_msgs/Empty) asks for a capture: the frames of the state at
 rest after the next command, published with that state (and `camera/captured`, std_msgs/Header
 with its stamp, before its frames); `camera/skip_settle` (std_msgs/Empty)
 for no frames while the arm settles after the next command, the first again of the state at
@@ -191,7 +192,8 @@ class SimNode(Node):
             self.arm.joint_names, state.position, state.velocity, stamp, effort=state.effort))
         for obj, pub in self._sim_pubs.items():
             pub.publish(convert.point_to_msg(state.markers[obj], stamp, names.WORLD_FRAME))
-        self._clock_pub.publish(convert.clock_msg(stamp))
+        if state.clock:
+            self._clock_pub.publish(convert.clock_msg(stamp))
 
     def _publish_capture(self, stamp_ns: int) -> None:
         self._captured_pub.publish(convert.header(stamp_ns, ''))

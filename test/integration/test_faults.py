@@ -94,7 +94,7 @@ def test_a_node_killed_mid_run_stops_the_graph_named_with_the_results_so_far(
 
 @pytest.mark.heavy(45)
 def test_a_detector_stopped_for_5_s_is_warned_about_and_the_run_goes_on(demo, tmp_path):
-    script = demo(steps=30, speed=4)
+    script = demo(steps=30, speed=0)
     pids = _babbling(script)
     os.kill(pids['target_detector'], signal.SIGSTOP)
     try:

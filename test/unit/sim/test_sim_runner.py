@@ -150,6 +150,55 @@ def test_a_capture_is_announced_after_its_state_and_before_its_frames_and_a_comm
     assert captures == sorted(set(captures))
 
 
+def test_babbling_on_the_trigger_clock_comes_at_most_at_the_trigger_state_rate():
+    """Lock-step in trigger mode, a capture's state goes out (its consumers pair it by its
+    stamp) but carries /clock only when one is due: at most trigger_state_rate_hz per wall
+    second, so the nodes' /clock does not scale with the babbling rate. Without a trigger,
+    every state carries it."""
+    seen, lock = [], threading.Lock()       # (wall s, stamp, clock) per state
+    captures: list[int] = []
+    arm = make_arm('planar')
+    runner = None
+    postures = [np.array([0.9, 0.2, 0.7]), np.array([0.2, 0.8, 0.3])]
+
+    def on_state(state):
+        with lock:
+            seen.append((time.monotonic(), state.stamp_ns, state.clock))
+
+    def on_capture(stamp):
+        with lock:
+            captures.append(stamp)
+            again = len(captures) < 12
+        if again:                               # babbling ahead: the next step at once
+            runner.request_capture()
+            runner.command(lambda a: a.apply_motor(postures[len(captures) % 2]))
+
+    rate = 10.0
+    runner = SimRunner(arm, speed_factor=0.0, on_state=on_state, on_capture=on_capture,
+                       trigger_state_rate_hz=rate, trigger_hold_s=60.0)
+    runner.start()
+    try:
+        assert runner.request_capture()
+        runner.command(lambda a: a.apply_motor(postures[0]))
+        _wait(lambda: runner.stats.captures >= 12, time.monotonic() + 30)
+    finally:
+        runner.stop()
+    assert runner.error is None, runner.error
+    with lock:
+        assert len(captures) == 12
+        stamps = {stamp: clock for _, stamp, clock in seen}
+        assert set(captures) <= set(stamps)                   # every capture's state went out
+        # only captures' states go without /clock, and those that carry it are a period apart
+        assert all(clock or stamp in captures for stamp, clock in stamps.items())
+        walls = [wall for wall, stamp, clock in seen if clock and stamp > captures[0]]
+        assert all(b - a >= 1.0 / rate - 1e-6 for a, b in zip(walls, walls[1:])), walls
+
+    states = []
+    runner = SimRunner(make_arm('planar'), speed_factor=0.0, on_state=states.append)
+    _run(runner, lambda: len(states) >= 50)
+    assert all(state.clock for state in states)
+
+
 def test_a_command_that_does_not_move_the_arm_is_captured_at_the_settle_timeout():
     frames = []
     arm = make_arm('planar')

@@ -9,7 +9,9 @@
 - Twenty subscribers, four at a time, SIGKILLed while the simulator publishes images and
   joint_states to them: the simulator keeps publishing.
 Small: 320x240 frames, one target, three practice movements; each in its own ROS domain. The
-runs stopped in their babbling go at real time (`--speed 1`), the one that finishes at 4.
+runs stopped in their babbling go at real time (`--speed 1`), the one that finishes at the
+default pace (lock-step: with the detector stopped, each triggered step waits out its
+timeouts and is skipped; at `--speed 4` the same test took 49 s in the suite, 29 s now).
 """
 
 from __future__ import annotations
@@ -55,7 +57,7 @@ def demo(tmp_path):
         # `speed`: a run stopped in its babbling goes at real time (1), hardware-like: at 4 the
         # simulator rendered 40 frames a wall second for the detector and the map to take, all
         # through start-up, for a fault that only needs the graph babbling (the five kills:
-        # 157 -> 84 CPU-s alone); a run that must finish goes at 4.
+        # 157 -> 84 CPU-s alone); a run that must finish goes at the default, lock-step (0).
         script = Script(['launch/demo.sh', '--steps', str(steps), '--targets', '1',
                          '--seed', '3', '--speed', str(speed), '--grace', '20',
                          '--params', str(small), '--run-dir', str(tmp_path / 'run')], env)

@@ -3,7 +3,7 @@ node of the graph is (`softarm_control.ros.runtime.make_executor`: the EventsExe
 `spin_once` waits), taking Float64MultiArray (5 values) at 1 and 100 per second from a
 publisher in another process; its CPU over 15 s, with psutil.
 
-    python bench/results/idle-nodes-2026-12-22/per_message.py [ROS_DOMAIN_ID]
+    python bench/results/graph-2026-12-22/per_message.py [ROS_DOMAIN_ID]
 
 With scripts/env.sh sourced, from the repository root, nothing else running.
 """

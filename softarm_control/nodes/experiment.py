@@ -1,9 +1,11 @@
 """The `experiment` node: drives the paper's experiment through the graph and scores it.
 
 It talks to the other nodes only through the contract (softarm_msgs.names): the services
-`sofm_controller/set_babble`, `sofm_controller/save`, `cerebellar_corrector/enable`, the
-target placement topic `sim/set_target`, and it listens to `motor_command` (babbling steps),
-the final command (`joint_command` or `pressure_command`: a movement has been commanded),
+`sofm_controller/set_babble`, `sofm_controller/new_map`, `sofm_controller/set_corrected`,
+`sofm_controller/save`, `cerebellar_corrector/enable`, the target placement topic
+`sim/set_target`, and it listens to the map's reports (`sofm_controller/answer`,
+`babble_step`, `reach`: what its commands answer, babbling steps, corrected reaches), the
+final command (`joint_command` or `pressure_command`: a movement has been commanded),
 `camera/<cam>/target_px` (the target has been seen), `joint_states` (settling, in message
 time), the corrector's practice reports `cerebellar_corrector/practice` (task started, each
 iteration, the outcome) and the ground truth `sim/hand`, `sim/target` (scoring only). The phases, the scoring
@@ -117,7 +119,7 @@ class ExperimentNode(Node):
         # latest observations (guarded by _cv)
         self._now_ns = 0                      # stamp of the newest joint_states (sim time)
         # Wall time each node the experiment depends on was last heard from (see _watch):
-        # simulated time advancing (softarm_sim), pixels (target_detector), motor_command
+        # simulated time advancing (softarm_sim), pixels (target_detector), the map's reports
         # (sofm_controller), the final command (cerebellar_corrector).
         self._started = time.monotonic()
         self._heard: dict[str, float] = {}       # wall time each dependency was last heard
@@ -126,7 +128,6 @@ class ExperimentNode(Node):
         self._target: tuple[np.ndarray, int] | None = None
         self._target_px_ns: dict[str, int] = {}
         self._hand_px: dict[str, np.ndarray] = {}
-        self._motor_count = 0
         self._answered_ns = -1                # newest target frame the map answered (stamp)
         self._babble_steps = 0                # the controller's babbling step reports
         self._babble_last = 0                 # the last report babble() records
@@ -169,7 +170,10 @@ class ExperimentNode(Node):
         else:
             self.create_subscription(PointStamped, names.sim_point('hand'), self._on_hand, state)
             self._set_target = health(self).publisher(PointStamped, names.SIM_SET_TARGET, command)
-        self.create_subscription(Float64MultiArray, names.MOTOR_COMMAND, self._on_motor, command)
+        # The map is heard through what it says of its commands (sofm_controller/answer per
+        # target frame, babble_step per step, reach per corrected reach), not motor_command
+        # itself: one message less per babbling step (about 300 us of a core each here,
+        # bench/results/graph-2026-12-22).
         self.create_subscription(JointState, names.SOFM_ANSWER, self._on_answer, command)
         final = names.command_topic(self.cfg.arm)
         self.create_subscription(Float64MultiArray, final, self._on_final_command, command)
@@ -299,12 +303,6 @@ class ExperimentNode(Node):
             if waiting is not None and waiting.stamp_ns == stamp and self._seen_at(stamp):
                 self._flush_step()
 
-    def _on_motor(self, _msg: Float64MultiArray) -> None:
-        with self._cv:
-            self._motor_count += 1
-            self._heard['motor'] = time.monotonic()
-            self._cv.notify_all()
-
     def _on_answer(self, msg: JointState) -> None:
         """sofm_controller/answer: the map answered the target frame of this stamp."""
         try:
@@ -387,6 +385,7 @@ class ExperimentNode(Node):
             return
         with self._cv:
             self._reach_reports.append(event)
+            self._heard['motor'] = time.monotonic()
             self._cv.notify_all()
 
     def _on_final_command(self, msg: Float64MultiArray) -> None:
@@ -448,14 +447,16 @@ class ExperimentNode(Node):
                   'sim/hand)', 'has softarm_sim (or the servo bridge) stopped?'),
         'pixels': ('target_detector', 'no camera/*/hand_px or target_px',
                    'has target_detector stopped?'),
-        'motor': ('sofm_controller', 'no motor_command', 'has sofm_controller stopped?'),
+        'motor': ('sofm_controller', 'no answer, babble_step or reach report',
+                  'has sofm_controller stopped?'),
         'final': ('cerebellar_corrector', 'no joint_command / pressure_command',
                   'has cerebellar_corrector stopped?'),
     }
 
     #: What each dependency is heard on.
     _SOURCE = {'clock': 'joint_states, sim/hand', 'pixels': 'camera/*/hand_px, target_px',
-               'motor': 'motor_command', 'final': 'joint_command / pressure_command'}
+               'motor': 'sofm_controller/answer, babble_step, reach',
+               'final': 'joint_command / pressure_command'}
 
     def _wait(self, ready: Callable[[], bool], what: str, sim_timeout_s: float | None = None,
               watch: tuple[str, ...] = ()) -> bool:

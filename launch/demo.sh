@@ -128,7 +128,7 @@ sa_start_node sofm_controller "$arm" "map_file='$SA_RUN_DIR/map.npz'" \
 # reference) is measured while babbling, and the experiment hands it over as the parameter
 # workspace_extent_px before practice (no restart); its task memory goes into the map file.
 sa_start_node cerebellar_corrector "$arm" "memory_file='$SA_RUN_DIR/map.npz'"
-for n in "${GRAPH[@]}"; do sa_wait_node "$n" "$arm" || exit 1; done
+sa_wait_nodes "$arm" "${GRAPH[@]}" || exit 1
 sa_start_view "$arm" || exit 1
 exp=("run_dir='$SA_RUN_DIR'" "map_file='$SA_RUN_DIR/map.npz'" "steps=$steps"
      "targets=$targets" "seed=$seed" ${exp_mode[@]+"${exp_mode[@]}"})

@@ -73,7 +73,7 @@ SA_BRIDGE_ARGS=(${bridge_args[@]+"${bridge_args[@]}"})
 sa_start_hardware "$emulate" "$port" ${hw[@]+"${hw[@]}"} || exit 1
 # The controllers take the arm's own sections (config/softarm.yaml: cameras, map, corrector).
 for n in ${ctl[@]+"${ctl[@]}"}; do sa_start_node "$n" softarm; done
-for n in ${ctl[@]+"${ctl[@]}"}; do sa_wait_node "$n" softarm || exit 1; done
+[ ${#ctl[@]} -eq 0 ] || sa_wait_nodes softarm "${ctl[@]}" || exit 1
 sa_start_view hardware || exit 1      # no ground truth here: reach error from visual/*
 sa_say "graph up; Ctrl-C to stop"
 sa_supervise

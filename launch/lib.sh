@@ -210,13 +210,14 @@ sa_reap() {
 sa_wait_topics() {  # NAME TOPIC...
   local name="$1"; shift
   local i; i="$(sa_index "$name")" || sa_die "unknown process $name"
-  local rc try
-  for try in 1 2; do
+  # SA_WAIT_TRIES: looks, each a new participant (sa_wait_nodes has had one already)
+  local rc try tries="${SA_WAIT_TRIES:-2}"
+  for try in $(seq 1 "$tries"); do
     rc=0
     softarm wait-topics "$@" --timeout "$SA_TIMEOUT" --pid "${SA_PIDS[$i]}" --quiet \
       2>>"$SA_RUN_DIR/wait-topics.log" || rc=$?
     [ -n "$SA_INTERRUPTED" ] && return 130
-    [ "$rc" = 1 ] && [ "$try" = 1 ] || break
+    [ "$rc" = 1 ] && [ "$try" -lt "$tries" ] || break
     # Alive, yet its topics unseen: once in a long test run a DDS participant did not
     # discover a live node here. Ask once more with a new participant before giving up.
     sa_say "$name: not seen publishing $* within $SA_TIMEOUT s; $(tail -n 2 \
@@ -398,17 +399,45 @@ sa_wait_node() {  # NODE ARM
   sa_wait_topics "$1" $topics
 }
 
-# Start NODES of ARM (all at once: they find each other through DDS), then wait for each
-# one's topics. Returns 1 (after reporting) if one fails to come up.
+# Until the topics of every NODE of ARM are up (sa_node_topics): one wait-topics for all of
+# them, one DDS participant and one discovery (one after the other, each node's wait was a
+# process and a discovery of its own: 8 s of the planar demo's start). If that does not
+# succeed, node by node with one more look each (sa_wait_topics), which names the node that
+# died or stayed unseen. Returns 1 (after reporting) if one fails to come up.
+sa_wait_nodes() {  # ARM NODE...
+  local arm="$1"; shift
+  local node topics i rc=0 all=() pids=() up=()
+  for node in "$@"; do
+    topics="$(sa_node_topics "$node" "$arm")"
+    [ -z "$topics" ] && continue
+    i="$(sa_index "$node")" || sa_die "unknown process $node"
+    # shellcheck disable=SC2206
+    all+=($topics); pids+=(--pid "${SA_PIDS[$i]}"); up+=("$node is up ($topics)")
+  done
+  [ ${#all[@]} -eq 0 ] && return 0
+  softarm wait-topics "${all[@]}" --timeout "$SA_TIMEOUT" "${pids[@]}" --quiet \
+    2>>"$SA_RUN_DIR/wait-topics.log" || rc=$?
+  [ -n "$SA_INTERRUPTED" ] && return 130
+  if [ "$rc" = 0 ]; then
+    for i in "${up[@]}"; do sa_say "$i"; done
+    return 0
+  fi
+  [ "$rc" = 1 ] && sa_say "not every node seen publishing within $SA_TIMEOUT s ($(tail -n 1 \
+    "$SA_RUN_DIR/wait-topics.log" | sed 's/^wait-topics: //')); asking node by node"
+  for node in "$@"; do
+    SA_WAIT_TRIES=1 sa_wait_node "$node" "$arm" || return 1
+  done
+}
+
+# Start NODES of ARM (all at once: they find each other through DDS), then wait for their
+# topics. Returns 1 (after reporting) if one fails to come up.
 sa_start_graph() {  # ARM NODE...
   local arm="$1"; shift
   local node
   for node in "$@"; do
     sa_start_node "$node" "$arm"
   done
-  for node in "$@"; do
-    sa_wait_node "$node" "$arm" || return 1
-  done
+  sa_wait_nodes "$arm" "$@"
 }
 
 # --view: start the `viewer` node (Foxglove WebSocket on 127.0.0.1:SA_VIEW_PORT) and wait
@@ -505,7 +534,5 @@ sa_start_hardware() {  # EMULATE PORT NODE...
       *) sa_start_node "$n" hardware ;;
     esac
   done
-  for n in "${procs[@]}"; do
-    sa_wait_node "$n" hardware || return 1
-  done
+  sa_wait_nodes hardware "${procs[@]}"
 }

@@ -6,11 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import rclpy
 from std_srvs.srv import SetBool, Trigger
 
-from helpers.ros_graph import next_domain_id
-from softarm_core.paths import arm_config
+from helpers.in_process_node import in_process_node
 from softarm_msgs import convert
 
 JOINTS = ['j0', 'j1', 'j2']
@@ -19,16 +17,8 @@ JOINTS = ['j0', 'j1', 'j2']
 @pytest.fixture
 def node():
     from softarm_control.nodes.sofm_controller import SofmControllerNode
-    rclpy.init(args=['node', '--ros-args', '--params-file', str(arm_config('planar'))],
-               domain_id=next_domain_id())
-    n = None
-    try:
-        n = SofmControllerNode()
+    with in_process_node(SofmControllerNode) as n:
         yield n
-    finally:
-        if n is not None:
-            n.destroy_node()
-        rclpy.shutdown()
 
 
 def _joint_states(node, stamp_ns: int) -> None:

@@ -14,29 +14,19 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import pytest
-import rclpy
 from rclpy.clock import ClockType
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
-from helpers.ros_graph import next_domain_id
-from softarm_core.paths import arm_config
+from helpers.in_process_node import in_process_node
 
 
 @pytest.fixture
 def node():
     from softarm_control.nodes.cerebellar_corrector import CerebellarCorrectorNode
     # config/planar.yaml: enabled: true
-    rclpy.init(args=['node', '--ros-args', '--params-file', str(arm_config('planar'))],
-               domain_id=next_domain_id())
-    n = None
-    try:
-        n = CerebellarCorrectorNode()
+    with in_process_node(CerebellarCorrectorNode) as n:
         yield n
-    finally:
-        if n is not None:
-            n.destroy_node()
-        rclpy.shutdown()
 
 
 def _enable(node, on: bool) -> None:

@@ -155,18 +155,21 @@ def test_babbling_on_the_trigger_clock_comes_at_most_at_the_trigger_state_rate()
     stamp) but carries /clock only when one is due: at most trigger_state_rate_hz per wall
     second, so the nodes' /clock does not scale with the babbling rate. Without a trigger,
     every state carries it."""
-    seen, lock = [], threading.Lock()       # (wall s, stamp, clock) per state
+    seen, lock = [], threading.Lock()       # (stamp, clock) per state
     captures: list[int] = []
+    first_capture_wall: list[float] = []
     arm = make_arm('planar')
     runner = None
     postures = [np.array([0.9, 0.2, 0.7]), np.array([0.2, 0.8, 0.3])]
 
     def on_state(state):
         with lock:
-            seen.append((time.monotonic(), state.stamp_ns, state.clock))
+            seen.append((state.stamp_ns, state.clock))
 
     def on_capture(stamp):
         with lock:
+            if not captures:     # the states after this one are decided after this instant
+                first_capture_wall.append(time.monotonic())
             captures.append(stamp)
             again = len(captures) < 12
         if again:                               # babbling ahead: the next step at once
@@ -183,15 +186,19 @@ def test_babbling_on_the_trigger_clock_comes_at_most_at_the_trigger_state_rate()
         _wait(lambda: runner.stats.captures >= 12, time.monotonic() + 30)
     finally:
         runner.stop()
+        stopped_wall = time.monotonic()
     assert runner.error is None, runner.error
     with lock:
         assert len(captures) == 12
-        stamps = {stamp: clock for _, stamp, clock in seen}
+        stamps = dict(seen)
         assert set(captures) <= set(stamps)                   # every capture's state went out
-        # only captures' states go without /clock, and those that carry it are a period apart
+        # only captures' states go without /clock; those that carry it are decided a period
+        # apart, all between the first capture and the stop: at most window / period + 1 of
+        # them, however late each was handed on (a bound a loaded machine cannot break)
         assert all(clock or stamp in captures for stamp, clock in stamps.items())
-        walls = [wall for wall, stamp, clock in seen if clock and stamp > captures[0]]
-        assert all(b - a >= 1.0 / rate - 1e-6 for a, b in zip(walls, walls[1:])), walls
+        clocked = sum(1 for stamp, clock in seen if clock and stamp > captures[0])
+        window = stopped_wall - first_capture_wall[0]
+        assert clocked <= window * rate + 1, (clocked, window)
 
     states = []
     runner = SimRunner(make_arm('planar'), speed_factor=0.0, on_state=states.append)

@@ -353,7 +353,7 @@ class SimRunner:
             if state is not None and (due or snapshot is not None):
                 if self.lockstep and triggered:
                     # /clock at most trigger_state_rate_hz a wall second here too: a capture's
-                    # state (one per babbling step, 25 a second) without it, for every node
+                    # state (one per babbling step, 50 a second planar) without it: every node
                     # with use_sim_time pays rclpy's handling of each /clock
                     if now - last_clock_wall >= self._trigger_state_wall_period_s:
                         last_clock_wall = now

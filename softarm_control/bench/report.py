@@ -574,18 +574,18 @@ def plot_scaling(results: dict[str, Any], path: Path) -> None:
     _save(plt, fig, path)
 
 
-def write_outputs(out_dir: Path, results: dict[str, Any]) -> list[Path]:
-    """results.json, report.md and the plots in out_dir; returns the files written."""
+def write_outputs(out_dir: Path, results: dict[str, Any], plots: bool = True) -> list[Path]:
+    """results.json, report.md and (plots) the plots in out_dir; returns the files written."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    plots = []
+    drawn = []
     has_compute = bool(results.get('compute', {}).get('throughput'))
     for name, fn, ok in (('learning_curves.png', plot_learning_curves,
                           bool(results.get('learning_curves'))),
                          ('throughput.png', plot_throughput, has_compute),
                          ('scaling.png', plot_scaling, has_compute)):
-        if ok:
+        if ok and plots:
             fn(results, out_dir / name)
-            plots.append(name)
+            drawn.append(name)
     write_json(out_dir / 'results.json', results)
-    write_atomic(out_dir / 'report.md', report_markdown(results, plots))
-    return [out_dir / 'results.json', out_dir / 'report.md', *(out_dir / p for p in plots)]
+    write_atomic(out_dir / 'report.md', report_markdown(results, drawn))
+    return [out_dir / 'results.json', out_dir / 'report.md', *(out_dir / p for p in drawn)]

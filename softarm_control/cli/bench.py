@@ -380,11 +380,13 @@ def _check(sizes: Sizes, args: argparse.Namespace) -> None:
                 raise ConfigError(f'sizes: fewer than 2 learning-curve points for {arm}')
 
 
-def write_all(results: dict[str, Any], out_dir: Path, latest: Path | None, log: Log) -> None:
-    """results.json, report.md, plots; and `latest` (the main table) if given."""
+def write_all(results: dict[str, Any], out_dir: Path, latest: Path | None, log: Log,
+              plots: bool = True) -> None:
+    """results.json, report.md, the plots if `plots`; and `latest` (the main table) with
+    them."""
     from softarm_control.bench import report as br
-    files = br.write_outputs(out_dir, results)
-    if latest is not None:
+    files = br.write_outputs(out_dir, results, plots)
+    if latest is not None and plots:
         rel = os.path.relpath(out_dir, latest.parent)
         br.write_atomic(latest, br.main_table(results) +
                         f'\n![reach error against babbling steps]({rel}/learning_curves.png)\n'
@@ -561,7 +563,9 @@ def measure(args: argparse.Namespace, seed: int, skip: list[str], out_dir: Path,
             results['sections_done'].append(label)
             _finish(results, start, cpu_start)
             # a partial report after every section: an interrupted run keeps what it measured
-            write_all(results, out_dir, latest, log)
+            # (`--from-json` draws its plots); the plots once, after the last (matplotlib
+            # took 1.5-2 s of a core for each of 12 sections of the quick run)
+            write_all(results, out_dir, latest, log, plots=label == plan[-1][0])
     except ConfigError as exc:
         print(f'softarm bench: error: {exc}', file=sys.stderr)
         return 2, results

@@ -175,8 +175,11 @@ class ExperimentNode(Node):
         # itself: one message less per babbling step (about 300 us of a core each here,
         # bench/results/graph-2026-12-22).
         self.create_subscription(JointState, names.SOFM_ANSWER, self._on_answer, command)
-        final = names.command_topic(self.cfg.arm)
-        self.create_subscription(Float64MultiArray, final, self._on_final_command, command)
+        # What only the reaching stages need (the final command, every camera's target_px)
+        # is unsubscribed while babbling (`_hear_reaching`).
+        self._final_sub = self.create_subscription(
+            Float64MultiArray, names.command_topic(self.cfg.arm), self._on_final_command, command)
+        self._target_px_subs: list = []
         self._babble_srv = self.create_client(SetBool, names.SOFM_SET_BABBLE)
         self._enable_srv = self.create_client(SetBool, names.CEREBELLAR_ENABLE)
         self._save_srv = self.create_client(Trigger, names.SOFM_SAVE)
@@ -439,6 +442,45 @@ class ExperimentNode(Node):
     def _unsubscribe(self, sub: object) -> None:
         self._in_executor(lambda: self.destroy_subscription(sub))
 
+    def _subscribe_target_px(self) -> None:
+        self._target_px_subs = [
+            self._subscribe(PointStamped, names.pixel_point(cam, 'target'),
+                            lambda m, c=cam: self._on_target_px(c, m))
+            for cam in self._cameras]
+
+    #: how long a final command subscription made again may take to match the corrector
+    MATCH_TIMEOUT_S = 10.0
+
+    def _hear_reaching(self, on: bool) -> None:
+        """Unsubscribe (off) or subscribe again (on) what only the reaching stages need:
+        the final command and every camera's target_px. Babbling, they were 2 of the 5
+        messages a step this node took, about 300 us of a core each here
+        (bench/results/graph-2026-12-22). Subscribed again, this returns once the final
+        command's subscription has matched its publisher (the topic is volatile: a command
+        sent before that would never reach it), or after MATCH_TIMEOUT_S with a warning."""
+        if not on:
+            for sub in [self._final_sub, *self._target_px_subs]:
+                if sub is not None:
+                    self._unsubscribe(sub)
+            self._final_sub, self._target_px_subs = None, []
+            return
+        if self._final_sub is None:
+            self._final_sub = self._in_executor(lambda: self.create_subscription(
+                Float64MultiArray, names.command_topic(self.cfg.arm), self._on_final_command,
+                qos_profile(qos.COMMAND)))
+        if not self._target_px_subs:
+            self._subscribe_target_px()
+        deadline = time.monotonic() + self.MATCH_TIMEOUT_S
+        while self._final_sub.get_publisher_count() == 0:
+            if self._stop.is_set() or not rclpy.ok(context=self.context):
+                raise Stopped()
+            if time.monotonic() > deadline:
+                self.get_logger().warning(
+                    f'{names.command_topic(self.cfg.arm)}: subscribed again after babbling, '
+                    f'no publisher matched in {self.MATCH_TIMEOUT_S:.0f} s; going on')
+                return
+            time.sleep(0.01)
+
     # --- waiting ---------------------------------------------------------------------------
 
     #: Each watched dependency: (what is heard, what its silence means, the likely cause).
@@ -579,6 +621,7 @@ class ExperimentNode(Node):
             self._babble_last = start + steps
             self._babble_workspace = workspace
         bar = Progress(steps, 'babbling')
+        self._hear_reaching(False)
         self.set_babble(True)
         try:
             while True:
@@ -595,6 +638,7 @@ class ExperimentNode(Node):
                 self._babble_workspace = None
             bar.close()
             self.set_babble(False)
+        self._hear_reaching(True)       # not after a failure: the experiment ends then
         return done
 
     def _home_command(self) -> np.ndarray:
@@ -924,9 +968,8 @@ class ExperimentNode(Node):
         self._cameras = self._discover_cameras()
         with self._cv:
             self._heard['pixels'] = time.monotonic()
+        self._subscribe_target_px()
         for cam in self._cameras:
-            self._subscribe(PointStamped, names.pixel_point(cam, 'target'),
-                            lambda m, c=cam: self._on_target_px(c, m))
             self._subscribe(PointStamped, names.pixel_point(cam, 'hand'),
                             lambda m, c=cam: self._on_hand_px(c, m))
         self._wait(lambda: self._hand is not None,

@@ -214,3 +214,54 @@ def test_cameras_are_those_of_the_map_once_discovery_shows_them_all(node, monkey
     node.cfg.service_timeout_s = 0.05
     assert node._discover_cameras() == ['left']
     assert warned and "['right']" in warned[0]
+
+
+def test_babbling_unsubscribes_what_only_reaching_needs_and_waits_for_the_match_again(
+        node, monkeypatch):
+    """While babbling, the node takes neither the final command nor target_px (2 of the 5
+    messages a babbling step brought it). Subscribed again, it returns once a publisher of
+    the final command has matched (the topic is volatile: a command sent before the match
+    would be lost), and without one it says so after its bound instead of waiting on."""
+    import threading
+
+    from std_msgs.msg import Float64MultiArray
+
+    from softarm_control.ros.runtime import make_executor, qos_profile
+    from softarm_msgs import names, qos
+    final = names.command_topic('planar').lstrip('/')
+    node.cfg.stall_timeout_s = 10.0
+    node._cameras = ['overhead']
+    executor = make_executor(node)
+    executor.add_node(node)
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.1)
+                                               for _ in iter(stop.is_set, True)], daemon=True)
+    spinner.start()
+
+    def topics() -> set[str]:
+        return {s.topic_name.lstrip('/') for s in node.subscriptions}
+    warnings: list[str] = []
+    monkeypatch.setattr(node.get_logger(), 'warning', lambda m, **_: warnings.append(m))
+    try:
+        node._subscribe_target_px()                 # as the experiment begins
+        assert {final, names.pixel_point('overhead', 'target')} <= topics()
+        node._hear_reaching(False)
+        assert final not in topics() and names.pixel_point('overhead', 'target') not in topics()
+        assert names.pixel_point('overhead', 'hand') not in topics()   # not made here
+
+        monkeypatch.setattr(type(node), 'MATCH_TIMEOUT_S', 0.3)
+        node._hear_reaching(True)                   # nobody publishes the final command
+        assert {final, names.pixel_point('overhead', 'target')} <= topics()
+        assert warnings and 'no publisher matched' in warnings[-1], warnings
+
+        node._hear_reaching(False)
+        monkeypatch.setattr(type(node), 'MATCH_TIMEOUT_S', 30.0)
+        pub = node.create_publisher(Float64MultiArray, final, qos_profile(qos.COMMAND))
+        warnings.clear()
+        node._hear_reaching(True)
+        assert node._final_sub.get_publisher_count() == 1 and not warnings
+        node.destroy_publisher(pub)
+    finally:
+        stop.set()
+        spinner.join(timeout=5.0)
+    executor.remove_node(node)

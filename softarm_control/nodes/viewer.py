@@ -157,7 +157,11 @@ class ViewerNode(Node):
             return                  # ground truth wins where there is one
         target = self._targets.get(source)
         if target is not None:
-            self.view.show_points(target, point[0], point[1])
+            try:
+                self.view.show_points(target, point[0], point[1])
+            except ValueError as exc:           # a point too far off to measure
+                self._warn((names.sim_point if source == 'sim' else names.visual_point)('hand'),
+                           exc)
 
     def close(self) -> None:
         self.view.close()

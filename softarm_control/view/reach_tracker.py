@@ -36,13 +36,21 @@ class ReachTracker:
         self._finals: list[float] = []
 
     def update(self, target: np.ndarray, hand: np.ndarray) -> ReachState:
-        """Target and hand (3,) m at one instant -> the state after it."""
+        """Target and hand (3,) m at one instant -> the state after it. ValueError (and no
+        change) for points whose distance is not a finite number (finite coordinates near
+        1e308 overflow it)."""
         target = np.asarray(target, dtype=np.float64)
         hand = np.asarray(hand, dtype=np.float64)
-        if self._target is None or np.linalg.norm(target - self._target) > self.new_target_m:
+        with np.errstate(over='ignore', invalid='ignore'):
+            error = float(np.linalg.norm(hand - target))
+            moved = None if self._target is None else float(np.linalg.norm(target - self._target))
+        if not np.isfinite(error) or (moved is not None and not np.isfinite(moved)):
+            raise ValueError(f'hand {hand} and target {target}: their distance (or the '
+                             f'target\'s from the last) overflows')
+        if moved is None or moved > self.new_target_m:
             if self._target is not None:
                 self._finals.append(self._error)
             self._target = target.copy()
             self._index += 1
-        self._error = float(np.linalg.norm(hand - target))
+        self._error = error
         return ReachState(self._index, self._error, list(self._finals), target, hand)

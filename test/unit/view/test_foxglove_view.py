@@ -131,6 +131,23 @@ def test_reach_tracker_scores_each_target_where_the_hand_ended():
     assert state.as_json()['final_errors_mm'] == [pytest.approx(10.0, abs=0.2)]
 
 
+def test_reach_tracker_refuses_points_too_far_off_to_measure_and_keeps_its_state():
+    """Finite coordinates near 1e308 (the viewer's message fuzz sends them) overflow the
+    distance: a ValueError, no RuntimeWarning, and the targets so far unchanged."""
+    import warnings
+    tracker = ReachTracker()
+    t1 = np.array([0.3, 0.3, 0.1])
+    tracker.update(t1, t1 + [0.01, 0, 0])
+    far = np.array([1e308, -1e308, 0.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')              # a RuntimeWarning fails the test
+        for target, hand in ((t1, far), (far, far), (-far, far)):
+            with pytest.raises(ValueError, match='overflows'):
+                tracker.update(target, hand)
+    state = tracker.update(t1, t1)
+    assert state.target_index == 0 and state.final_errors_m == [] and state.error_m == 0.0
+
+
 def test_the_layout_shows_the_views_channels():
     text = layout_json(['left', 'right'])
     layout = json.loads(text)

@@ -529,8 +529,8 @@ class GraphPort(Protocol):
         """Switch the map's reach to K visually guided corrections (on) or V_s (off)."""
 
     def reach_corrected(self, target: np.ndarray) -> ReachOutcome:
-        """Place the target, wait for the map's corrected reach to report it is done, and
-        score where the arm settles."""
+        """Place the target, switch the map's corrected reach on for it, wait for that reach
+        to report it is done, and score where the arm settles (the reach stays on after)."""
 
     def practice(self, target: np.ndarray) -> PracticeReport: ...
 
@@ -654,8 +654,7 @@ def run_experiment(cfg: ExperimentConfig, port: GraphPort, targets: np.ndarray,
         reach_all('basic')
         if cfg.corrected:
             enter(Phase.CORRECTED)
-            port.set_corrected(True)
-            reach_all('corrected')
+            reach_all('corrected')       # each reach switches the corrected reach on
             port.set_corrected(False)    # the cerebellar stage starts from V_s (the paper)
     if cfg.stage != 'map':
         if results.workspace_extent_px is None:

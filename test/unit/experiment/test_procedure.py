@@ -220,7 +220,7 @@ def test_procedure_runs_the_phases_in_order_and_scores_them():
                          lambda: float(next(wall)), said.append)
     assert port.calls == [('cerebellar', False), ('prime',), ('reach',), ('reach',),
                           ('babble', True), ('steps', 90), ('babble', False), ('save',),
-                          ('reach',), ('reach',), ('corrected', True), ('reach_corrected',),
+                          ('reach',), ('reach',), ('reach_corrected',),
                           ('reach_corrected',), ('corrected', False), ('extent', 99),
                           ('cerebellar', True), ('practice',), ('practice',), ('cerebellar', False)]
     s = res.summary()

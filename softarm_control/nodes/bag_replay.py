@@ -50,10 +50,12 @@ class BagReplayNode(Node):
         self.clock_pub.publish(serialize_message(clock_msg(stamp_ns)))
 
     def wait_for_subscribers(self, timeout_s: float) -> None:
-        """Until every publisher has a subscriber, at most `timeout_s` (then a warning)."""
+        """Until every publisher (`clock` too, if published) has a subscriber, at most
+        `timeout_s` (then a warning)."""
         deadline = time.monotonic() + timeout_s
+        pubs = {**self.pubs, **({names.CLOCK: self.clock_pub} if self.clock_pub else {})}
         while rclpy.ok() and not self.stop.is_set():
-            lonely = [t for t, p in self.pubs.items() if p.get_subscription_count() == 0]
+            lonely = [t for t, p in pubs.items() if p.get_subscription_count() == 0]
             if not lonely:
                 return
             if time.monotonic() > deadline:
@@ -79,8 +81,8 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument('-d', '--delay', type=float, default=0.0, metavar='S',
                         help='sleep S seconds after creating the publishers')
     parser.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
-                        help='before playing, wait up to S seconds until every topic has a '
-                             'subscriber')
+                        help='before playing, wait up to S seconds until every topic (and '
+                             '/clock with --clock) has a subscriber')
     return parser
 
 

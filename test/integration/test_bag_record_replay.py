@@ -292,15 +292,21 @@ def test_replay_clock_follows_the_bag(ros_graph: RosGraph):
     from rosgraph_msgs.msg import Clock
 
     from helpers.bad_bags import FIXTURE
-    from softarm_msgs.qos import CLOCK
+    from softarm_msgs.qos import CLOCK, STATE
     got: list[int] = []
     node = ros_graph.probe.node
     sub = node.create_subscription(Clock, names.CLOCK,
                                    lambda m: got.append(stamp_to_ns(m.clock)), qos_profile(CLOCK))
+    # a subscriber of every topic played, /clock among them: the wait ends once both match
+    # (with joint_states unheard it sat out its whole 10 s, the most of this test's time)
+    states = node.create_subscription(JointState, names.JOINT_STATES, lambda m: None,
+                                      qos_profile(STATE))
     ros_graph.start('bag_replay', str(FIXTURE), '--clock', '50', '--rate', '20', '--topics',
-                    names.JOINT_STATES, '--wait-for-subscribers', '10', name='replay')
+                    names.JOINT_STATES, '--wait-for-subscribers', '20', name='replay')
     assert _wait_exit(ros_graph, 'replay') == 0, ros_graph.logs()
+    assert 'no subscriber after' not in ros_graph.log('replay'), ros_graph.log('replay')
     node.destroy_subscription(sub)
+    node.destroy_subscription(states)
     with BagReader(FIXTURE) as reader:
         start, end = reader.start_ns, reader.end_ns
     assert got == sorted(got), 'sim time never goes back'

@@ -37,20 +37,28 @@ pytestmark = pytest.mark.integration
 
 GRAPH = ['softarm_sim', 'target_detector', 'sofm_controller', 'cerebellar_corrector']
 STALL_S = 10.0     # the experiment's stall_timeout_s here: more than the 5 s stop below
-SMALL = small_params(3, f"""experiment:
+# ... except where simulated time is stopped for good: that wait is the test's own length
+STOPPED_STALL_S = 4.0
+
+
+def _small(stall_s: float = STALL_S) -> str:
+    return small_params(3, f"""experiment:
   ros__parameters:
-    stall_timeout_s: {STALL_S}
+    stall_timeout_s: {stall_s}
     silence_warn_s: 2.0
 """)
+
+
+SMALL = _small()
 
 
 @pytest.fixture
 def demo(tmp_path):
     started: list[Script] = []
 
-    def start(steps: int, speed: float) -> Script:
+    def start(steps: int, speed: float, stall_s: float = STALL_S) -> Script:
         small = tmp_path / 'small.yaml'
-        small.write_text(SMALL)
+        small.write_text(_small(stall_s))
         env = {**os.environ, 'ROS_DOMAIN_ID': str(next_domain_id()), 'PYTHONUNBUFFERED': '1'}
         # --grace 20: a stopped experiment writes its results so far (with plots) before it
         # exits, which takes longer than 5 s on a loaded machine; a SIGKILL then loses the note.
@@ -113,10 +121,10 @@ def test_a_detector_stopped_for_5_s_is_warned_about_and_the_run_goes_on(demo, tm
 
 @pytest.mark.heavy(25)
 def test_simulated_time_stopping_fails_the_experiment_with_the_reason(demo, tmp_path):
-    script = demo(steps=3000, speed=1)
+    script = demo(steps=3000, speed=1, stall_s=STOPPED_STALL_S)
     pids = _babbling(script)
     os.kill(pids['softarm_sim'], signal.SIGSTOP)     # alive, but /clock and everything stop
-    code = script.wait(timeout=STALL_S + 60)
+    code = script.wait(timeout=STOPPED_STALL_S + 60)
     assert code == 1, script.text
     assert 'experiment failed: babbling: simulated time stopped' in script.text, script.text
     assert 'has softarm_sim (or the servo bridge) stopped?' in script.text

@@ -6,9 +6,11 @@ It talks to the other nodes only through the contract (softarm_msgs.names): the 
 `sim/set_target`, and it listens to the map's reports (`sofm_controller/answer`,
 `babble_step`, `reach`: what its commands answer, babbling steps, corrected reaches), the
 final command (`joint_command` or `pressure_command`: a movement has been commanded),
-`camera/<cam>/target_px` (the target has been seen), `joint_states` (settling, in message
-time), the corrector's practice reports `cerebellar_corrector/practice` (task started, each
-iteration, the outcome) and the ground truth `sim/hand`, `sim/target` (scoring only). The phases, the scoring
+`camera/<cam>/target_px` (the target has been seen), `camera/<cam>/hand_px`, `joint_states`
+(settling, in message time), the corrector's practice reports `cerebellar_corrector/practice` (task started, each
+iteration, the outcome) and the ground truth `sim/hand`, `sim/target` (scoring only).
+While babbling it takes only the step reports (they carry each step's pixels) and the hand:
+the final command and the pixels topics are unsubscribed then. The phases, the scoring
 and the results files are `softarm_control.experiment.procedure`; this module is the GraphPort over
 DDS. With `scoring: cameras` (the real arm, `softarm_control.experiment.camera_scoring`)
 there is no sim topic at all: the clock is joint_states' stamps, the hand is the stereo
@@ -102,6 +104,9 @@ class Stopped(Exception):
 
 #: How often a waiting worker looks again (the high-rate callbacks do not wake it).
 POLL_S = 0.02
+#: ... while babbling: it only redraws the progress then (each step's report woke it, and
+#: the 50 Hz look as well: 100 wake-ups a second at the planar arm's 50 steps a second)
+BABBLE_POLL_S = 0.2
 #: Frames of a camera with the hand and without the placed target: that camera does not see it.
 UNSEEN_AFTER_FRAMES = 3
 
@@ -179,7 +184,7 @@ class ExperimentNode(Node):
         # is unsubscribed while babbling (`_hear_reaching`).
         self._final_sub = self.create_subscription(
             Float64MultiArray, names.command_topic(self.cfg.arm), self._on_final_command, command)
-        self._target_px_subs: list = []
+        self._pixel_subs: list = []           # every camera's target_px and hand_px
         self._babble_srv = self.create_client(SetBool, names.SOFM_SET_BABBLE)
         self._enable_srv = self.create_client(SetBool, names.CEREBELLAR_ENABLE)
         self._save_srv = self.create_client(Trigger, names.SOFM_SAVE)
@@ -266,6 +271,9 @@ class ExperimentNode(Node):
             self._hand_truth = truth
             remember(self._hand_at, stamp, (xyz, truth))
             self._advance(stamp)
+            waiting = self._step_seen
+            if waiting is not None and waiting.stamp_ns == stamp:
+                self._flush_step()
 
     def _advance(self, stamp: int) -> None:
         """Message time `stamp` seen (under the lock): only newer time counts as progress, so
@@ -302,9 +310,6 @@ class ExperimentNode(Node):
             self._hand_px_ns[cam] = stamp
             remember_view(self._hand_px_at, stamp, cam, uv)
             self._heard['pixels'] = time.monotonic()
-            waiting = self._step_seen
-            if waiting is not None and waiting.stamp_ns == stamp and self._seen_at(stamp):
-                self._flush_step()
 
     def _on_answer(self, msg: JointState) -> None:
         """sofm_controller/answer: the map answered the target frame of this stamp."""
@@ -319,34 +324,32 @@ class ExperimentNode(Node):
             self._cv.notify_all()
 
     def _on_babble_step(self, msg: DiagnosticStatus) -> None:
-        """A babbling step finished: where it took the hand is what was observed at the
-        stamp of its view (the commands say nothing of that: babbling ahead, the next one is
-        out before a step is seen)."""
+        """A babbling step finished: where it took the hand is the hand at the stamp of its
+        view (the commands say nothing of that: babbling ahead, the next one is out before a
+        step is seen), in the pixels the report carries."""
         event = self._parse(msg, babble_step_from_msg, names.SOFM_BABBLE_STEP)
         if event is None:
             return
         with self._cv:
             self._babble_steps += 1
             self._heard['motor'] = time.monotonic()
-            if self._babble_workspace is not None:
-                self._flush_step()             # the one before: its pixels had their time
+            babbling = self._babble_workspace is not None
+            if babbling:
+                self._flush_step()             # the one before: its hand had its time
                 # The controller babbles on until set_babble(False) reaches it: a report
                 # past the steps asked for is no step of this run's workspace.
                 if self._babble_steps <= self._babble_last:
                     self._step_seen = event
-                    if not event.learned or self._seen_at(event.stamp_ns):
+                    if not event.learned or event.stamp_ns in self._hand_at:
                         self._flush_step()
-            self._cv.notify_all()
-
-    def _seen_at(self, stamp_ns: int) -> bool:
-        """Every camera's hand pixels of the frames stamped `stamp_ns` are in (under the lock)."""
-        px = self._hand_px_at.get(stamp_ns, {})
-        return bool(self._cameras) and all(c in px for c in self._cameras)
+            if not babbling or self._babble_steps >= self._babble_last:
+                self._cv.notify_all()          # babbling, `babble` looks every BABBLE_POLL_S
 
     def _flush_step(self) -> None:
-        """Record the reported step awaiting its view (under the lock): the hand and the
-        pixels observed at its stamp. A learned step waits for pixels the controller had
-        before its report (they may come here after it) until they or the next report come."""
+        """Record the reported step awaiting its hand (under the lock): the hand at its
+        stamp and the pixels of its report. A learned step waits for the hand of that stamp
+        (sim/hand or visual/hand may come after the report) until it or the next report
+        comes."""
         event, workspace = self._step_seen, self._babble_workspace
         self._step_seen = None
         if event is None or workspace is None:
@@ -354,8 +357,8 @@ class ExperimentNode(Node):
         hand = self._hand_at.get(event.stamp_ns)
         if hand is None and self._hand is not None:
             hand = (self._hand[0], self._hand_truth)   # no view: where it is now
-        px = self._hand_px_at.get(event.stamp_ns, {})
-        seen = self._seen_at(event.stamp_ns)
+        px = {cam: np.asarray(uv, dtype=np.float64) for cam, uv in event.pixels().items()}
+        seen = bool(self._cameras) and all(c in px for c in self._cameras)
         workspace.record(None if hand is None else hand[0],
                          np.concatenate([px[c] for c in self._cameras]) if seen else None)
         if self._truth is not None and hand is not None and hand[1] is not None:
@@ -442,34 +445,36 @@ class ExperimentNode(Node):
     def _unsubscribe(self, sub: object) -> None:
         self._in_executor(lambda: self.destroy_subscription(sub))
 
-    def _subscribe_target_px(self) -> None:
-        self._target_px_subs = [
-            self._subscribe(PointStamped, names.pixel_point(cam, 'target'),
-                            lambda m, c=cam: self._on_target_px(c, m))
-            for cam in self._cameras]
+    def _subscribe_pixels(self) -> None:
+        self._pixel_subs = [
+            self._subscribe(PointStamped, names.pixel_point(cam, obj),
+                            lambda m, c=cam, f=on: f(c, m))
+            for cam in self._cameras
+            for obj, on in (('target', self._on_target_px), ('hand', self._on_hand_px))]
 
     #: how long a final command subscription made again may take to match the corrector
     MATCH_TIMEOUT_S = 10.0
 
     def _hear_reaching(self, on: bool) -> None:
         """Unsubscribe (off) or subscribe again (on) what only the reaching stages need:
-        the final command and every camera's target_px. Babbling, they were 2 of the 5
-        messages a step this node took, about 300 us of a core each here
+        the final command and every camera's target_px and hand_px (babble_step carries the
+        hand's pixels of each step). Babbling, they were 3 of the 5 messages a step this node
+        took on the planar arm (5 of 7 on the SoftArm), about 300 us of a core each here
         (bench/results/graph-2026-12-22). Subscribed again, this returns once the final
         command's subscription has matched its publisher (the topic is volatile: a command
         sent before that would never reach it), or after MATCH_TIMEOUT_S with a warning."""
         if not on:
-            for sub in [self._final_sub, *self._target_px_subs]:
+            for sub in [self._final_sub, *self._pixel_subs]:
                 if sub is not None:
                     self._unsubscribe(sub)
-            self._final_sub, self._target_px_subs = None, []
+            self._final_sub, self._pixel_subs = None, []
             return
         if self._final_sub is None:
             self._final_sub = self._in_executor(lambda: self.create_subscription(
                 Float64MultiArray, names.command_topic(self.cfg.arm), self._on_final_command,
                 qos_profile(qos.COMMAND)))
-        if not self._target_px_subs:
-            self._subscribe_target_px()
+        if not self._pixel_subs:
+            self._subscribe_pixels()
         deadline = time.monotonic() + self.MATCH_TIMEOUT_S
         while self._final_sub.get_publisher_count() == 0:
             if self._stop.is_set() or not rclpy.ok(context=self.context):
@@ -501,7 +506,7 @@ class ExperimentNode(Node):
                'final': 'joint_command / pressure_command'}
 
     def _wait(self, ready: Callable[[], bool], what: str, sim_timeout_s: float | None = None,
-              watch: tuple[str, ...] = ()) -> bool:
+              watch: tuple[str, ...] = (), poll_s: float = POLL_S) -> bool:
         """Until ready() (called under the lock). False at the timeout: `sim_timeout_s` of
         message time AND `min_wait_s` of wall time (the cameras' frames come at the renderer's
         wall-clock pace, however fast the simulator runs). Simulated time, the detector's
@@ -519,7 +524,7 @@ class ExperimentNode(Node):
                 if deadline is not None and self._now_ns >= deadline and wall >= wall_deadline:
                     return False
                 self._watch(what, keys, watch, begun, wall)
-                self._cv.wait(POLL_S)
+                self._cv.wait(poll_s)
             self._watch(what, keys, watch, begun, time.monotonic())
             return True
 
@@ -620,7 +625,7 @@ class ExperimentNode(Node):
             start = self._babble_steps
             self._babble_last = start + steps
             self._babble_workspace = workspace
-        bar = Progress(steps, 'babbling')
+        bar = Progress(steps, 'babbling', interval_s=BABBLE_POLL_S)
         self._hear_reaching(False)
         self.set_babble(True)
         try:
@@ -630,8 +635,10 @@ class ExperimentNode(Node):
                 bar.update(min(done, steps), f'sim {self.sim_time_ns() / 1e9:.0f} s')
                 if done >= steps:       # one report per finished step (sofm_controller)
                     break
-                self._wait(lambda: self._babble_steps - start > done, 'babbling',
-                           watch=('motor',))
+                redraw = time.monotonic() + BABBLE_POLL_S
+                self._wait(lambda: self._babble_steps - start >= steps
+                           or time.monotonic() >= redraw, 'babbling', watch=('motor',),
+                           poll_s=BABBLE_POLL_S)
         finally:
             with self._cv:
                 self._flush_step()
@@ -968,10 +975,7 @@ class ExperimentNode(Node):
         self._cameras = self._discover_cameras()
         with self._cv:
             self._heard['pixels'] = time.monotonic()
-        self._subscribe_target_px()
-        for cam in self._cameras:
-            self._subscribe(PointStamped, names.pixel_point(cam, 'hand'),
-                            lambda m, c=cam: self._on_hand_px(c, m))
+        self._subscribe_pixels()
         self._wait(lambda: self._hand is not None,
                    'waiting for ' + ('visual/hand' if self._by_cameras else 'sim/hand'))
         log.info(f'cameras {self._cameras}; making {cfg.targets} test targets (seed {cfg.seed})')

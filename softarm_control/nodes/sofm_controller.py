@@ -24,8 +24,9 @@ Modes (service `sofm_controller/set_babble`, std_srvs/SetBool: true = babble, fa
   every camera within `observe_timeout_s`, or with a later frame's from the cameras that
   missed it: the hand was not seen, the step is skipped; both counted).
 - every finished babbling step is reported on `sofm_controller/babble_step`
-  (`softarm_msgs.babble.BabbleStepEvent`: the stamp of its view, learned or skipped): the
-  experiment counts steps by these, not by the commands.
+  (`softarm_msgs.babble.BabbleStepEvent`: the stamp of its view, learned or skipped, and
+  the hand's pixels of that view): the experiment counts steps by these, not by the
+  commands, and records the babbling workspace's pixels from them.
 - the mode on `sofm_controller/babbling` (std_msgs/Bool, latched, at start and on every
   set_babble): the corrector passes V_s through while it is true.
 - reach: answer the newest complete set of `camera/<cam>/target_px` (every camera, the same
@@ -91,7 +92,7 @@ from softarm_control.ros.throttled import ThrottledWarnings
 from softarm_control.vision.observation import normalize_pixels
 from softarm_core.config import ConfigError
 from softarm_msgs import convert, names, qos
-from softarm_msgs.babble import BabbleStepEvent
+from softarm_msgs.babble import BabbleStepEvent, format_view
 from softarm_msgs.errors import MessageError
 from softarm_msgs.reach import ReachEvent
 
@@ -540,8 +541,11 @@ class SofmControllerNode(Node):
             self.get_logger().debug(f'hand not seen by every camera in time after settling '
                                     f'(newest stamps - settle point, ns: {last})')
         n = self._session.finish_step(updated=learned, timed_out=step.timed_out)
+        # the hand's pixels of the step's frames, every camera that saw it (a learned step's:
+        # what the map learned from): the experiment records the workspace from these
+        seen = self._hand_at.get(step.capture_ns, {}) if step.capture_ns else {}
         self._babble_pub.publish(convert.babble_step_to_msg(BabbleStepEvent(
-            n, step.capture_ns or 0, learned, step.timed_out)))
+            n, step.capture_ns or 0, learned, step.timed_out, format_view(seen))))
         c = self._session.counts
         if n % cfg.progress_every == 0:
             triggered = ' (triggered: the simulator counts them)' \

@@ -419,17 +419,24 @@ def test_reach_report_round_trips_and_validates():
 def test_babble_step_report_round_trips_and_validates():
     from diagnostic_msgs.msg import DiagnosticStatus
 
-    from softarm_msgs.babble import BabbleStepEvent
-    event = BabbleStepEvent(step=12, stamp_ns=3_400_000_001, learned=True, timed_out=False)
+    from softarm_msgs.babble import BabbleStepEvent, format_view
+    view = {'left': (312.40000000000003, 200.125), 'right_2': (0.1, 479.9)}
+    event = BabbleStepEvent(step=12, stamp_ns=3_400_000_001, learned=True, timed_out=False,
+                            view=format_view(view))
     msg = cv.babble_step_to_msg(event)
     assert msg.name == cv.BABBLE_STEP_STATUS == names.SOFM_BABBLE_STEP
-    assert [kv.key for kv in msg.values] == ['step', 'stamp_ns', 'learned', 'timed_out']
+    assert [kv.key for kv in msg.values] == ['step', 'stamp_ns', 'learned', 'timed_out', 'view']
     assert cv.babble_step_from_msg(msg) == event and msg.level == DiagnosticStatus.OK
+    assert cv.babble_step_from_msg(msg).pixels() == view          # exactly
     skipped = BabbleStepEvent(step=1, stamp_ns=0, learned=False, timed_out=True)
     assert cv.babble_step_from_msg(cv.babble_step_to_msg(skipped)) == skipped
+    assert skipped.pixels() == {}
     assert cv.babble_step_to_msg(skipped).level == DiagnosticStatus.WARN
     for bad, match in (({'step': 0}, 'babble_step.step'), ({'stamp_ns': -1}, 'stamp_ns'),
-                       ({'stamp_ns': 0}, 'no view')):
+                       ({'stamp_ns': 0}, 'no view'), ({'view': ''}, 'view: empty'),
+                       ({'view': 'left:1,2 left:3,4'}, 'given twice'),
+                       ({'view': 'left:1'}, 'not cam:u,v'), ({'view': ':1,2'}, 'name missing'),
+                       ({'view': 'left:nan,2'}, 'finite'), ({'view': 'le-ft:1,2'}, 'identifier')):
         with pytest.raises(MessageError, match=match):
             cv.babble_step_to_msg(BabbleStepEvent(**{**vars(event), **bad}))
     msg.values[2].value = 'yes'

@@ -191,6 +191,41 @@ def test_babbling_reports_past_the_steps_asked_for_are_not_recorded(node):
     assert node._babble_steps == 5       # every report still counts as heard
 
 
+def test_a_babbling_step_is_recorded_with_its_reports_pixels_and_the_hand_of_its_stamp(
+        node, tmp_path):
+    """The report carries the hand's pixels of the step's frames (no hand_px while
+    babbling); a learned step waits for the hand of its own stamp, which may come after the
+    report, and is recorded with it, not with the hand of a later state."""
+    from softarm_control.experiment.procedure import WorkspaceTracker
+    from softarm_msgs.babble import BabbleStepEvent, format_view
+    tracker = WorkspaceTracker(tmp_path / 'ws.csv')
+    node._cameras = ['left', 'right']
+    with node._cv:
+        node._babble_last = node._babble_steps + 3
+        node._babble_workspace = tracker
+    view = {'left': (10.5, 20.25), 'right': (30.0, 40.0)}
+
+    def hand(xyz, stamp):
+        node._on_hand(convert.point_to_msg(np.array(xyz), stamp, 'world'))
+    hand([0.1, 0.2, 0.3], 1000)                     # before its report
+    node._on_babble_step(convert.babble_step_to_msg(
+        BabbleStepEvent(1, 1000, True, False, format_view(view))))
+    node._on_babble_step(convert.babble_step_to_msg(
+        BabbleStepEvent(2, 2000, True, False, format_view({'left': (1.0, 2.0)}))))
+    assert tracker.next_step == 1                   # step 2 waits for the hand of 2000
+    hand([0.9, 0.9, 0.9], 1500)                     # a state in between: not its hand
+    hand([0.4, 0.5, 0.6], 2000)
+    assert tracker.next_step == 2
+    node._on_babble_step(convert.babble_step_to_msg(BabbleStepEvent(3, 0, False, True)))
+    assert tracker.next_step == 3                   # skipped, no view: recorded at once
+    rows = [line.split(',') for line in (tmp_path / 'ws.csv').read_text().splitlines()]
+    assert [float(v) for v in rows[0]] == [0, 0.1, 0.2, 0.3, 10.5, 20.25, 30.0, 40.0]
+    assert [float(v) for v in rows[1]] == [1, 0.4, 0.5, 0.6]   # one camera: no pixels row
+    assert [float(v) for v in rows[2]] == [2, 0.4, 0.5, 0.6]   # where the hand is now
+    assert {c: [list(uv) for uv in v] for c, v in node.babble_hand_px.items()} == \
+        {'left': [[10.5, 20.25], [1.0, 2.0]], 'right': [[30.0, 40.0]]}
+
+
 def test_cameras_are_those_of_the_map_once_discovery_shows_them_all(node, monkeypatch):
     """Discovery shows topics one by one: a demo's practice once began with cameras ['left']
     of ['left', 'right']. The experiment waits until every camera of the map's order
@@ -218,8 +253,9 @@ def test_cameras_are_those_of_the_map_once_discovery_shows_them_all(node, monkey
 
 def test_babbling_unsubscribes_what_only_reaching_needs_and_waits_for_the_match_again(
         node, monkeypatch):
-    """While babbling, the node takes neither the final command nor target_px (2 of the 5
-    messages a babbling step brought it). Subscribed again, it returns once a publisher of
+    """While babbling, the node takes neither the final command nor any camera's target_px
+    or hand_px (3 of the 5 messages a planar babbling step brought it; babble_step carries
+    the hand's pixels). Subscribed again, it returns once a publisher of
     the final command has matched (the topic is volatile: a command sent before the match
     would be lost), and without one it says so after its bound instead of waiting on."""
     import threading
@@ -243,15 +279,17 @@ def test_babbling_unsubscribes_what_only_reaching_needs_and_waits_for_the_match_
     warnings: list[str] = []
     monkeypatch.setattr(node.get_logger(), 'warning', lambda m, **_: warnings.append(m))
     try:
-        node._subscribe_target_px()                 # as the experiment begins
-        assert {final, names.pixel_point('overhead', 'target')} <= topics()
+        reaching = {final, names.pixel_point('overhead', 'target'),
+                    names.pixel_point('overhead', 'hand')}
+        node._subscribe_pixels()                    # as the experiment begins
+        assert reaching <= topics()
         node._hear_reaching(False)
-        assert final not in topics() and names.pixel_point('overhead', 'target') not in topics()
-        assert names.pixel_point('overhead', 'hand') not in topics()   # not made here
+        assert not reaching & topics()
+        assert names.SOFM_BABBLE_STEP in topics()   # what babbling is heard by
 
         monkeypatch.setattr(type(node), 'MATCH_TIMEOUT_S', 0.3)
         node._hear_reaching(True)                   # nobody publishes the final command
-        assert {final, names.pixel_point('overhead', 'target')} <= topics()
+        assert reaching <= topics()
         assert warnings and 'no publisher matched' in warnings[-1], warnings
 
         node._hear_reaching(False)

@@ -1,6 +1,7 @@
-"""Every node's CPU share over 15 s of a planar demo's babbling (its defaults, 2 targets).
+"""Every node's CPU share over 15 s of a demo's babbling (its defaults, 2 targets; planar
+unless ARM is given).
 
-    python bench/results/idle-nodes-2026-12-21/demo_cpu.py [ROS_DOMAIN_ID]
+    python bench/results/idle-nodes-2026-12-21/demo_cpu.py [ROS_DOMAIN_ID [ARM]]
 
 With scripts/env.sh sourced, from the repository root. The window starts 5 s after the
 experiment says `phase babble`; the demo is stopped (SIGINT) after it.
@@ -21,10 +22,11 @@ import psutil
 NODE = re.compile(r'softarm_control/(\w+) --ros-args')
 
 
-def main(domain: str) -> int:
+def main(domain: str, arm: str = 'planar') -> int:
     run_dir = tempfile.mkdtemp(prefix='demo-cpu-')
     env = {**os.environ, 'ROS_DOMAIN_ID': domain, 'PYTHONUNBUFFERED': '1'}
-    demo = subprocess.Popen(['launch/demo.sh', '--targets', '2', '--run-dir', run_dir], env=env,
+    demo = subprocess.Popen(['launch/demo.sh', '--arm', arm, '--targets', '2', '--run-dir',
+                             run_dir], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     try:
@@ -53,4 +55,4 @@ def main(domain: str) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main(sys.argv[1] if len(sys.argv) > 1 else '86'))
+    sys.exit(main(*(sys.argv[1:3] or ['86'])))

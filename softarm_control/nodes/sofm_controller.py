@@ -177,8 +177,10 @@ class SofmControllerNode(Node):
         for cam in cfg.cameras:
             self.create_subscription(PointStamped, names.pixel_point(cam, 'hand'),
                                      lambda m, c=cam: self._on_pixel(self._hand, c, m), state_qos)
-            self.create_subscription(PointStamped, names.pixel_point(cam, 'target'),
-                                     lambda m, c=cam: self._on_target(c, m), state_qos)
+        # target_px only while reaching: babbling answers no target, and every camera's
+        # target_px was a message per step for nothing (`_listen_targets`)
+        self._target_subs: list = []
+        self._listen_targets(not self._babbling)
         # The map's visual prototypes on each camera's image (for the live view), latched.
         self._lattice_pubs = {cam: health(self).publisher(Float64MultiArray, names.lattice_px(cam),
                                                          qos_profile(qos.LATCHED))
@@ -574,10 +576,25 @@ class SofmControllerNode(Node):
 
     # --- services ----------------------------------------------------------------------------
 
+    def _listen_targets(self, on: bool) -> None:
+        """Subscribe (on) or unsubscribe every camera's target_px; off, the target pixels
+        go too (frames from before babbling are not of the target after it)."""
+        if on and not self._target_subs:
+            self._target_subs = [self.create_subscription(
+                PointStamped, names.pixel_point(cam, 'target'),
+                lambda m, c=cam: self._on_target(c, m), qos_profile(qos.STATE))
+                for cam in self.cfg.cameras]
+        elif not on:
+            for sub in self._target_subs:
+                self.destroy_subscription(sub)
+            self._target_subs = []
+            self._target.clear()
+
     def _on_set_babble(self, request: SetBool.Request, response: SetBool.Response):
         self._babbling = bool(request.data)
         self._step, self._reach = None, None
         self._drop_views()
+        self._listen_targets(not self._babbling)
         self._mode_pub.publish(Bool(data=self._babbling))
         response.success = True
         response.message = f'{"babble" if self._babbling else "reach"}; {self._describe()}'

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import rclpy
@@ -112,10 +112,13 @@ class GraphProbe:
     # --- messages ----------------------------------------------------------------------------
 
     def collect(self, topic: str, msg_type: type, duration: float,
-                qos: QosSpec = STATE, count: int | None = None) -> list[tuple[float, Any]]:
+                qos: QosSpec = STATE, count: int | None = None,
+                until: Callable[[list[tuple[float, Any]]], bool] | None = None,
+                ) -> list[tuple[float, Any]]:
         """Every message on `topic` for `duration` s, as (monotonic receive time, msg); with
-        `count`, until `count` messages came (`duration` is then the bound): a count that
-        does not depend on how fast a loaded machine delivers them."""
+        `count`, until `count` messages came, with `until`, until until(got so far) is true
+        (looked at with every message and every 0.05 s; `duration` is then the bound): an
+        end that does not depend on how fast a loaded machine delivers them."""
         got: list[tuple[float, Any]] = []
         enough = threading.Event()
 
@@ -126,7 +129,13 @@ class GraphProbe:
 
         sub = self.node.create_subscription(msg_type, topic, on_msg, qos_profile(qos))
         try:
-            enough.wait(duration)
+            if until is None:
+                enough.wait(duration)
+            else:
+                deadline = time.monotonic() + duration
+                while not enough.is_set() and not until(list(got)) \
+                        and time.monotonic() < deadline:
+                    enough.wait(0.05)
         finally:
             self.node.destroy_subscription(sub)
         return got

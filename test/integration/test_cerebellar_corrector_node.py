@@ -86,8 +86,13 @@ class FakeArmAndCamera:
         self._thread.join(timeout=2)
 
 
-def _commands(probe, duration: float) -> list[np.ndarray]:
-    got = probe.collect(names.JOINT_COMMAND, Float64MultiArray, duration, qos.COMMAND)
+def _commands(probe, duration: float, until=None) -> list[np.ndarray]:
+    """joint_command for `duration` s; with `until` (called with no argument), until it is
+    true and a command other than V_s came, `duration` the bound."""
+    def done(got) -> bool:
+        return until() and any(not np.allclose(m.data, V_S) for _, m in got)
+    got = probe.collect(names.JOINT_COMMAND, Float64MultiArray, duration, qos.COMMAND,
+                        until=None if until is None else done)
     return [convert.motor_from_msg(m, 3, 'joint_command') for _, m in got]
 
 
@@ -148,7 +153,9 @@ def test_enabled_practises_reports_and_the_service_switches_it_off(ros_graph: Ro
     stop = threading.Event()
     _publish_v_s(probe, stop)
     try:
-        commands = _commands(probe, 6.0)
+        # until the outcome is reported (three iterations and the outcome took about 4 s here)
+        commands = _commands(probe, 60.0, until=lambda: any(
+            convert.practice_from_msg(m).kind == 'outcome' for m in list(reports)))
         assert commands, f'no joint_command\n{ros_graph.logs()}'
         corrected = [c for c in commands if not np.allclose(c, V_S)]
         assert corrected, f'every command was V_s\n{ros_graph.logs()}'
@@ -196,7 +203,8 @@ def test_the_workspace_extent_arrives_as_a_parameter_change(ros_graph: RosGraph)
         assert not refused.results[0].successful
         assert 'workspace_extent_px' in refused.results[0].reason
         assert _set_extent(probe, 400.0).results[0].successful
-        after = _commands(probe, 6.0)
+        after = _commands(probe, 60.0, until=lambda: 'practice iteration' in
+                          ros_graph.log('corrector'))
     finally:
         stop.set()
         fake.close()

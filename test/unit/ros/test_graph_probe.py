@@ -48,3 +48,33 @@ def test_subscriptions_made_and_destroyed_from_another_thread_leave_the_probe_li
         pub.publish(String(data='still there'))
         time.sleep(0.05)
     assert probe.error is None and probe._thread.is_alive(), probe.error
+
+
+def test_collect_until_ends_when_the_condition_holds_on_what_came(probe):
+    """`until` is asked with the messages so far; the collection ends once it is true (the
+    bound, 60 s here, is not sat out: the messages keep coming)."""
+    import threading
+    pub = probe.publisher('/counted', String, STATE)
+    stop = threading.Event()
+
+    def talk() -> None:
+        i = 0
+        while not stop.is_set():
+            pub.publish(String(data=str(i)))
+            i += 1
+            time.sleep(0.02)
+    talker = threading.Thread(target=talk, daemon=True)
+    talker.start()
+    seen: list[int] = []
+
+    def until(got) -> bool:
+        seen.append(len(got))
+        return len(got) >= 3
+    try:
+        got = probe.collect('/counted', String, 60.0, STATE, until=until)
+    finally:
+        stop.set()
+        talker.join(timeout=5)
+    assert len(got) >= 3 and seen[-1] >= 3 and all(n < 3 for n in seen[:-1]), seen
+    values = [int(m.data) for _, m in got]
+    assert values == sorted(values)

@@ -186,9 +186,11 @@ def test_a_killed_controller_resumes_babbling_from_its_autosave(ros_graph, tmp_p
 def test_a_capture_without_the_hand_is_skipped_once_its_frames_came(ros_graph, tmp_path):
     """No detector: the simulator's captures come (camera_info of every camera), hand pixels
     never do. Each step is skipped `observe_timeout_s` after its frames came; with a trigger
-    timeout of a minute, a skip can only come from the capture's frames."""
+    timeout of a minute, a skip can only come from the capture's frames. Lock-step, as the
+    demo runs it: each capture's settle is not sat out in real time."""
     cfg = str(arm_config('planar'))
-    ros_graph.start('softarm_sim', '--ros-args', '--params-file', cfg, name='softarm_sim')
+    ros_graph.start('softarm_sim', '--ros-args', '--params-file', cfg, '-p', 'speed_factor:=0.0',
+                    name='softarm_sim')
     ros_graph.start('sofm_controller', '--ros-args', '--params-file', cfg, '--params-file',
                     _overrides(ros_graph, 'sofm_controller', {
                         'mode': 'babble', 'direct_output': True, 'progress_every': 1,

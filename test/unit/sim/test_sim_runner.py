@@ -224,11 +224,18 @@ def test_a_command_that_does_not_move_the_arm_is_captured_at_the_settle_timeout(
     assert runner.stats.captures == 2 and runner.stats.capture_timeouts == 1
 
 
-def test_a_request_no_command_follows_times_out_and_periodic_frames_come_back():
+def test_a_request_no_command_follows_times_out_and_periodic_frames_come_back(monkeypatch):
     """A trigger that crossed its command on the wire (or whose consumer stopped) must not
-    hold the cameras for good: the capture times out, then the periodic frames return."""
+    hold the cameras for good: the capture times out, then the periodic frames return. The
+    timeouts shortened (10 s with no command, 3 s settle: each sat out at real time)."""
+    import dataclasses
+
+    import softarm_core.settle
+    from softarm_sim.arms import load_arm_config
+    monkeypatch.setattr(softarm_core.settle, 'NO_COMMAND_NS', 500_000_000)
     frames = []
-    arm = make_arm('planar')
+    arm = make_arm('planar', dataclasses.replace(load_arm_config('planar'),
+                                                 settle_timeout_s=0.5))
     runner = SimRunner(arm, speed_factor=0.0, trigger_hold_s=0.2,
                        on_frames=lambda stamp, images: frames.append(stamp))
     runner.start()

@@ -6,7 +6,7 @@
 #
 # --seeds: one run per seed in <out>/seed-<SEED>/, the figures over them (mean and sample
 # standard deviation) in <out>; 10, 11 and 12 are the held-out seeds no tuning touches.
-# Default sizes fit ~30 minutes on a 2-core machine, --quick ~3 minutes. Writes
+# --quick: small sizes, a smoke run (each run's wall time is in its results.json). Writes
 # bench/results/<UTC date>/{results.json,report.md,*.png} and bench/results/latest.md
 # (see `softarm bench --help`). Progress on stderr, the report's tables on stdout.
 set -euo pipefail

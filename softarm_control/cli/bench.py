@@ -2,7 +2,8 @@
 
     softarm bench [--quick] [--out DIR] [--arms planar limb3d softarm] [--skip SECTION ...]
 
-Sections (fixed seeds and sizes; `--quick` shrinks every size to fit ~3 minutes):
+Sections (fixed seeds and sizes; `--quick` shrinks every size, a smoke run;
+every run's wall and CPU time per section are in its results.json, `wall_s` and `cpu_s`):
 - accuracy: per arm and vision mode (projected, rendered), the basic map, local linear maps
   (+ K corrections) and each cerebellar variant: reach error mean / median / p95 in % of the
   workspace and mm, success rate, practice iterations, beside the literature's figures;
@@ -161,7 +162,7 @@ class Log:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('--quick', action='store_true', help='small sizes (~3 minutes)')
+    parser.add_argument('--quick', action='store_true', help='small sizes (a smoke run)')
     parser.add_argument('--out', type=Path, default=None,
                         help='output directory (default bench/results/<UTC date>/)')
     parser.add_argument('--arms', nargs='+', choices=ARMS, default=list(ARMS))

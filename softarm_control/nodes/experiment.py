@@ -182,8 +182,7 @@ class ExperimentNode(Node):
         self.create_subscription(JointState, names.SOFM_ANSWER, self._on_answer, command)
         # What only the reaching stages need (the final command, every camera's target_px)
         # is unsubscribed while babbling (`_hear_reaching`).
-        self._final_sub = self.create_subscription(
-            Float64MultiArray, names.command_topic(self.cfg.arm), self._on_final_command, command)
+        self._final_sub = self._subscribe_final()
         self._pixel_subs: list = []           # every camera's target_px and hand_px
         self._babble_srv = self.create_client(SetBool, names.SOFM_SET_BABBLE)
         self._enable_srv = self.create_client(SetBool, names.CEREBELLAR_ENABLE)
@@ -445,6 +444,12 @@ class ExperimentNode(Node):
     def _unsubscribe(self, sub: object) -> None:
         self._in_executor(lambda: self.destroy_subscription(sub))
 
+    def _subscribe_final(self) -> object:
+        """The final command's subscription (made at start, and again after babbling in the
+        executor's thread)."""
+        return self.create_subscription(Float64MultiArray, names.command_topic(self.cfg.arm),
+                                        self._on_final_command, qos_profile(qos.COMMAND))
+
     def _subscribe_pixels(self) -> None:
         self._pixel_subs = [
             self._subscribe(PointStamped, names.pixel_point(cam, obj),
@@ -470,9 +475,7 @@ class ExperimentNode(Node):
             self._final_sub, self._pixel_subs = None, []
             return
         if self._final_sub is None:
-            self._final_sub = self._in_executor(lambda: self.create_subscription(
-                Float64MultiArray, names.command_topic(self.cfg.arm), self._on_final_command,
-                qos_profile(qos.COMMAND)))
+            self._final_sub = self._in_executor(self._subscribe_final)
         if not self._pixel_subs:
             self._subscribe_pixels()
         deadline = time.monotonic() + self.MATCH_TIMEOUT_S

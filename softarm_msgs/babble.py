@@ -18,6 +18,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from softarm_msgs.errors import MessageError
+from softarm_msgs.names import _check_name
 
 __all__ = ['BabbleStepEvent', 'format_view']
 
@@ -40,7 +41,11 @@ class BabbleStepEvent:
         out: dict[str, tuple[float, float]] = {}
         for item in self.view.split():
             cam, _, uv = item.partition(':')
-            if not cam or not cam.replace('_', '').isalnum() or cam in out:
+            try:
+                _check_name('camera', cam)      # the rule of every camera's topic names
+            except ValueError:
+                cam = ''
+            if not cam or cam in out:
                 raise MessageError(f'babble_step.view: {item!r}: camera name missing, not an '
                                    'identifier, or given twice')
             try:

@@ -3,6 +3,7 @@ own, the arm's parameter file, destroyed and shut down afterwards."""
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import TypeVar
@@ -28,3 +29,32 @@ def in_process_node(make: Callable[[], N], arm: str = 'planar') -> Iterator[N]:
         if n is not None:
             n.destroy_node()
         rclpy.shutdown()
+
+
+def subscribed_topics(node) -> set[str]:
+    """The topics `node` subscribes now, without the leading '/' rclpy gives them."""
+    return {s.topic_name.lstrip('/') for s in node.subscriptions}
+
+
+@contextmanager
+def spun(node) -> Iterator[tuple[object, threading.Thread]]:
+    """`node` on the executor `runtime.run` would make for it, spun as `run` spins it (short
+    spin_once) in a thread of its own: (executor, thread); stopped and removed afterwards."""
+    from softarm_control.ros.runtime import make_executor
+    executor = make_executor(node)
+    executor.add_node(node)
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+
+    spinner = threading.Thread(target=spin, daemon=True)
+    spinner.start()
+    try:
+        yield executor, spinner
+    finally:
+        stop.set()
+        spinner.join(timeout=5.0)
+        assert not spinner.is_alive(), 'the spinning thread did not stop'
+        executor.remove_node(node)

@@ -18,7 +18,7 @@ from rclpy.clock import ClockType
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
-from helpers.in_process_node import in_process_node
+from helpers.in_process_node import in_process_node, subscribed_topics
 
 
 @pytest.fixture
@@ -71,7 +71,7 @@ def test_babbling_it_subscribes_only_what_it_passes_through(node):
     from softarm_msgs import names
 
     def topics() -> set[str]:
-        return {s.topic_name.lstrip('/') for s in node.subscriptions}
+        return subscribed_topics(node)
 
     cams = node.cfg.cameras
     sensing = {names.JOINT_STATES} | {names.camera_info(c) for c in cams} | {

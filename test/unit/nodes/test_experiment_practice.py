@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import rclpy
 
+from helpers.in_process_node import spun, subscribed_topics
 from helpers.ros_graph import next_domain_id
 from softarm_control.experiment.procedure import ReachOutcome
 from softarm_core.paths import arm_config
@@ -46,33 +47,18 @@ def test_a_job_runs_in_the_executor_thread_woken_by_its_task(node, kind, monkeyp
     spin_once), so no shutdown from another thread is needed."""
     import threading
 
-    from softarm_control.ros.runtime import EXECUTOR_ENV, make_executor
+    from softarm_control.ros.runtime import EXECUTOR_ENV
     monkeypatch.setenv(EXECUTOR_ENV, kind)
     node._jobs_net.cancel()
     node.cfg.stall_timeout_s = 10.0          # a job that never runs fails the test, bounded
-    executor = make_executor(node)
-    assert (type(executor).__name__ == 'EventsExecutor') == (kind == 'events')
-    executor.add_node(node)
-    stop = threading.Event()
-
-    def spin() -> None:
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.1)
-
-    spinner = threading.Thread(target=spin, daemon=True)
-    spinner.start()
-    try:
+    with spun(node) as (executor, spinner):
+        assert (type(executor).__name__ == 'EventsExecutor') == (kind == 'events')
         assert node._in_executor(threading.get_ident) == spinner.ident
         assert node._in_executor(lambda: 7) == 7      # and again
         # the worker's subscriptions are made and destroyed there, and the executor takes them
         sub = node._subscribe(type(convert.practice_to_msg(_event('started', 1))), 'probe',
                               lambda _m: None)
         node._unsubscribe(sub)
-    finally:
-        stop.set()
-        spinner.join(timeout=5.0)
-    assert not spinner.is_alive()
-    executor.remove_node(node)
 
 
 def _event(kind: str, task: int, iteration: int = 0, reached: bool = False) -> PracticeEvent:
@@ -258,27 +244,19 @@ def test_babbling_unsubscribes_what_only_reaching_needs_and_waits_for_the_match_
     the hand's pixels). Subscribed again, it returns once a publisher of
     the final command has matched (the topic is volatile: a command sent before the match
     would be lost), and without one it says so after its bound instead of waiting on."""
-    import threading
-
     from std_msgs.msg import Float64MultiArray
 
-    from softarm_control.ros.runtime import make_executor, qos_profile
+    from softarm_control.ros.runtime import qos_profile
     from softarm_msgs import names, qos
     final = names.command_topic('planar').lstrip('/')
     node.cfg.stall_timeout_s = 10.0
     node._cameras = ['overhead']
-    executor = make_executor(node)
-    executor.add_node(node)
-    stop = threading.Event()
-    spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.1)
-                                               for _ in iter(stop.is_set, True)], daemon=True)
-    spinner.start()
 
     def topics() -> set[str]:
-        return {s.topic_name.lstrip('/') for s in node.subscriptions}
+        return subscribed_topics(node)
     warnings: list[str] = []
     monkeypatch.setattr(node.get_logger(), 'warning', lambda m, **_: warnings.append(m))
-    try:
+    with spun(node):
         reaching = {final, names.pixel_point('overhead', 'target'),
                     names.pixel_point('overhead', 'hand')}
         node._subscribe_pixels()                    # as the experiment begins
@@ -299,7 +277,3 @@ def test_babbling_unsubscribes_what_only_reaching_needs_and_waits_for_the_match_
         node._hear_reaching(True)
         assert node._final_sub.get_publisher_count() == 1 and not warnings
         node.destroy_publisher(pub)
-    finally:
-        stop.set()
-        spinner.join(timeout=5.0)
-    executor.remove_node(node)
